@@ -1,0 +1,40 @@
+# Sketch Transfer — the commands a user and CI run. See README.md.
+#   make          build the C core, the C tests and the Python module (addon/sketch_transfer/_sat.abi3.so)
+#   make test     every test suite: C tests (CTest), Python/CLI tests, Blender headless tests
+#   make demo     the main job on the embedded default
+BUILD ?= build
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+PYTHON ?= /usr/bin/python3
+BLENDER ?= blender
+CMAKE_FLAGS ?=
+
+.PHONY: all build deps test test-c test-python test-blender demo clean
+
+all: build
+
+deps:
+	@scripts/ensure-deps.sh build
+
+build: deps
+	@cmake -S . -B $(BUILD) -DPython3_EXECUTABLE=$(PYTHON) $(CMAKE_FLAGS) >/dev/null
+	@cmake --build $(BUILD) -j $(JOBS)
+
+test: build
+	@scripts/ensure-deps.sh test
+	@$(MAKE) --no-print-directory test-c test-python test-blender
+
+test-c:
+	@cd $(BUILD) && ctest --output-on-failure
+
+test-python:
+	@PYTHONPATH=addon $(PYTHON) -m unittest discover -s addon/sketch_transfer/tests -t addon -v
+
+test-blender:
+	@BLENDER=$(BLENDER) $(PYTHON) blender_tests/run.py
+
+demo: build
+	@scripts/ensure-deps.sh demo
+	@PYTHONPATH=addon $(PYTHON) -m sketch_transfer demo --out out/demo
+
+clean:
+	rm -rf $(BUILD) addon/sketch_transfer/_sat.abi3.so

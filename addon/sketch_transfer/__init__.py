@@ -1,0 +1,37 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Sketch Transfer: reuse existing animation on a new character by drawing stroke pairs.
+
+The package has two halves:
+
+* a bpy-free half — ``engine`` (the only importer of the compiled ``_sat`` module), ``jobfile``,
+  ``objio``, ``cli`` — that runs in any Python >= 3.11 (``python3 -m sketch_transfer run JOB``);
+* a Blender half — ``bridge`` (the only module that reads and writes bpy data), ``properties``,
+  ``operators``, ``ui`` — registered by :func:`register` when Blender loads the add-on.
+
+Importing the package never imports ``bpy``.
+"""
+
+bl_info = {
+    "name": "Sketch Transfer",
+    "author": "Sketch Transfer developers",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "View3D > Sidebar > Sketch Transfer",
+    "description": "Transfer animation from several sources to one target along drawn stroke pairs",
+    "doc_url": "https://example.invalid/sketch-transfer/docs",
+    "category": "Animation",
+}
+
+__version__ = "0.1.0"
+
+
+def register():
+    from . import blender_registration
+
+    blender_registration.register()
+
+
+def unregister():
+    from . import blender_registration
+
+    blender_registration.unregister()

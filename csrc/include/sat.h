@@ -1,0 +1,363 @@
+/*
+ * sat.h — Sketch Transfer core: the only public header.
+ *
+ * Implements "Sketch Based Multi-source 3D Animation Transfer" (Lu, Zhang, Ye, Journal of Image and
+ * Graphics 13(5), 2008) as specified, typos fixed, in ../shared/SPEC.md (cited below as "SPEC §n").
+ *
+ * Conventions
+ *  - Plain C11. Positions are double, xyz interleaved: `positions` of `vertex_count` vertices holds
+ *    3 * vertex_count doubles. Vertex indices are int32_t, counts are size_t.
+ *  - The caller allocates every output buffer; each function documents the size it needs.
+ *  - Every fallible function returns a sat_status (0 = OK, negative = error) and, when `err` is not
+ *    NULL, fills it with the stage, a sentence naming the problem and the number involved, and the
+ *    offending index (or -1). The core never prints, never aborts and never leaves a partial result
+ *    in a caller's buffer on failure (outputs are written only once the whole result is known).
+ *  - Opaque handles are created by `sat_<noun>_create` and released by `sat_<noun>_free`, which
+ *    accepts NULL.
+ *  - No global state except the allocator hook (sat_set_allocator). Handles are not thread-safe;
+ *    distinct handles may be used from distinct threads. The core uses worker threads internally
+ *    (options.threads) and joins them before returning.
+ */
+#ifndef SAT_H
+#define SAT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define SAT_VERSION_MAJOR 0
+#define SAT_VERSION_MINOR 1
+#define SAT_VERSION_PATCH 0
+
+/* ------------------------------------------------------------------------------------------------
+ * Status and errors
+ * --------------------------------------------------------------------------------------------- */
+
+typedef enum sat_status {
+  SAT_OK = 0,
+  SAT_ERROR_ARGUMENT = -1,      /* a NULL pointer, a NaN/Inf coordinate, an index or count out of range */
+  SAT_ERROR_OUT_OF_MEMORY = -2, /* an allocation failed; everything taken so far was released */
+  SAT_ERROR_GEOMETRY = -3,      /* degenerate input: sketch too short, empty ROI, no triangles, ... */
+  SAT_ERROR_SOLVER = -4,        /* the sparse factorization or solve failed (singular, not SPD) */
+  SAT_ERROR_NUMERIC = -5,       /* a NaN or Inf appeared in a result */
+  SAT_ERROR_CANCELLED = -6      /* the progress callback asked to stop */
+} sat_status;
+
+typedef struct sat_error {
+  sat_status status;  /* same as the return value */
+  const char *stage;  /* static string: "sketch", "roi", "mapping", "mvc", "weights", "deform", "align",
+                         "smooth", "solver", "interp", "contour", "transfer", "alloc" */
+  long index;         /* offending index (vertex, triangle, pair, point, ...), or -1 */
+  char message[256];  /* one sentence, no trailing newline */
+} sat_error;
+
+/* Static, human-readable name of a status ("ok", "invalid argument", ...). */
+const char *sat_status_string(sat_status status);
+
+/* ------------------------------------------------------------------------------------------------
+ * Allocator hook (for fault injection and host allocators)
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct sat_allocator {
+  void *(*malloc_fn)(void *user, size_t size);              /* like malloc; may return NULL */
+  void *(*realloc_fn)(void *user, void *ptr, size_t size);  /* like realloc; may return NULL */
+  void (*free_fn)(void *user, void *ptr);                   /* like free; accepts NULL */
+  void *user;
+} sat_allocator;
+
+/* Every allocation the core makes goes through this hook (SuiteSparse's own allocations included,
+ * where the linked SuiteSparse allows it). NULL restores malloc/realloc/free. Not thread-safe: set it
+ * before creating any handle and keep it until every handle is freed. */
+void sat_set_allocator(const sat_allocator *allocator);
+
+/* ------------------------------------------------------------------------------------------------
+ * Meshes
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct sat_mesh {
+  const double *positions;   /* vertex_count x 3 */
+  size_t vertex_count;
+  const int32_t *triangles;  /* triangle_count x 3 vertex indices, consistently oriented (counter-
+                                clockwise seen from outside); NULL with triangle_count 0 = point cloud */
+  size_t triangle_count;
+} sat_mesh;
+
+/* Checks a mesh: finite coordinates, indices in range, no triangle repeating a vertex.
+ * Returns SAT_ERROR_ARGUMENT naming the first offending vertex or triangle. `what` names the mesh in
+ * the message ("target", "source 2"). */
+sat_status sat_mesh_validate(const sat_mesh *mesh, const char *what, sat_error *err);
+
+/* ------------------------------------------------------------------------------------------------
+ * Sketches (SPEC §2.1–2.3)
+ * --------------------------------------------------------------------------------------------- */
+
+typedef enum sat_sketch_mode {
+  SAT_SKETCH_AS_IS = 0,   /* points are already on or inside the mesh */
+  SAT_SKETCH_SURFACE = 1, /* each point moves to the first hit of a ray along `view` through it */
+  SAT_SKETCH_INSIDE = 2   /* each point moves to the midpoint of the first two hits */
+} sat_sketch_mode;
+
+typedef struct sat_sketch {
+  const double *points;   /* point_count x 3, raw stroke samples in the mesh's coordinates */
+  size_t point_count;
+  sat_sketch_mode mode;
+  double view[3];         /* projection direction (from the eye into the scene) for SURFACE/INSIDE;
+                             the ray through point p is p + t*view, t in (-inf, inf) */
+  const double *origins;  /* optional point_count x 3 per-point eye positions (perspective picking);
+                             when set, the ray of point p starts at origins[p] toward p; else NULL */
+} sat_sketch;
+
+/* Largest number of points a processed sketch may have (SPEC §2.2: N = clamp(L/h + 1, 8, 2048)). */
+#define SAT_SKETCH_MAX_POINTS 2048
+
+/* ------------------------------------------------------------------------------------------------
+ * The transfer: bind once (sketches, ROIs, mapping, weights, factorization), then evaluate frames.
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct sat_plane {
+  double point[3];
+  double normal[3];       /* need not be unit; must be non-zero */
+} sat_plane;
+
+/* A value keyed along the raw target sketch (SPEC §2.6): piecewise linear in normalized arc length
+ * between keys, constant beyond the first and last. */
+typedef struct sat_key {
+  double at;              /* normalized arc length along the raw target sketch, in [0, 1] */
+  double weight;          /* W (> 0) */
+  double scale;           /* s (> 0) */
+} sat_key;
+
+/* Smoothing energy weights (SPEC §5.2): W^S, W^R, W^L, W^d. A negative component means "use the
+ * global value" (in a pair) or "use the built-in default" (in the options). */
+typedef struct sat_smoothing {
+  double smooth;
+  double rigid;
+  double length;
+  double data;
+} sat_smoothing;
+
+typedef struct sat_source {
+  const double *rest_positions; /* vertex_count x 3: the first key frame (f = 0) */
+  size_t vertex_count;
+  const int32_t *triangles;     /* triangle_count x 3; a source must be a triangle mesh (MVC cage) */
+  size_t triangle_count;
+} sat_source;
+
+typedef struct sat_pair {
+  size_t source;                 /* index into the sources array */
+  sat_sketch source_sketch;      /* on the source's rest frame */
+  sat_sketch target_sketch;      /* on the target */
+  double source_radius;          /* ROI distance threshold d_k; <= 0: 0.25 x processed sketch length */
+  double target_radius;
+  const sat_plane *source_planes; /* separating planes (SPEC §2.4); may be NULL with count 0 */
+  size_t source_plane_count;
+  const sat_plane *target_planes;
+  size_t target_plane_count;
+  double weight;                 /* w_sketch (> 0), default 1 */
+  double scale;                  /* s0; <= 0: automatic from PCA boxes (options.scale_rule) */
+  double rotation[9];            /* R, row-major, applied to source offsets and displacements; default I */
+  const sat_key *keys;           /* W and s along the target sketch; NULL/0: W = s = 1 */
+  size_t key_count;
+  sat_smoothing smoothing;       /* per-pair energy weights; negative components: global */
+} sat_pair;
+
+typedef enum sat_hole_rule {
+  SAT_HOLE_PAPER = 0,          /* virtual vertex at infinity (mu = 0) + safeguard, SPEC §3.2 (DEFAULT) */
+  SAT_HOLE_KEEP_CENTROID = 1   /* hole centroid as a real vertex moving with its loop (OPTION) */
+} sat_hole_rule;
+
+typedef enum sat_map_rule {
+  SAT_MAP_PAPER = 0,           /* translation along the sketches, global R (DEFAULT) */
+  SAT_MAP_RMF = 1              /* rotation-minimizing frames along both sketches (OPTION) */
+} sat_map_rule;
+
+typedef enum sat_scale_rule {
+  SAT_SCALE_CUBE_ROOT = 0,     /* (Vol_t / Vol_s)^(1/3) (DEFAULT, SPEC T4) */
+  SAT_SCALE_LITERAL = 1,       /* Vol_t / Vol_s */
+  SAT_SCALE_CROSS = 2          /* sqrt of the minor-axes area ratio */
+} sat_scale_rule;
+
+typedef enum sat_eq51_rule {
+  SAT_EQ51_DISPLACEMENT = 0,   /* V = X + (L_t/L_s) s dV (DEFAULT, SPEC T5) */
+  SAT_EQ51_LITERAL = 1         /* V = C + (L_s/L_t) s (X + dV - C) */
+} sat_eq51_rule;
+
+typedef enum sat_eq52_rule {
+  SAT_EQ52_OFF = 0,
+  SAT_EQ52_REST_CENTER = 1,    /* scale about the rest centroid C (DEFAULT, literal) */
+  SAT_EQ52_DEFORMED_CENTER = 2 /* scale about the deformed centroid */
+} sat_eq52_rule;
+
+typedef enum sat_align_rule {
+  SAT_ALIGN_OFF = 0,
+  SAT_ALIGN_PAPER = 1,         /* smallest ROI first, translations (DEFAULT, SPEC §4) */
+  SAT_ALIGN_COVERED_ONLY = 2,  /* average the offset over covered boundary vertices only */
+  SAT_ALIGN_ANCHOR_FIRST = 3   /* breadth-first from the largest ROI over the overlap graph */
+} sat_align_rule;
+
+typedef enum sat_solver {
+  SAT_SOLVER_NONE = 0,         /* no smoothing: output is V^new */
+  SAT_SOLVER_UMFPACK = 1,      /* LU, the paper's solver */
+  SAT_SOLVER_CHOLMOD = 2       /* Cholesky (SPD when every data weight is positive) */
+} sat_solver;
+
+typedef enum sat_weighting {
+  SAT_WEIGHTING_LITERAL = 0,   /* weights inside the norms, as the paper writes them */
+  SAT_WEIGHTING_NORMALIZED = 1 /* weights on the squared norms, target scaled to unit diagonal */
+} sat_weighting;
+
+/* Progress: called from the calling thread with a stage name and a fraction in [0, 1]. Return
+ * non-zero to cancel; the operation then fails with SAT_ERROR_CANCELLED and frees what it took. */
+typedef int (*sat_progress_fn)(void *user, const char *stage, double fraction);
+
+typedef struct sat_options {
+  double window;               /* local window r as a fraction of the target sketch length (0.18);
+                                  <= 0: the whole ROI */
+  sat_hole_rule hole;
+  sat_map_rule map;
+  sat_scale_rule scale_rule;
+  sat_eq51_rule eq51;
+  sat_eq52_rule eq52;
+  sat_align_rule align;
+  double rho_min;              /* safeguard of the paper's hole rule (0.1), SPEC §3.2 */
+  double extrapolation_limit;  /* reject a weight row when sum |lambda| exceeds this (5), SPEC §3.2 */
+  int roi_connected;           /* keep only the ROI components touching the sketch (0) */
+  sat_solver solver;
+  sat_weighting weighting;
+  sat_smoothing smoothing;     /* global energy weights; negative components: built-in defaults */
+  double neighbourhood_radius; /* l of SPEC §5.1; <= 0: 2 x mean edge length (mesh) or 6-NN (cloud) */
+  int el_rotated;              /* E_l against rotated rest edges (OPTION, SPEC §5.2) */
+  int force_rotation;          /* polar factor always a rotation (OPTION, SPEC §5.3) */
+  int threads;                 /* worker threads; 0: one per core */
+  sat_progress_fn progress;    /* may be NULL */
+  void *progress_user;
+} sat_options;
+
+/* Fills the paper's defaults (the DEFAULT column of SPEC). */
+void sat_options_defaults(sat_options *options);
+
+/* Fills a pair with defaults: source 0, no sketches, radii auto, no planes, weight 1, scale auto,
+ * rotation I, no keys, smoothing from the options. The caller then sets the sketches. */
+void sat_pair_defaults(sat_pair *pair);
+
+typedef struct sat_transfer sat_transfer;
+
+/* Binds a target to its sources through sketch pairs: processes the sketches, builds the ROIs, maps
+ * each source ROI onto its target sketch, computes the windowed MVC weights, the alignment order and
+ * boundaries, and (unless options->solver is SAT_SOLVER_NONE) assembles and factors the smoothing
+ * matrix once. All inputs are copied; the caller may free them afterwards.
+ * target: mesh or point cloud. sources: source_count meshes (rest frames). pairs: pair_count >= 1.
+ * options: NULL for defaults. r_transfer: receives the handle, or NULL on failure. */
+sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
+                               const sat_pair *pairs, size_t pair_count, const sat_options *options,
+                               sat_transfer **r_transfer, sat_error *err);
+
+void sat_transfer_free(sat_transfer *transfer);
+
+/* Evaluates one key frame (SPEC §1 B1–B5). source_positions[s] holds source s's vertex_count x 3
+ * positions at this frame (same vertex order as its rest frame). r_positions: target vertex_count x 3. */
+sat_status sat_transfer_frame(sat_transfer *transfer, const double *const *source_positions,
+                              double *r_positions, sat_error *err);
+
+/* Evaluates an in-between at parameter t in [0, 1] between two smoothed key frames key_a and key_b
+ * (target vertex_count x 3 each), by the corrected eq. (12) followed by (5.2), alignment, averaging
+ * and smoothing with the same factorization (SPEC §6). r_positions: target vertex_count x 3. */
+sat_status sat_transfer_inbetween(sat_transfer *transfer, const double *key_a, const double *key_b,
+                                  double t, double *r_positions, sat_error *err);
+
+/* Pipeline stages, for timings. */
+typedef enum sat_stage {
+  SAT_STAGE_SKETCH = 0,  /* bind: projection, smoothing, resampling */
+  SAT_STAGE_ROI,         /* bind: ROIs, per-vertex l, W, s */
+  SAT_STAGE_MAPPING,     /* bind: PCA scale, mapped source positions */
+  SAT_STAGE_WEIGHTS,     /* bind: windowed MVC weights (CSR) */
+  SAT_STAGE_SETUP,       /* bind: alignment order, boundaries, smoothing neighbourhoods, assembly */
+  SAT_STAGE_FACTORIZE,   /* bind: sparse factorization */
+  SAT_STAGE_DEFORM,      /* per frame: dV = W R dP, (5.1), (5.2) */
+  SAT_STAGE_ALIGN,       /* per frame: alignment and multi-ROI average */
+  SAT_STAGE_SMOOTH,      /* per frame: polar decompositions, right-hand side, back-solves */
+  SAT_STAGE_INTERP,      /* per in-between: eq. (12) */
+  SAT_STAGE_COUNT
+} sat_stage;
+
+/* Static name of a stage ("sketch", "roi", ...). */
+const char *sat_stage_name(sat_stage stage);
+
+typedef struct sat_transfer_info {
+  size_t target_vertex_count;
+  size_t pair_count;
+  size_t covered_vertex_count;   /* target vertices in at least one ROI */
+  size_t weight_nonzeros;        /* total nnz of all W_k */
+  size_t fallback_rows;          /* rows that used keep-centroid or Shepard weights (safeguard) */
+  size_t rejected_rows;          /* rows rejected by the extrapolation guard */
+  size_t matrix_nonzeros;        /* nnz of the smoothing normal matrix (0 without smoothing) */
+  size_t invalid_tetrahedra;     /* tetrahedra dropped by the degeneracy test */
+  size_t frames_evaluated;       /* key frames + in-betweens since creation */
+  double seconds[SAT_STAGE_COUNT]; /* wall-clock seconds spent per stage (per-frame stages summed) */
+} sat_transfer_info;
+
+sat_status sat_transfer_get_info(const sat_transfer *transfer, sat_transfer_info *r_info);
+
+typedef struct sat_pair_info {
+  size_t source_roi_count;       /* |S_k| */
+  size_t target_roi_count;       /* |T_k| */
+  size_t source_sketch_count;    /* processed sketch points */
+  size_t target_sketch_count;
+  double source_length;          /* L^s_k */
+  double target_length;          /* L^t_k */
+  double scale;                  /* s0 used */
+  double source_radius;          /* d_k used */
+  double target_radius;
+  double area;                   /* rest area of T_k (alignment order) */
+  size_t order;                  /* position in the alignment order, 0 = largest (anchor) */
+  size_t fallback_rows;
+  size_t rejected_rows;
+} sat_pair_info;
+
+sat_status sat_transfer_get_pair_info(const sat_transfer *transfer, size_t pair, sat_pair_info *r_info);
+
+/* Copies pair `pair`'s processed sketch (which = 0: source, 1: target) into r_points (room for
+ * max_points x 3 doubles; SAT_SKETCH_MAX_POINTS always suffices) and its count into r_count. */
+sat_status sat_transfer_get_sketch(const sat_transfer *transfer, size_t pair, int which,
+                                   double *r_points, size_t max_points, size_t *r_count);
+
+/* Writes pair `pair`'s ROI membership (which = 0: source ROI over the source's vertices, 1: target
+ * ROI over the target's vertices) as 0/1 bytes; r_mask has room for that mesh's vertex_count. */
+sat_status sat_transfer_get_roi(const sat_transfer *transfer, size_t pair, int which, uint8_t *r_mask);
+
+/* ------------------------------------------------------------------------------------------------
+ * 2D sources (SPEC §7)
+ * --------------------------------------------------------------------------------------------- */
+
+/* Traces the outer contour of the largest 4-connected foreground region of a binary image by
+ * marching squares with sub-pixel placement (foreground = value >= threshold). pixels: width x height
+ * bytes, row-major, y down. r_points: room for max_points x 2 doubles (x, y in pixels); r_count
+ * receives the number of contour points; the contour is closed implicitly (last joins first).
+ * Returns SAT_ERROR_GEOMETRY when the image has no foreground, SAT_ERROR_ARGUMENT when max_points
+ * is too small (the message gives the count needed). */
+sat_status sat_contour_trace(const uint8_t *pixels, size_t width, size_t height, uint8_t threshold,
+                             double *r_points, size_t max_points, size_t *r_count, sat_error *err);
+
+/* Brings frame_count closed 2D contours into correspondence (SPEC §7.1–7.2): rotates each so that
+ * its marker vertex is first, makes every frame's orientation match frame 0's (counter-clockwise is
+ * then enforced for the whole sequence), and resamples frame f at frame 0's normalized arc-length
+ * parameters. contours: the concatenated contours, x y pairs; counts[f]: points of frame f (>= 3);
+ * markers[f]: marker index in frame f. r_points: frame_count x counts[0] x 2 doubles. */
+sat_status sat_contour_correspond(const double *contours, const size_t *counts, const size_t *markers,
+                                  size_t frame_count, double *r_points, sat_error *err);
+
+/* Builds the closed bipyramid control mesh of one corresponded contour frame (SPEC §7.3): vertices
+ * q_0..q_{n-1} lifted to z = 0, then the top apex T = g + h n and the bottom apex B = g - h n, g the
+ * contour centroid. r_positions: (n + 2) x 3; r_triangles: 2n x 3 (outward for a counter-clockwise
+ * contour). h > 0 is the apex height (see SPEC §7.4 for the default). */
+sat_status sat_contour_bipyramid(const double *points, size_t n, double h, double *r_positions,
+                                 int32_t *r_triangles, sat_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* SAT_H */

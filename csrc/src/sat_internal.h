@@ -1,0 +1,377 @@
+/*
+ * sat_internal.h — what the stage files share with each other and with the C tests.
+ * Not installed, not part of the public contract (see csrc/include/sat.h for that).
+ *
+ * One file per pipeline stage:
+ *   alloc.c     allocator hook, error helpers, timing
+ *   mesh.c      validation, edges, 1-rings, vertex areas, mean edge length, boundary loops
+ *   spatial.c   BVH over triangles, kd-tree over points, the picker (rays against meshes and clouds)
+ *   sketch.c    sketch projection, cleaning, cubic B-spline, uniform resampling, nearest point (SPEC §2.1–2.3)
+ *   roi.c       ROIs (SPEC §2.4) and keyed W/s along the target sketch (SPEC §2.6)
+ *   mapping.c   PCA boxes, default scale, rotation-minimizing frames, source -> target map (SPEC §2.5)
+ *   mvc.c       mean value coordinates for closed triangle cages (SPEC §3.1)
+ *   weights.c   open ROIs: windowed cages, hole filling, safeguard, CSR weights (SPEC §3.2–3.4)
+ *   deform.c    per-frame dV, (5.1), (5.2) (SPEC §3.5–3.6)
+ *   align.c     alignment order, boundaries, translations, multi-ROI average (SPEC §3.7, §4)
+ *   linalg.c    3x3 helpers, Jacobi eigen/SVD, polar decomposition (SPEC §5.3)
+ *   smooth.c    neighbourhoods, local affine maps, energies, normal matrix (SPEC §5.1–5.2, §5.4)
+ *   solver.c    UMFPACK and CHOLMOD behind one factor-once handle (SPEC §5.6)
+ *   interp.c    key-frame interpolation (SPEC §6)
+ *   contour.c   2D contours, marching squares, bipyramids (SPEC §7)
+ *   transfer.c  the bind and per-frame orchestration behind sat_transfer_*
+ */
+#ifndef SAT_INTERNAL_H
+#define SAT_INTERNAL_H
+
+#include "sat.h"
+
+#include <stdarg.h>
+#include <stdbool.h>
+
+/* ------------------------------------------------------------------------------------------------
+ * alloc.c: memory, errors, time
+ * --------------------------------------------------------------------------------------------- */
+
+void *sat_malloc(size_t size);                       /* NULL on failure or size 0 overflow */
+void *sat_calloc(size_t count, size_t size);         /* zeroed; NULL on failure or overflow */
+void *sat_realloc(void *ptr, size_t size);
+void sat_free(void *ptr);                            /* accepts NULL */
+/* count * size * extra with overflow check; returns 0 and sets *r on success, -1 on overflow. */
+int sat_mul_size(size_t count, size_t size, size_t *r);
+
+/* Fills err (if not NULL) and returns status. The message is printf-formatted. */
+sat_status sat_fail(sat_error *err, sat_status status, const char *stage, long index, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 5, 6)))
+#endif
+    ;
+sat_status sat_fail_oom(sat_error *err, const char *stage);
+void sat_error_clear(sat_error *err);                /* status OK, empty message */
+
+double sat_now(void);                                /* monotonic seconds */
+
+/* Number of worker threads to use for `requested` (0 = one per online core, at least 1, at most 64). */
+int sat_thread_count(int requested);
+/* Runs fn(user, begin, end, thread) over [0, count) split into `threads` contiguous chunks, the first
+ * chunk on the calling thread. Returns non-zero if a thread could not be started (then the chunks
+ * that were not started run on the calling thread, so the work is still done). */
+typedef void (*sat_parallel_fn)(void *user, size_t begin, size_t end, int thread);
+int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user);
+
+/* ------------------------------------------------------------------------------------------------
+ * Small vector helpers (inline)
+ * --------------------------------------------------------------------------------------------- */
+
+static inline void sat_v3_sub(double r[3], const double a[3], const double b[3]) {
+  r[0] = a[0] - b[0]; r[1] = a[1] - b[1]; r[2] = a[2] - b[2];
+}
+static inline void sat_v3_add(double r[3], const double a[3], const double b[3]) {
+  r[0] = a[0] + b[0]; r[1] = a[1] + b[1]; r[2] = a[2] + b[2];
+}
+static inline double sat_v3_dot(const double a[3], const double b[3]) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+static inline void sat_v3_cross(double r[3], const double a[3], const double b[3]) {
+  double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+  r[0] = x; r[1] = y; r[2] = z;
+}
+double sat_v3_length(const double a[3]);
+double sat_v3_dist(const double a[3], const double b[3]);
+
+/* ------------------------------------------------------------------------------------------------
+ * mesh.c
+ * --------------------------------------------------------------------------------------------- */
+
+/* Axis-aligned bounding box diagonal of positions (0 for fewer than 2 points). */
+double sat_bbox_diagonal(const double *positions, size_t count);
+/* Mean edge length over the triangles' edges (each undirected edge once); for a point cloud
+ * (no triangles) the mean distance to the 6 nearest neighbours. Returns 0 when undefined. */
+double sat_mean_spacing(const sat_mesh *mesh);
+
+/* Vertex adjacency (1-rings) in CSR: neighbours of v are col[ptr[v] .. ptr[v+1]), sorted ascending,
+ * each undirected edge stored in both directions. */
+typedef struct sat_adjacency {
+  size_t vertex_count;
+  size_t *ptr;    /* vertex_count + 1 */
+  int32_t *col;   /* ptr[vertex_count] */
+} sat_adjacency;
+sat_status sat_adjacency_build(const sat_mesh *mesh, sat_adjacency *r_adj, sat_error *err);
+void sat_adjacency_free(sat_adjacency *adj);
+
+/* Barycentric vertex areas A_i = 1/3 sum of incident triangle areas (SPEC §4). r_area: vertex_count. */
+void sat_vertex_areas(const sat_mesh *mesh, double *r_area);
+
+/* ------------------------------------------------------------------------------------------------
+ * spatial.c: BVH, kd-tree, picker
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct sat_kdtree sat_kdtree;
+sat_status sat_kdtree_create(const double *points, size_t count, sat_kdtree **r_tree, sat_error *err);
+void sat_kdtree_free(sat_kdtree *tree);
+/* k nearest points to q (excluding none), sorted by ascending distance, ties by index. Writes
+ * min(k, count) entries; r_dist2 may be NULL. Returns the number written. */
+size_t sat_kdtree_knn(const sat_kdtree *tree, const double q[3], size_t k, int32_t *r_index, double *r_dist2);
+/* Points with |p - q| < radius, sorted by ascending distance, ties by index. Writes at most
+ * max_results; returns the total number found (which may exceed max_results). */
+size_t sat_kdtree_radius(const sat_kdtree *tree, const double q[3], double radius, int32_t *r_index,
+                         double *r_dist2, size_t max_results);
+
+/* Ray queries against a triangle mesh (BVH) or a point cloud (splats of radius rho, SPEC §8). */
+typedef struct sat_picker sat_picker;
+sat_status sat_picker_create(const sat_mesh *mesh, sat_picker **r_picker, sat_error *err);
+void sat_picker_free(sat_picker *picker);
+/* Distinct hit depths t (any sign; the ray is the whole line o + t d, |d| = 1 is not required but d
+ * must be non-zero) sorted ascending; hits closer than 1e-7 x bbox diagonal are merged. For a point
+ * cloud a "hit" is a sheet (group of splats hit, split at depth gaps > 2 rho), and r_hits receives
+ * the mean point of the sheet. r_t: room for max_hits; r_hits (may be NULL): max_hits x 3. Returns
+ * the number of hits written. */
+size_t sat_picker_hits(const sat_picker *picker, const double o[3], const double d[3], double *r_t,
+                       double *r_hits, size_t max_hits);
+
+/* ------------------------------------------------------------------------------------------------
+ * sketch.c (SPEC §2.1–2.3)
+ * --------------------------------------------------------------------------------------------- */
+
+/* Projects a raw sketch onto / into the mesh of `picker` (SPEC §2.1). Points whose ray misses
+ * (or, for INSIDE, has fewer than two hits) are dropped. For AS_IS the points are copied.
+ * r_points: sketch->point_count x 3. r_count: points kept. */
+sat_status sat_sketch_project(const sat_picker *picker, const sat_sketch *sketch, double *r_points,
+                              size_t *r_count, sat_error *err);
+
+/* Clean, cubic B-spline, uniform arc-length resampling (SPEC §2.2). raw: raw_count x 3.
+ * spacing: h (> 0), the mean spacing of the mesh the sketch lies on; N = clamp(round(L/h)+1, 8, max).
+ * r_points: room for max_points x 3 (max_points >= 8). r_count: N. Fails with SAT_ERROR_GEOMETRY
+ * when fewer than 2 distinct points remain or the length is 0. */
+sat_status sat_sketch_resample(const double *raw, size_t raw_count, double spacing, size_t presmooth,
+                               double *r_points, size_t max_points, size_t *r_count, sat_error *err);
+
+/* A processed polyline with its cumulative arc length. */
+typedef struct sat_polyline {
+  const double *points; /* count x 3 */
+  const double *cum;    /* count: cum[0] = 0, cum[count-1] = length */
+  size_t count;         /* >= 2 */
+  double length;
+} sat_polyline;
+
+/* Cumulative chord lengths of points (count >= 1) into r_cum (count). Returns the total length. */
+double sat_polyline_cumulative(const double *points, size_t count, double *r_cum);
+
+typedef struct sat_foot {
+  double distance;      /* |x - foot| */
+  double l;             /* normalized arc length of the foot, in [0, 1] */
+  double foot[3];
+  size_t segment;       /* segment index i (foot between points i and i+1) */
+  double t;             /* parameter inside the segment, [0, 1] */
+} sat_foot;
+
+/* Nearest point of the polyline to x (SPEC §2.3; strict '<', ties to the smallest arc length). */
+void sat_polyline_nearest(const sat_polyline *line, const double x[3], sat_foot *r_foot);
+
+/* Point of the polyline at normalized arc length l (clamped to [0, 1]) and, if r_segment is not
+ * NULL, its segment index. */
+void sat_polyline_at(const sat_polyline *line, double l, double r_point[3], size_t *r_segment);
+
+/* ------------------------------------------------------------------------------------------------
+ * roi.c (SPEC §2.4, §2.6)
+ * --------------------------------------------------------------------------------------------- */
+
+/* ROI of a sketch over positions: v is in when dist(v, line) < radius and v lies on the same side as
+ * its own foot of every plane. For members, r_l[v] gets the foot's normalized arc length and r_foot
+ * (may be NULL) the foot point; for non-members both are left untouched. If `connected` is non-zero
+ * and adjacency is given, only the components (through mesh edges inside the ROI) containing the
+ * vertex nearest to each sketch point are kept. r_mask: vertex_count bytes (1 = member).
+ * r_count: members. An empty ROI is not an error here (the caller names the pair). */
+sat_status sat_roi_compute(const double *positions, size_t vertex_count, const sat_polyline *line,
+                           double radius, const sat_plane *planes, size_t plane_count, int connected,
+                           const sat_adjacency *adjacency, uint8_t *r_mask, double *r_l, double *r_foot,
+                           size_t *r_count, sat_error *err);
+
+/* Value of the keys at normalized arc length l: piecewise linear, constant outside (SPEC §2.6).
+ * which = 0: weight, 1: scale. With no keys: 1.0. Keys must be sorted by `at`. */
+double sat_keys_eval(const sat_key *keys, size_t key_count, double l, int which);
+
+/* ------------------------------------------------------------------------------------------------
+ * mapping.c (SPEC §2.5)
+ * --------------------------------------------------------------------------------------------- */
+
+/* PCA box of the points positions[indices[i]] (or the first `count` points when indices is NULL):
+ * r_axes row-major 3x3 (rows = unit axes, major first, right-handed), r_extents (max - min per axis,
+ * guarded by 1e-6 x the largest), r_center (mean). */
+void sat_pca_box(const double *positions, const int32_t *indices, size_t count, double r_axes[9],
+                 double r_extents[3], double r_center[3]);
+
+/* Default scale s0 from the two PCA boxes by `rule` (SPEC §2.5, T4). */
+double sat_scale_from_boxes(const double source_extents[3], const double target_extents[3], sat_scale_rule rule);
+
+/* Rotation-minimizing frames along a polyline by double reflection (Wang et al. 2008). The first
+ * frame has its first column along the first tangent; r_frames: count x 9, row-major 3x3, columns
+ * (tangent, normal, binormal). */
+void sat_rmf_frames(const sat_polyline *line, double *r_frames);
+
+/* Maps source ROI vertices into target space (SPEC §2.5):
+ *   P^_j = A^t(l_j) + s0 R_j (P_j - foot_j),
+ * with R_j = R (paper) or R_j = F_t(l_j) F_s(l_j)^T R (rmf). For each j in `indices` (count):
+ * source_l[j], source_foot[j] are the source sketch feet. r_mapped: count x 3 (in the order of
+ * `indices`); r_rotations (may be NULL): count x 9, the per-vertex R_j applied to displacements. */
+sat_status sat_map_vertices(const double *source_positions, const int32_t *indices, size_t count,
+                            const double *source_l, const double *source_foot,
+                            const sat_polyline *source_line, const sat_polyline *target_line,
+                            double s0, const double rotation[9], sat_map_rule rule,
+                            double *r_mapped, double *r_rotations, sat_error *err);
+
+/* ------------------------------------------------------------------------------------------------
+ * mvc.c (SPEC §3.1)
+ * --------------------------------------------------------------------------------------------- */
+
+typedef enum sat_mvc_kind {
+  SAT_MVC_GENERAL = 0,
+  SAT_MVC_ON_VERTEX = 1,
+  SAT_MVC_ON_FACE = 2,
+  SAT_MVC_DEGENERATE = 3   /* no triangle contributed (x at infinity of every triangle) */
+} sat_mvc_kind;
+
+/* Unnormalized robust MVC of x with respect to a closed, consistently oriented triangle cage
+ * (Ju, Schaefer, Warren 2005). mu (may be NULL = all 1) marks virtual vertices with 0: they give
+ * directions only, and their own weight is 0 (the paper's vertex at infinity). For ON_VERTEX and
+ * ON_FACE the weights are the exact normalized coordinates. r_weights: cage_count (zeroed first).
+ * scratch: room for 4 x cage_count doubles. The return value says which case applied; r_sum_all
+ * (may be NULL) receives the sum of weights as if every mu were 1 (for the safeguard). */
+sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
+                             const int32_t *triangles, size_t triangle_count, double *r_weights,
+                             double *scratch, double *r_sum_all);
+
+/* ------------------------------------------------------------------------------------------------
+ * weights.c (SPEC §3.2–3.4): CSR weight matrices
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct sat_csr {
+  size_t rows;
+  size_t cols;
+  size_t *ptr;    /* rows + 1 */
+  int32_t *col;   /* ptr[rows] */
+  double *val;    /* ptr[rows] */
+} sat_csr;
+void sat_csr_free(sat_csr *m);    /* frees the arrays and zeroes the struct */
+
+/* Row flags of a weight matrix. */
+enum {
+  SAT_ROW_NORMAL = 0,
+  SAT_ROW_KEEP_CENTROID = 1,   /* safeguard: keep-centroid weights (paper rule failed rho_min) */
+  SAT_ROW_SHEPARD = 2,         /* last resort: Shepard weights over the window vertices */
+  SAT_ROW_REJECTED = 4,        /* extrapolation guard: sum |lambda| > limit; the row holds the best
+                                  fallback, to be used only if no other ROI covers the vertex */
+  SAT_ROW_GROWN = 8            /* the window was grown to reach 4 triangles */
+};
+
+typedef struct sat_weights_input {
+  const double *cage_positions;    /* mapped source positions P^, indexed by source vertex (cage_count x 3);
+                                      only ROI vertices are read */
+  size_t cage_count;               /* source vertex count (columns of W) */
+  const int32_t *roi_triangles;    /* source ROI triangles (source vertex indices), roi_triangle_count x 3 */
+  size_t roi_triangle_count;
+  const double *cage_l;            /* normalized arc length on the source sketch, per source vertex */
+  const double *query_positions;   /* target ROI vertex rest positions, query_count x 3 */
+  const double *query_l;           /* normalized arc length on the target sketch, per query */
+  size_t query_count;
+  double window;                   /* r (<= 0: whole ROI) */
+  sat_hole_rule hole;
+  double rho_min;
+  double extrapolation_limit;
+  int threads;
+  sat_progress_fn progress;        /* may be NULL; called from the calling thread only */
+  void *progress_user;
+} sat_weights_input;
+
+typedef struct sat_weights_stats {
+  size_t keep_centroid_rows;
+  size_t shepard_rows;
+  size_t rejected_rows;
+  size_t grown_windows;
+} sat_weights_stats;
+
+/* Builds W (query_count x cage_count, rows normalized to sum 1, keep-centroid weights folded into
+ * the loop vertices) and r_flags (query_count bytes, SAT_ROW_*). r_W is overwritten; free it with
+ * sat_csr_free. */
+sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t *r_flags,
+                             sat_weights_stats *r_stats, sat_error *err);
+
+/* ------------------------------------------------------------------------------------------------
+ * linalg.c (SPEC §5.3)
+ * --------------------------------------------------------------------------------------------- */
+
+/* 3x3 matrices are row-major double[9]. */
+double sat_m3_det(const double m[9]);
+int sat_m3_inverse(const double m[9], double r[9]);          /* 0 on success, -1 if singular */
+void sat_m3_mul(const double a[9], const double b[9], double r[9]);
+void sat_m3_transpose(const double m[9], double r[9]);
+/* Symmetric eigen-decomposition by Jacobi: r_values descending, r_vectors rows = eigenvectors. */
+void sat_m3_sym_eigen(const double s[9], double r_values[3], double r_vectors[9]);
+/* Polar decomposition M = Q S (Higham scaled Newton, SVD fallback). Q orthogonal with
+ * sign det Q = sign det M (a reflection when det M < 0) unless force_rotation, which always returns
+ * the nearest rotation; S symmetric positive semi-definite (may be NULL). Returns the iterations
+ * used (0 when the SVD path was taken). */
+int sat_polar(const double m[9], int force_rotation, double r_q[9], double r_s[9]);
+
+/* ------------------------------------------------------------------------------------------------
+ * solver.c (SPEC §5.6): a symmetric sparse system factored once, solved many times
+ * --------------------------------------------------------------------------------------------- */
+
+/* A square sparse matrix in compressed sparse column form, both triangles stored, rows sorted
+ * within each column, no duplicates. */
+typedef struct sat_csc {
+  size_t n;
+  int32_t *colptr;  /* n + 1 */
+  int32_t *row;     /* colptr[n] */
+  double *val;      /* colptr[n] */
+} sat_csc;
+void sat_csc_free(sat_csc *m);
+
+/* Sums duplicate triplets (i, j, x) into CSC with sorted rows. */
+sat_status sat_csc_from_triplets(size_t n, const int32_t *ti, const int32_t *tj, const double *tx,
+                                 size_t nz, sat_csc *r_m, sat_error *err);
+
+typedef struct sat_factor sat_factor;
+/* Factors m (copied) with `solver` (UMFPACK or CHOLMOD). UMFPACK warnings (singular matrix) are
+ * errors; CHOLMOD failing SPD is an error. */
+sat_status sat_factor_create(const sat_csc *m, sat_solver solver, sat_factor **r_factor, sat_error *err);
+void sat_factor_free(sat_factor *factor);
+/* Solves m y = b for `nrhs` right-hand sides stored column after column (b[c*n + i]).
+ * Checks the result for NaN/Inf (SAT_ERROR_NUMERIC). */
+sat_status sat_factor_solve(sat_factor *factor, const double *b, double *r_y, size_t nrhs, sat_error *err);
+
+/* ------------------------------------------------------------------------------------------------
+ * smooth.c (SPEC §5.1–5.5)
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct sat_smooth_input {
+  const sat_mesh *rest;          /* target rest pose (mesh or point cloud) */
+  const double *w_smooth;        /* per-vertex w^s (already W-multiplied, SPEC T8), vertex_count */
+  const double *w_rigid;         /* per-vertex w^r */
+  const double *w_length;        /* per-vertex w^l */
+  const double *w_data;          /* per-vertex w^d */
+  double radius;                 /* l */
+  sat_weighting weighting;
+  int el_rotated;
+  int force_rotation;
+  sat_solver solver;
+  int threads;
+} sat_smooth_input;
+
+typedef struct sat_smoother sat_smoother;
+/* Neighbourhoods, tetrahedra, validity flags, the normal matrix N and its factorization (once). */
+sat_status sat_smoother_create(const sat_smooth_input *in, sat_smoother **r_smoother, sat_error *err);
+void sat_smoother_free(sat_smoother *smoother);
+/* Y minimizing E_s + E_r + E_l + E_d for a given V^new (vertex_count x 3). r_y: vertex_count x 3. */
+sat_status sat_smoother_solve(sat_smoother *smoother, const double *vnew, double *r_y, sat_error *err);
+/* Assembles N and the right-hand side for V^new from scratch (for tests: N must not depend on V^new).
+ * r_N is overwritten (free with sat_csc_free); r_rhs: vertex_count x 3, column-major (c*n + i). */
+sat_status sat_smoother_assemble(const sat_smoother *smoother, const double *vnew, sat_csc *r_N,
+                                 double *r_rhs, sat_error *err);
+size_t sat_smoother_matrix_nonzeros(const sat_smoother *smoother);
+size_t sat_smoother_invalid_tetrahedra(const sat_smoother *smoother);
+
+/* ------------------------------------------------------------------------------------------------
+ * contour.c: see the public header (sat_contour_*)
+ * --------------------------------------------------------------------------------------------- */
+
+#endif /* SAT_INTERNAL_H */

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs what the build and the tests need, on Debian/Ubuntu as root; elsewhere prints the command.
+# Usage: scripts/ensure-deps.sh [build|test|demo]
+set -euo pipefail
+want=${1:-build}
+pkgs=()
+need() { # need COMMAND-OR-FILE PACKAGE
+  case "$1" in
+    /*) [ -e "$1" ] || pkgs+=("$2") ;;
+    *) command -v "$1" >/dev/null 2>&1 || pkgs+=("$2") ;;
+  esac
+}
+need cmake cmake
+need gcc gcc
+need make make
+need /usr/include/suitesparse/umfpack.h libsuitesparse-dev
+need /usr/bin/python3 python3
+python_inc=$(/usr/bin/python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])' 2>/dev/null || true)
+[ -n "$python_inc" ] && [ -e "$python_inc/Python.h" ] || pkgs+=(python3-dev)
+if [ "$want" = test ] || [ "$want" = demo ]; then
+  need blender blender
+fi
+[ ${#pkgs[@]} -eq 0 ] && exit 0
+if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+  echo "Installing: ${pkgs[*]}" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -q >/dev/null
+  apt-get install -y -q --no-install-recommends "${pkgs[@]}" >/dev/null
+else
+  echo "Missing: ${pkgs[*]}. Install them with:" >&2
+  echo "  sudo apt-get install ${pkgs[*]}" >&2
+  exit 1
+fi

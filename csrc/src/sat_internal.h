@@ -98,8 +98,11 @@ typedef struct sat_adjacency {
 sat_status sat_adjacency_build(const sat_mesh *mesh, sat_adjacency *r_adj, sat_error *err);
 void sat_adjacency_free(sat_adjacency *adj);
 
-/* Barycentric vertex areas A_i = 1/3 sum of incident triangle areas (SPEC §4). r_area: vertex_count. */
-void sat_vertex_areas(const sat_mesh *mesh, double *r_area);
+/* Barycentric vertex areas A_i = 1/3 sum of incident triangle areas (SPEC §4); for a point cloud
+ * (no triangles) A_i = pi d_8(i)^2 / 8, d_8 the distance to the 8th nearest other point (SPEC §8).
+ * r_area: vertex_count. Returns SAT_ERROR_OUT_OF_MEMORY only for point clouds (kd-tree), and
+ * SAT_ERROR_ARGUMENT for NULL inputs; r_area is then not fully written. */
+sat_status sat_vertex_areas(const sat_mesh *mesh, double *r_area);
 
 /* ------------------------------------------------------------------------------------------------
  * spatial.c: BVH, kd-tree, picker
@@ -369,6 +372,58 @@ sat_status sat_smoother_assemble(const sat_smoother *smoother, const double *vne
                                  double *r_rhs, sat_error *err);
 size_t sat_smoother_matrix_nonzeros(const sat_smoother *smoother);
 size_t sat_smoother_invalid_tetrahedra(const sat_smoother *smoother);
+
+/* ------------------------------------------------------------------------------------------------
+ * deform.c, align.c, interp.c: the per-frame stages over the target ROIs (SPEC §3.5–3.7, §4, §6)
+ * --------------------------------------------------------------------------------------------- */
+
+/* One pair's target side, as the per-frame stages see it. Rows are the ROI's vertices in order. */
+typedef struct sat_part {
+  size_t count;               /* |T_k| */
+  const int32_t *vertex;      /* count: target vertex index of each row */
+  double *V;                  /* count x 3: this frame's V^(k) (scratch owned by the transfer) */
+  double shift[3];            /* alignment translation t_k of this frame */
+  const int32_t *boundary;    /* boundary_count rows of the ROI on its boundary dT_k */
+  size_t boundary_count;
+  double area;                /* rest area (alignment order) */
+  double rest_center[3];      /* (5.2): rest centroid C of T_k */
+  double rest_radius;         /* (5.2): mean rest distance to C */
+} sat_part;
+
+/* For every target vertex, the ROIs covering it: entries ptr[v] .. ptr[v+1] of (part, row, omega),
+ * omega = w_sketch * W_i > 0 (SPEC §3.7). Rows rejected by the extrapolation guard are left out when
+ * another ROI covers the vertex. */
+typedef struct sat_cover {
+  size_t vertex_count;
+  size_t *ptr;                /* vertex_count + 1 */
+  int32_t *part;
+  int32_t *row;
+  double *omega;
+} sat_cover;
+void sat_cover_free(sat_cover *cover);
+
+/* deform.c: V^(k) = X + kappa * (W dP~) (DEFAULT, SPEC T5) or the literal (5.1); dP~ is indexed by
+ * source vertex (3 per vertex). X: target rest positions. kappa: per row. literal_factor: L_s / L_t
+ * (literal rule only). Writes part->V. */
+void sat_deform_part(sat_part *part, const sat_csr *W, const double *dP, const double *X,
+                     const double *kappa, sat_eq51_rule rule, double literal_factor);
+/* (5.2) "prevent shrinking" over the rows of part->V (SPEC §3.6). */
+void sat_eq52_apply(sat_part *part, sat_eq52_rule rule);
+/* Rest centroid and mean radius of the part's vertices, for (5.2). */
+void sat_part_rest_stats(sat_part *part, const double *X);
+
+/* align.c: the processing order (largest rest area first, ties by index) into r_order (part_count). */
+void sat_align_order(const sat_part *parts, size_t part_count, size_t *r_order);
+/* Alignment translations t_k of one frame (SPEC §4), written to parts[k].shift. r_scratch: room for
+ * part_count bytes. */
+void sat_align_shifts(sat_part *parts, size_t part_count, const size_t *order, const sat_cover *cover,
+                      sat_align_rule rule, uint8_t *r_scratch);
+/* Multi-ROI weighted average (SPEC §3.7): covered vertices get the omega-weighted mean of
+ * V^(k) + t_k, uncovered ones their rest position X. r_vnew: vertex_count x 3. */
+void sat_average(const sat_part *parts, const sat_cover *cover, const double *X, double *r_vnew);
+
+/* interp.c: corrected eq. (12), SPEC §6: r = (1 - t) a + t b over count x 3 doubles. */
+void sat_interp_linear(const double *a, const double *b, size_t count, double t, double *r);
 
 /* ------------------------------------------------------------------------------------------------
  * contour.c: see the public header (sat_contour_*)

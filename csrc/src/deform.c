@@ -1,0 +1,68 @@
+/*
+ * deform.c — per-frame deformation of one target ROI (paper §3.2 eq. 4, §5.1 eqs 5.1–5.2;
+ * SPEC §3.5–3.6).
+ *
+ * Differential MVC: dV_i = sum_j lambda_ij dP~_j with the CSR weights W_k built at bind time, so a
+ * frame costs one sparse product per pair. (5.1) is read as a displacement scaling by
+ * kappa_i = (L_t / L_s) s_i (SPEC T5/T13: the literal form is exactly cancelled by (5.2)); the
+ * literal form is kept as an option. (5.2) rescales the ROI to its rest mean radius.
+ */
+#include "sat_internal.h"
+
+#include <math.h>
+
+void sat_deform_part(sat_part *part, const sat_csr *W, const double *dP, const double *X,
+                     const double *kappa, sat_eq51_rule rule, double literal_factor) {
+  for (size_t r = 0; r < part->count; r++) {
+    double d[3] = {0.0, 0.0, 0.0};
+    for (size_t e = W->ptr[r]; e < W->ptr[r + 1]; e++) {
+      const double *p = dP + 3 * (size_t)W->col[e];
+      const double w = W->val[e];
+      d[0] += w * p[0];
+      d[1] += w * p[1];
+      d[2] += w * p[2];
+    }
+    const double *x = X + 3 * (size_t)part->vertex[r];
+    double *v = part->V + 3 * r;
+    if (rule == SAT_EQ51_LITERAL) {
+      /* V <- C + (L_s/L_t) s (X + dV - C), SPEC §3.6 OPTION */
+      const double k = literal_factor * kappa[r];
+      for (int c = 0; c < 3; c++) v[c] = part->rest_center[c] + k * (x[c] + d[c] - part->rest_center[c]);
+    } else {
+      /* eq. (5.1), displacement reading: V = X + kappa dV */
+      for (int c = 0; c < 3; c++) v[c] = x[c] + kappa[r] * d[c];
+    }
+  }
+}
+
+void sat_part_rest_stats(sat_part *part, const double *X) {
+  double c[3] = {0.0, 0.0, 0.0};
+  for (size_t r = 0; r < part->count; r++) sat_v3_add(c, c, X + 3 * (size_t)part->vertex[r]);
+  const double inv = part->count ? 1.0 / (double)part->count : 0.0;
+  for (int k = 0; k < 3; k++) c[k] *= inv;
+  double radius = 0.0;
+  for (size_t r = 0; r < part->count; r++) radius += sat_v3_dist(X + 3 * (size_t)part->vertex[r], c);
+  for (int k = 0; k < 3; k++) part->rest_center[k] = c[k];
+  part->rest_radius = radius * inv;
+}
+
+void sat_eq52_apply(sat_part *part, sat_eq52_rule rule) {
+  if (rule == SAT_EQ52_OFF || part->count == 0) return;
+  double g[3] = {0.0, 0.0, 0.0};
+  for (size_t r = 0; r < part->count; r++) sat_v3_add(g, g, part->V + 3 * r);
+  const double inv = 1.0 / (double)part->count;
+  for (int k = 0; k < 3; k++) g[k] *= inv;
+  double d0 = 0.0;
+  for (size_t r = 0; r < part->count; r++) d0 += sat_v3_dist(part->V + 3 * r, g);
+  d0 *= inv;
+  const double d1 = part->rest_radius;
+  /* eq. (5.2): d0 is measured about the deformed centroid (SPEC T6); a collapsed ROI is left alone */
+  if (!(d0 > 1e-12 * d1)) return;
+  const double k = d1 / d0;
+  if (k == 1.0) return; /* rigid (or rest) frame: leave the positions bit-exact */
+  const double *center = rule == SAT_EQ52_DEFORMED_CENTER ? g : part->rest_center;
+  for (size_t r = 0; r < part->count; r++) {
+    double *v = part->V + 3 * r;
+    for (int c = 0; c < 3; c++) v[c] = center[c] + k * (v[c] - center[c]);
+  }
+}

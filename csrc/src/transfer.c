@@ -1,0 +1,1125 @@
+/*
+ * transfer.c — the bind and per-frame orchestration behind sat_transfer_* (SPEC §1).
+ *
+ * Bind (once, from rest poses): A1 sketches, A2 ROIs, A3 mapping, A4 per-vertex l/W/s, A5 windowed
+ * MVC weights in CSR, A6 alignment order and boundaries, A7 smoothing matrix factored once.
+ * Per key frame: B1 source displacements, B2 dV = W R dP with (5.1) and (5.2), B3 alignment,
+ * B4 weighted average, B5 smoothing by back-substitution. In-betweens: corrected eq. (12), then
+ * B2's (5.2), B3, B4 and B5 with the same factorization (SPEC §6).
+ *
+ * Everything a frame needs is allocated at bind time, so evaluating a frame allocates nothing
+ * except inside the sparse solver's own solve.
+ */
+#include "sat_internal.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+/* Defaults that the paper leaves open (SPEC §2.4, §3.3, §5.2). */
+#define DEFAULT_RADIUS_FACTOR 0.25
+#define DEFAULT_SMOOTH 0.0005
+#define DEFAULT_RIGID 0.0005
+#define DEFAULT_LENGTH 0.001
+#define DEFAULT_DATA 500.0
+
+typedef struct pair_state {
+  size_t source;
+  double weight;      /* w_sketch */
+  /* processed sketches and their cumulative lengths */
+  double *sketch[2];
+  double *cum[2];
+  size_t sketch_count[2];
+  double length[2];
+  double radius[2];
+  /* source ROI: source vertex indices, membership mask over the source */
+  int32_t *sroi;
+  size_t sroi_count;
+  uint8_t *smask;
+  /* target ROI */
+  int32_t *troi;
+  size_t troi_count;
+  uint8_t *tmask;
+  double *kappa;      /* per target ROI row: (L_t / L_s) s_i */
+  double *wvertex;    /* per target ROI row: W_i */
+  double s0;
+  double rotation[9];
+  double *rot_vertex; /* rmf: per source vertex 3x3 (only ROI vertices set); NULL for the paper map */
+  sat_csr W;
+  uint8_t *flags;
+  size_t fallback_rows, rejected_rows;
+  double area;
+  size_t order;
+  int32_t *boundary;
+  double *dP;         /* rmf scratch: rotated displacements per source vertex */
+} pair_state;
+
+struct sat_transfer {
+  sat_options options;
+  size_t n;               /* target vertices */
+  double *X;              /* target rest positions */
+  int32_t *tris;
+  size_t tri_count;
+  size_t source_count;
+  size_t *source_vertex_count;
+  double **source_rest;   /* per source: rest positions */
+  double **source_dP;     /* per source: displacement scratch */
+  size_t pair_count;
+  pair_state *pairs;
+  sat_part *parts;
+  size_t *order;
+  uint8_t *align_scratch;
+  sat_cover cover;
+  sat_smoother *smoother;
+  double *vnew;           /* scratch: V^new */
+  double *result;         /* scratch: output before it is copied out */
+  size_t covered;
+  size_t weight_nnz;
+  sat_transfer_info info;
+};
+
+/* ------------------------------------------------------------------------------------------------ */
+
+void sat_options_defaults(sat_options *o) {
+  memset(o, 0, sizeof *o);
+  o->window = 0.18;
+  o->hole = SAT_HOLE_PAPER;
+  o->map = SAT_MAP_PAPER;
+  o->scale_rule = SAT_SCALE_CUBE_ROOT;
+  o->eq51 = SAT_EQ51_DISPLACEMENT;
+  o->eq52 = SAT_EQ52_REST_CENTER;
+  o->align = SAT_ALIGN_PAPER;
+  o->rho_min = 0.1;
+  o->extrapolation_limit = 5.0;
+  o->roi_connected = 0;
+  o->solver = SAT_SOLVER_UMFPACK;
+  o->weighting = SAT_WEIGHTING_LITERAL;
+  o->smoothing.smooth = -1.0;
+  o->smoothing.rigid = -1.0;
+  o->smoothing.length = -1.0;
+  o->smoothing.data = -1.0;
+  o->neighbourhood_radius = 0.0;
+  o->threads = 0;
+}
+
+void sat_pair_defaults(sat_pair *p) {
+  memset(p, 0, sizeof *p);
+  p->source_radius = 0.0;
+  p->target_radius = 0.0;
+  p->weight = 1.0;
+  p->scale = 0.0;
+  p->rotation[0] = p->rotation[4] = p->rotation[8] = 1.0;
+  p->smoothing.smooth = p->smoothing.rigid = p->smoothing.length = p->smoothing.data = -1.0;
+}
+
+static void pair_state_free(pair_state *p) {
+  for (int w = 0; w < 2; w++) {
+    sat_free(p->sketch[w]);
+    sat_free(p->cum[w]);
+  }
+  sat_free(p->sroi);
+  sat_free(p->smask);
+  sat_free(p->troi);
+  sat_free(p->tmask);
+  sat_free(p->kappa);
+  sat_free(p->wvertex);
+  sat_free(p->rot_vertex);
+  sat_csr_free(&p->W);
+  sat_free(p->flags);
+  sat_free(p->boundary);
+  sat_free(p->dP);
+}
+
+void sat_transfer_free(sat_transfer *t) {
+  if (!t) return;
+  if (t->pairs)
+    for (size_t k = 0; k < t->pair_count; k++) pair_state_free(&t->pairs[k]);
+  sat_free(t->pairs);
+  if (t->parts)
+    for (size_t k = 0; k < t->pair_count; k++) sat_free(t->parts[k].V);
+  sat_free(t->parts);
+  sat_free(t->order);
+  sat_free(t->align_scratch);
+  sat_cover_free(&t->cover);
+  sat_smoother_free(t->smoother);
+  if (t->source_rest)
+    for (size_t s = 0; s < t->source_count; s++) sat_free(t->source_rest[s]);
+  if (t->source_dP)
+    for (size_t s = 0; s < t->source_count; s++) sat_free(t->source_dP[s]);
+  sat_free(t->source_rest);
+  sat_free(t->source_dP);
+  sat_free(t->source_vertex_count);
+  sat_free(t->X);
+  sat_free(t->tris);
+  sat_free(t->vnew);
+  sat_free(t->result);
+  sat_free(t);
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Validation of the caller's description
+ * --------------------------------------------------------------------------------------------- */
+
+static int finite3(const double v[3]) { return isfinite(v[0]) && isfinite(v[1]) && isfinite(v[2]); }
+
+static sat_status check_sketch(const sat_sketch *s, size_t k, const char *side, sat_error *err) {
+  if (!s->points || s->point_count < 2)
+    return sat_fail(err, SAT_ERROR_GEOMETRY, "sketch", (long)k,
+                    "pair %zu: the %s sketch has %zu point(s); a sketch needs at least 2", k, side,
+                    s->points ? s->point_count : (size_t)0);
+  for (size_t i = 0; i < s->point_count; i++)
+    if (!finite3(s->points + 3 * i))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "sketch", (long)k,
+                      "pair %zu: point %zu of the %s sketch is not a finite number", k, i, side);
+  if (s->mode != SAT_SKETCH_AS_IS && s->mode != SAT_SKETCH_SURFACE && s->mode != SAT_SKETCH_INSIDE)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "sketch", (long)k, "pair %zu: the %s sketch has an unknown mode %d",
+                    k, side, (int)s->mode);
+  if (s->mode != SAT_SKETCH_AS_IS && !s->origins) {
+    if (!finite3(s->view) || sat_v3_length(s->view) == 0.0)
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "sketch", (long)k,
+                      "pair %zu: the %s sketch is projected but its view direction (%g, %g, %g) is zero or not finite",
+                      k, side, s->view[0], s->view[1], s->view[2]);
+  }
+  if (s->origins)
+    for (size_t i = 0; i < s->point_count; i++)
+      if (!finite3(s->origins + 3 * i))
+        return sat_fail(err, SAT_ERROR_ARGUMENT, "sketch", (long)k,
+                        "pair %zu: ray origin %zu of the %s sketch is not a finite number", k, i, side);
+  return SAT_OK;
+}
+
+static sat_status check_pair(const sat_pair *p, size_t k, size_t source_count, sat_error *err) {
+  if (p->source >= source_count)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", (long)k, "pair %zu names source %zu, but there are %zu source(s)",
+                    k, p->source, source_count);
+  sat_status st = check_sketch(&p->source_sketch, k, "source", err);
+  if (st == SAT_OK) st = check_sketch(&p->target_sketch, k, "target", err);
+  if (st != SAT_OK) return st;
+  if (!isfinite(p->source_radius) || !isfinite(p->target_radius))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k, "pair %zu: an ROI radius is not a finite number", k);
+  if (!(p->weight > 0.0) || !isfinite(p->weight))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", (long)k, "pair %zu: the weight must be positive, got %g", k,
+                    p->weight);
+  if (!isfinite(p->scale))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "mapping", (long)k, "pair %zu: the scale is not a finite number", k);
+  for (int i = 0; i < 9; i++)
+    if (!isfinite(p->rotation[i]))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "mapping", (long)k, "pair %zu: the rotation is not finite", k);
+  {
+    /* R must be a rotation: R R^T = I within 1e-6 and det R = +1 */
+    double rt[9], rr[9];
+    sat_m3_transpose(p->rotation, rt);
+    sat_m3_mul(p->rotation, rt, rr);
+    double dev = 0.0;
+    for (int i = 0; i < 9; i++) dev = fmax(dev, fabs(rr[i] - ((i % 4) == 0 ? 1.0 : 0.0)));
+    if (dev > 1e-6 || sat_m3_det(p->rotation) < 0.0)
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "mapping", (long)k,
+                      "pair %zu: the rotation matrix is not a rotation (|R R^T - I| = %.3g, det = %.3g)", k, dev,
+                      sat_m3_det(p->rotation));
+  }
+  const sat_plane *planes[2] = {p->source_planes, p->target_planes};
+  size_t counts[2] = {p->source_plane_count, p->target_plane_count};
+  for (int w = 0; w < 2; w++) {
+    if (counts[w] && !planes[w])
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k, "pair %zu: %zu planes announced but none given", k,
+                      counts[w]);
+    for (size_t i = 0; i < counts[w]; i++)
+      if (!finite3(planes[w][i].point) || !finite3(planes[w][i].normal) || sat_v3_length(planes[w][i].normal) == 0.0)
+        return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k,
+                        "pair %zu: %s plane %zu has a zero or non-finite normal or point", k, w ? "target" : "source", i);
+  }
+  if (p->key_count && !p->keys)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k, "pair %zu: %zu keys announced but none given", k, p->key_count);
+  for (size_t i = 0; i < p->key_count; i++) {
+    const sat_key *key = &p->keys[i];
+    if (!(key->at >= 0.0 && key->at <= 1.0))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k, "pair %zu: key %zu is at %g, outside [0, 1]", k, i, key->at);
+    if (i > 0 && key->at < p->keys[i - 1].at)
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k, "pair %zu: key %zu (at %g) comes before key %zu (at %g)",
+                      k, i, key->at, i - 1, p->keys[i - 1].at);
+    if (!(key->weight > 0.0) || !isfinite(key->weight) || !(key->scale > 0.0) || !isfinite(key->scale))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)k,
+                      "pair %zu: key %zu needs a positive weight and scale, got %g and %g", k, i, key->weight, key->scale);
+  }
+  const double *sw = &p->smoothing.smooth;
+  for (int i = 0; i < 4; i++)
+    if (!isfinite(sw[i]))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "smooth", (long)k, "pair %zu: a smoothing weight is not finite", k);
+  return SAT_OK;
+}
+
+static sat_status check_options(const sat_options *o, sat_error *err) {
+  if (!isfinite(o->window))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: the window is not a finite number");
+  if ((unsigned)o->hole > SAT_HOLE_KEEP_CENTROID || (unsigned)o->map > SAT_MAP_RMF ||
+      (unsigned)o->scale_rule > SAT_SCALE_CROSS || (unsigned)o->eq51 > SAT_EQ51_LITERAL ||
+      (unsigned)o->eq52 > SAT_EQ52_DEFORMED_CENTER || (unsigned)o->align > SAT_ALIGN_ANCHOR_FIRST ||
+      (unsigned)o->solver > SAT_SOLVER_CHOLMOD || (unsigned)o->weighting > SAT_WEIGHTING_NORMALIZED)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: an option has a value outside its enumeration");
+  if (!(o->rho_min >= 0.0 && o->rho_min < 1.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: rho_min must lie in [0, 1), got %g", o->rho_min);
+  if (!(o->extrapolation_limit >= 1.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: extrapolation_limit must be at least 1, got %g",
+                    o->extrapolation_limit);
+  if (!isfinite(o->neighbourhood_radius))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: the neighbourhood radius is not finite");
+  const double *sw = &o->smoothing.smooth;
+  for (int i = 0; i < 4; i++)
+    if (!isfinite(sw[i]))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "smooth", -1, "options: a smoothing weight is not finite");
+  return SAT_OK;
+}
+
+static int progress(const sat_options *o, const char *stage, double f) {
+  return o->progress ? o->progress(o->progress_user, stage, f) : 0;
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Bind steps
+ * --------------------------------------------------------------------------------------------- */
+
+/* A1: project, smooth and resample one sketch of pair k (which 0 = source, 1 = target). */
+static sat_status process_sketch(pair_state *p, size_t k, int which, const sat_sketch *sk, const sat_picker *picker,
+                                 double spacing, sat_error *err) {
+  const char *side = which ? "target" : "source";
+  sat_status st = SAT_OK;
+  double *raw = NULL;
+  size_t raw_count = 0;
+  raw = sat_malloc(3 * sk->point_count * sizeof(double));
+  p->sketch[which] = sat_malloc(3 * SAT_SKETCH_MAX_POINTS * sizeof(double));
+  p->cum[which] = sat_malloc(SAT_SKETCH_MAX_POINTS * sizeof(double));
+  if (!raw || !p->sketch[which] || !p->cum[which]) {
+    st = sat_fail_oom(err, "sketch");
+    goto cleanup;
+  }
+  if (sk->mode == SAT_SKETCH_AS_IS) {
+    memcpy(raw, sk->points, 3 * sk->point_count * sizeof(double));
+    raw_count = sk->point_count;
+  } else {
+    st = sat_sketch_project(picker, sk, raw, &raw_count, err);
+    if (st != SAT_OK) goto cleanup;
+    if (raw_count < 2) {
+      st = sat_fail(err, SAT_ERROR_GEOMETRY, "sketch", (long)k,
+                    "pair %zu: only %zu of the %zu points of the %s sketch hit the mesh when projected %s; "
+                    "draw the stroke over the mesh or use mode 'as-is'",
+                    k, raw_count, sk->point_count, side, sk->mode == SAT_SKETCH_INSIDE ? "inside" : "onto the surface");
+      goto cleanup;
+    }
+  }
+  st = sat_sketch_resample(raw, raw_count, spacing, 0, p->sketch[which], SAT_SKETCH_MAX_POINTS, &p->sketch_count[which],
+                           err);
+  if (st != SAT_OK) {
+    if (err) {
+      char inner[256];
+      memcpy(inner, err->message, sizeof inner);
+      sat_fail(err, st, "sketch", (long)k, "pair %zu, %s sketch: %.200s", k, side, inner);
+    }
+    goto cleanup;
+  }
+  p->length[which] = sat_polyline_cumulative(p->sketch[which], p->sketch_count[which], p->cum[which]);
+  if (!(p->length[which] > 0.0)) {
+    st = sat_fail(err, SAT_ERROR_GEOMETRY, "sketch", (long)k, "pair %zu: the %s sketch has zero length", k, side);
+    goto cleanup;
+  }
+cleanup:
+  sat_free(raw);
+  return st;
+}
+
+static sat_polyline pair_line(const pair_state *p, int which) {
+  sat_polyline line;
+  line.points = p->sketch[which];
+  line.cum = p->cum[which];
+  line.count = p->sketch_count[which];
+  line.length = p->length[which];
+  return line;
+}
+
+/* Distance from the nearest vertex to the sketch, for the empty-ROI message. */
+static double nearest_distance(const double *positions, size_t count, const sat_polyline *line) {
+  double best = INFINITY;
+  for (size_t v = 0; v < count; v++) {
+    sat_foot f;
+    sat_polyline_nearest(line, positions + 3 * v, &f);
+    if (f.distance < best) best = f.distance;
+  }
+  return best;
+}
+
+/* A2/A4: ROI of one side. */
+static sat_status build_roi(pair_state *p, size_t k, int which, const double *positions, size_t count,
+                            const sat_plane *planes, size_t plane_count, double radius, int connected,
+                            const sat_adjacency *adj, double *l_all, double *foot_all, sat_error *err) {
+  const char *side = which ? "target" : "source";
+  sat_polyline line = pair_line(p, which);
+  uint8_t *mask = sat_calloc(count, 1);
+  if (!mask) return sat_fail_oom(err, "roi");
+  p->radius[which] = radius > 0.0 ? radius : DEFAULT_RADIUS_FACTOR * line.length;
+  size_t members = 0;
+  sat_status st = sat_roi_compute(positions, count, &line, p->radius[which], planes, plane_count, connected, adj, mask,
+                                  l_all, foot_all, &members, err);
+  if (st != SAT_OK) {
+    sat_free(mask);
+    return st;
+  }
+  if (members == 0) {
+    double d = nearest_distance(positions, count, &line);
+    sat_free(mask);
+    return sat_fail(err, SAT_ERROR_GEOMETRY, "roi", (long)k,
+                    "pair %zu: the %s ROI is empty: no vertex lies within %g of the %s sketch (the nearest is %g away); "
+                    "increase %s_radius or move the sketch",
+                    k, side, p->radius[which], side, d, side);
+  }
+  int32_t *idx = sat_malloc(members * sizeof(int32_t));
+  if (!idx) {
+    sat_free(mask);
+    return sat_fail_oom(err, "roi");
+  }
+  size_t m = 0;
+  for (size_t v = 0; v < count; v++)
+    if (mask[v]) idx[m++] = (int32_t)v;
+  if (which) {
+    p->tmask = mask;
+    p->troi = idx;
+    p->troi_count = members;
+  } else {
+    p->smask = mask;
+    p->sroi = idx;
+    p->sroi_count = members;
+  }
+  return SAT_OK;
+}
+
+/* A2–A5 for one pair. l_all / foot_all: scratch of max(vertex counts) (x3 for foot). */
+static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, const sat_source *src,
+                            const sat_adjacency *sadj, const sat_adjacency *tadj, double *l_all, double *foot_all,
+                            sat_error *err) {
+  pair_state *p = &t->pairs[k];
+  const size_t sn = src->vertex_count;
+  sat_status st = SAT_OK;
+  double *source_l = NULL, *source_foot = NULL, *mapped_roi = NULL, *mapped = NULL, *rot_roi = NULL;
+  double *query = NULL, *query_l = NULL;
+  int32_t *roi_tris = NULL;
+  double t0 = sat_now();
+
+  /* A2: source ROI on the rest frame */
+  st = build_roi(p, k, 0, src->rest_positions, sn, desc->source_planes, desc->source_plane_count, desc->source_radius,
+                 t->options.roi_connected, sadj, l_all, foot_all, err);
+  if (st != SAT_OK) goto cleanup;
+  source_l = sat_calloc(sn, sizeof(double));
+  source_foot = sat_malloc(3 * p->sroi_count * sizeof(double));
+  if (!source_l || !source_foot) goto oom;
+  for (size_t r = 0; r < p->sroi_count; r++) {
+    const size_t v = (size_t)p->sroi[r];
+    source_l[v] = l_all[v];
+    memcpy(source_foot + 3 * r, foot_all + 3 * v, 3 * sizeof(double));
+  }
+
+  /* A2 + A4: target ROI, per-vertex l, W and s (SPEC §2.6) */
+  st = build_roi(p, k, 1, t->X, t->n, desc->target_planes, desc->target_plane_count, desc->target_radius,
+                 t->options.roi_connected, tadj, l_all, NULL, err);
+  if (st != SAT_OK) goto cleanup;
+  p->kappa = sat_malloc(p->troi_count * sizeof(double));
+  p->wvertex = sat_malloc(p->troi_count * sizeof(double));
+  query = sat_malloc(3 * p->troi_count * sizeof(double));
+  query_l = sat_malloc(p->troi_count * sizeof(double));
+  if (!p->kappa || !p->wvertex || !query || !query_l) goto oom;
+  const double length_ratio = p->length[1] / p->length[0]; /* R_len = L_t / L_s (SPEC T13) */
+  for (size_t r = 0; r < p->troi_count; r++) {
+    const size_t v = (size_t)p->troi[r];
+    query_l[r] = l_all[v];
+    memcpy(query + 3 * r, t->X + 3 * v, 3 * sizeof(double));
+    p->wvertex[r] = sat_keys_eval(desc->keys, desc->key_count, query_l[r], 0);
+    p->kappa[r] = length_ratio * sat_keys_eval(desc->keys, desc->key_count, query_l[r], 1);
+  }
+
+  /* ROI triangles: the source triangles whose three vertices are in S_k */
+  size_t tri_count = 0;
+  for (size_t f = 0; f < src->triangle_count; f++) {
+    const int32_t *tr = src->triangles + 3 * f;
+    if (p->smask[tr[0]] && p->smask[tr[1]] && p->smask[tr[2]]) tri_count++;
+  }
+  if (tri_count == 0) {
+    st = sat_fail(err, SAT_ERROR_GEOMETRY, "roi", (long)k,
+                  "pair %zu: the source ROI has %zu vertices but no whole triangle; increase source_radius (now %g)", k,
+                  p->sroi_count, p->radius[0]);
+    goto cleanup;
+  }
+  roi_tris = sat_malloc(3 * tri_count * sizeof(int32_t));
+  if (!roi_tris) goto oom;
+  tri_count = 0;
+  for (size_t f = 0; f < src->triangle_count; f++) {
+    const int32_t *tr = src->triangles + 3 * f;
+    if (p->smask[tr[0]] && p->smask[tr[1]] && p->smask[tr[2]]) {
+      memcpy(roi_tris + 3 * tri_count, tr, 3 * sizeof(int32_t));
+      tri_count++;
+    }
+  }
+  t->info.seconds[SAT_STAGE_ROI] += sat_now() - t0;
+  t0 = sat_now();
+
+  /* A3: default scale from the PCA boxes (SPEC §2.5, T4) and the map P^ = A^t(l) + s0 R (P - foot) */
+  {
+    double sa[9], se[3], sc[3], ta[9], te[3], tc[3];
+    sat_pca_box(src->rest_positions, p->sroi, p->sroi_count, sa, se, sc);
+    sat_pca_box(t->X, p->troi, p->troi_count, ta, te, tc);
+    p->s0 = desc->scale > 0.0 ? desc->scale : sat_scale_from_boxes(se, te, t->options.scale_rule);
+    if (!(p->s0 > 0.0) || !isfinite(p->s0)) {
+      st = sat_fail(err, SAT_ERROR_GEOMETRY, "mapping", (long)k,
+                    "pair %zu: the automatic scale is %g; give the pair an explicit scale", k, p->s0);
+      goto cleanup;
+    }
+  }
+  memcpy(p->rotation, desc->rotation, sizeof p->rotation);
+  mapped_roi = sat_malloc(3 * p->sroi_count * sizeof(double));
+  mapped = sat_calloc(3 * sn, sizeof(double));
+  if (!mapped_roi || !mapped) goto oom;
+  if (t->options.map == SAT_MAP_RMF) {
+    rot_roi = sat_malloc(9 * p->sroi_count * sizeof(double));
+    p->rot_vertex = sat_calloc(9 * sn, sizeof(double));
+    p->dP = sat_calloc(3 * sn, sizeof(double));
+    if (!rot_roi || !p->rot_vertex || !p->dP) goto oom;
+  }
+  {
+    sat_polyline sl = pair_line(p, 0), tl = pair_line(p, 1);
+    st = sat_map_vertices(src->rest_positions, p->sroi, p->sroi_count, source_l, source_foot, &sl, &tl, p->s0,
+                          p->rotation, t->options.map, mapped_roi, rot_roi, err);
+    if (st != SAT_OK) goto cleanup;
+  }
+  for (size_t r = 0; r < p->sroi_count; r++) {
+    const size_t v = (size_t)p->sroi[r];
+    memcpy(mapped + 3 * v, mapped_roi + 3 * r, 3 * sizeof(double));
+    if (rot_roi) memcpy(p->rot_vertex + 9 * v, rot_roi + 9 * r, 9 * sizeof(double));
+  }
+  t->info.seconds[SAT_STAGE_MAPPING] += sat_now() - t0;
+  t0 = sat_now();
+
+  /* A5: windowed MVC weights of the target ROI vertices in the mapped source ROI (SPEC §3) */
+  {
+    sat_weights_input in;
+    memset(&in, 0, sizeof in);
+    in.cage_positions = mapped;
+    in.cage_count = sn;
+    in.roi_triangles = roi_tris;
+    in.roi_triangle_count = tri_count;
+    in.cage_l = source_l;
+    in.query_positions = query;
+    in.query_l = query_l;
+    in.query_count = p->troi_count;
+    in.window = t->options.window;
+    in.hole = t->options.hole;
+    in.rho_min = t->options.rho_min;
+    in.extrapolation_limit = t->options.extrapolation_limit;
+    in.threads = sat_thread_count(t->options.threads);
+    in.progress = t->options.progress;
+    in.progress_user = t->options.progress_user;
+    p->flags = sat_malloc(p->troi_count);
+    if (!p->flags) goto oom;
+    sat_weights_stats stats;
+    memset(&stats, 0, sizeof stats);
+    st = sat_weights_build(&in, &p->W, p->flags, &stats, err);
+    if (st != SAT_OK) goto cleanup;
+    p->fallback_rows = stats.keep_centroid_rows + stats.shepard_rows;
+    p->rejected_rows = stats.rejected_rows;
+  }
+  t->info.seconds[SAT_STAGE_WEIGHTS] += sat_now() - t0;
+  goto cleanup;
+oom:
+  st = sat_fail_oom(err, "transfer");
+cleanup:
+  sat_free(source_l);
+  sat_free(source_foot);
+  sat_free(mapped_roi);
+  sat_free(mapped);
+  sat_free(rot_roi);
+  sat_free(query);
+  sat_free(query_l);
+  sat_free(roi_tris);
+  return st;
+}
+
+/* A6: per-vertex cover lists (SPEC §3.7), with the extrapolation guard's rejected rows dropped
+ * wherever another ROI covers the vertex normally. */
+static sat_status build_cover(sat_transfer *t, sat_error *err) {
+  sat_cover *c = &t->cover;
+  const size_t n = t->n;
+  c->vertex_count = n;
+  c->ptr = sat_calloc(n + 1, sizeof(size_t));
+  size_t *good = sat_calloc(n, sizeof(size_t));
+  if (!c->ptr || !good) {
+    sat_free(good);
+    return sat_fail_oom(err, "align");
+  }
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const pair_state *p = &t->pairs[k];
+    for (size_t r = 0; r < p->troi_count; r++)
+      if (!(p->flags[r] & SAT_ROW_REJECTED)) good[p->troi[r]]++;
+  }
+  /* count the entries that are kept */
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const pair_state *p = &t->pairs[k];
+    for (size_t r = 0; r < p->troi_count; r++) {
+      const int32_t v = p->troi[r];
+      if (!(p->flags[r] & SAT_ROW_REJECTED) || good[v] == 0) c->ptr[v + 1]++;
+    }
+  }
+  for (size_t v = 0; v < n; v++) c->ptr[v + 1] += c->ptr[v];
+  const size_t total = c->ptr[n];
+  c->part = sat_malloc((total ? total : 1) * sizeof(int32_t));
+  c->row = sat_malloc((total ? total : 1) * sizeof(int32_t));
+  c->omega = sat_malloc((total ? total : 1) * sizeof(double));
+  size_t *fill = sat_malloc((n ? n : 1) * sizeof(size_t));
+  if (!c->part || !c->row || !c->omega || !fill) {
+    sat_free(good);
+    sat_free(fill);
+    return sat_fail_oom(err, "align");
+  }
+  memcpy(fill, c->ptr, n * sizeof(size_t));
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const pair_state *p = &t->pairs[k];
+    for (size_t r = 0; r < p->troi_count; r++) {
+      const int32_t v = p->troi[r];
+      if ((p->flags[r] & SAT_ROW_REJECTED) && good[v] != 0) continue;
+      const size_t e = fill[v]++;
+      c->part[e] = (int32_t)k;
+      c->row[e] = (int32_t)r;
+      c->omega[e] = p->weight * p->wvertex[r]; /* omega_ik = w_sketch,k W_i (SPEC §3.7) */
+    }
+  }
+  t->covered = 0;
+  for (size_t v = 0; v < n; v++)
+    if (c->ptr[v + 1] > c->ptr[v]) t->covered++;
+  sat_free(good);
+  sat_free(fill);
+  return SAT_OK;
+}
+
+/* A6: rest areas (alignment order) and boundary rows of every part (SPEC §4, §8). */
+static sat_status build_parts(sat_transfer *t, const sat_adjacency *tadj, const sat_kdtree *tree, double spacing,
+                              sat_error *err) {
+  const size_t n = t->n;
+  sat_status st = SAT_OK;
+  double *area = sat_malloc(n * sizeof(double));
+  int32_t *nn = sat_malloc(9 * sizeof(int32_t));
+  double *nd = sat_malloc(9 * sizeof(double));
+  if (!area || !nn || !nd) {
+    st = sat_fail_oom(err, "align");
+    goto cleanup;
+  }
+  if (t->tri_count) {
+    sat_mesh m = {t->X, n, t->tris, t->tri_count};
+    sat_vertex_areas(&m, area);
+  } else {
+    /* point cloud: a disk holding about 8 points, A_i = pi d_8(i)^2 / 8 (SPEC §8) */
+    for (size_t v = 0; v < n; v++) {
+      size_t got = sat_kdtree_knn(tree, t->X + 3 * v, 9, nn, nd);
+      const double d8 = got ? sqrt(nd[got - 1]) : 0.0;
+      area[v] = 3.14159265358979323846 * d8 * d8 / 8.0;
+    }
+  }
+  for (size_t k = 0; k < t->pair_count; k++) {
+    pair_state *p = &t->pairs[k];
+    sat_part *part = &t->parts[k];
+    part->count = p->troi_count;
+    part->vertex = p->troi;
+    part->V = sat_malloc(3 * p->troi_count * sizeof(double));
+    p->boundary = sat_malloc(p->troi_count * sizeof(int32_t));
+    if (!part->V || !p->boundary) {
+      st = sat_fail_oom(err, "align");
+      goto cleanup;
+    }
+    double a = 0.0;
+    size_t nb = 0;
+    for (size_t r = 0; r < p->troi_count; r++) {
+      const int32_t v = p->troi[r];
+      a += area[v];
+      int on_boundary = 0;
+      if (tadj) {
+        for (size_t e = tadj->ptr[v]; e < tadj->ptr[v + 1] && !on_boundary; e++)
+          if (!p->tmask[tadj->col[e]]) on_boundary = 1;
+      } else {
+        /* point cloud: one of the 8 nearest neighbours, or a point within 2h, lies outside T_k */
+        size_t got = sat_kdtree_knn(tree, t->X + 3 * (size_t)v, 9, nn, nd);
+        for (size_t i = 0; i < got && !on_boundary; i++)
+          if (!p->tmask[nn[i]] || (nd[i] < 4.0 * spacing * spacing && !p->tmask[nn[i]])) on_boundary = 1;
+      }
+      if (on_boundary) p->boundary[nb++] = (int32_t)r;
+    }
+    p->area = a;
+    part->area = a;
+    part->boundary = p->boundary;
+    part->boundary_count = nb;
+    sat_part_rest_stats(part, t->X);
+  }
+  sat_align_order(t->parts, t->pair_count, t->order);
+  for (size_t q = 0; q < t->pair_count; q++) t->pairs[t->order[q]].order = q;
+cleanup:
+  sat_free(area);
+  sat_free(nn);
+  sat_free(nd);
+  return st;
+}
+
+static double pick(double pair_value, double global_value, double fallback) {
+  if (pair_value >= 0.0) return pair_value;
+  if (global_value >= 0.0) return global_value;
+  return fallback;
+}
+
+/* A7: per-vertex energy weights (SPEC §5.2, T8) and the smoother (assembly + factorization once). */
+static sat_status build_smoother(sat_transfer *t, const sat_pair *pairs, const sat_mesh *target, double spacing,
+                                 sat_error *err) {
+  const size_t n = t->n;
+  sat_status st = SAT_OK;
+  double *w = sat_calloc(4 * n, sizeof(double));
+  double *sum = sat_calloc(n, sizeof(double));
+  double *wv = sat_calloc(n, sizeof(double));
+  if (!w || !sum || !wv) {
+    st = sat_fail_oom(err, "smooth");
+    goto cleanup;
+  }
+  const sat_smoothing *g = &t->options.smoothing;
+  const double gdef[4] = {pick(-1, g->smooth, DEFAULT_SMOOTH), pick(-1, g->rigid, DEFAULT_RIGID),
+                          pick(-1, g->length, DEFAULT_LENGTH), pick(-1, g->data, DEFAULT_DATA)};
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const pair_state *p = &t->pairs[k];
+    const sat_smoothing *ps = &pairs[k].smoothing;
+    const double pw[4] = {pick(ps->smooth, g->smooth, DEFAULT_SMOOTH), pick(ps->rigid, g->rigid, DEFAULT_RIGID),
+                          pick(ps->length, g->length, DEFAULT_LENGTH), pick(ps->data, g->data, DEFAULT_DATA)};
+    for (size_t r = 0; r < p->troi_count; r++) {
+      const size_t v = (size_t)p->troi[r];
+      for (int z = 0; z < 4; z++) w[4 * v + z] += p->weight * pw[z];
+      wv[v] += p->weight * p->wvertex[r];
+      sum[v] += p->weight;
+    }
+  }
+  double *ws = sat_malloc(4 * n * sizeof(double));
+  if (!ws) {
+    st = sat_fail_oom(err, "smooth");
+    goto cleanup;
+  }
+  for (size_t v = 0; v < n; v++) {
+    double bar[4], W = 1.0;
+    if (sum[v] > 0.0) {
+      for (int z = 0; z < 4; z++) bar[z] = w[4 * v + z] / sum[v];
+      W = wv[v] / sum[v];
+    } else {
+      for (int z = 0; z < 4; z++) bar[z] = gdef[z];
+    }
+    /* T8: W multiplies w^s and w^r only */
+    ws[v] = bar[0] * W;
+    ws[n + v] = bar[1] * W;
+    ws[2 * n + v] = bar[2];
+    ws[3 * n + v] = bar[3];
+  }
+  sat_smooth_input in;
+  memset(&in, 0, sizeof in);
+  in.rest = target;
+  in.w_smooth = ws;
+  in.w_rigid = ws + n;
+  in.w_length = ws + 2 * n;
+  in.w_data = ws + 3 * n;
+  in.radius = t->options.neighbourhood_radius > 0.0 ? t->options.neighbourhood_radius : 2.0 * spacing;
+  in.weighting = t->options.weighting;
+  in.el_rotated = t->options.el_rotated;
+  in.force_rotation = t->options.force_rotation;
+  in.solver = t->options.solver;
+  in.threads = sat_thread_count(t->options.threads);
+  st = sat_smoother_create(&in, &t->smoother, err);
+  sat_free(ws);
+cleanup:
+  sat_free(w);
+  sat_free(sum);
+  sat_free(wv);
+  return st;
+}
+
+sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
+                               const sat_pair *pairs, size_t pair_count, const sat_options *options,
+                               sat_transfer **r_transfer, sat_error *err) {
+  sat_error_clear(err);
+  if (r_transfer) *r_transfer = NULL;
+  if (!target || !r_transfer || (!sources && source_count) || (!pairs && pair_count))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_create: a required pointer is NULL");
+  if (source_count == 0)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "a transfer needs at least one source, got 0");
+  if (pair_count == 0)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "a transfer needs at least one sketch pair, got 0");
+  if (target->vertex_count == 0)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "the target has no vertices");
+  if (target->vertex_count > (size_t)INT32_MAX / 4)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "the target has %zu vertices, more than the %d supported",
+                    target->vertex_count, INT32_MAX / 4);
+  if (!target->triangles && target->vertex_count < 4)
+    return sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", -1, "a point-cloud target needs at least 4 points, got %zu",
+                    target->vertex_count);
+
+  sat_options opt;
+  if (options) opt = *options;
+  else sat_options_defaults(&opt);
+  sat_status st = check_options(&opt, err);
+  if (st != SAT_OK) return st;
+  st = sat_mesh_validate(target, "target", err);
+  if (st != SAT_OK) return st;
+  for (size_t s = 0; s < source_count; s++) {
+    char name[32];
+    snprintf(name, sizeof name, "source %zu", s);
+    sat_mesh m = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles, sources[s].triangle_count};
+    if (!m.positions || m.vertex_count == 0)
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", (long)s, "source %zu has no vertices", s);
+    if (!m.triangles || m.triangle_count == 0)
+      return sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", (long)s,
+                      "source %zu has no triangles: a source must be a triangle mesh (its MVC cage)", s);
+    if (m.vertex_count > (size_t)INT32_MAX / 4)
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", (long)s, "source %zu has %zu vertices, too many", s,
+                      m.vertex_count);
+    st = sat_mesh_validate(&m, name, err);
+    if (st != SAT_OK) return st;
+  }
+  for (size_t k = 0; k < pair_count; k++) {
+    st = check_pair(&pairs[k], k, source_count, err);
+    if (st != SAT_OK) return st;
+  }
+
+  sat_transfer *t = sat_calloc(1, sizeof *t);
+  if (!t) return sat_fail_oom(err, "transfer");
+  sat_picker *tpicker = NULL;
+  sat_picker **spickers = NULL;
+  sat_adjacency tadj, *sadj = NULL;
+  memset(&tadj, 0, sizeof tadj);
+  sat_kdtree *tree = NULL;
+  double *l_all = NULL, *foot_all = NULL, *sspacing = NULL;
+  int have_tadj = 0;
+  double t0 = sat_now();
+
+  t->options = opt;
+  t->n = target->vertex_count;
+  t->tri_count = target->triangles ? target->triangle_count : 0;
+  t->source_count = source_count;
+  t->pair_count = pair_count;
+  t->X = sat_malloc(3 * t->n * sizeof(double));
+  t->tris = sat_malloc((3 * t->tri_count + 1) * sizeof(int32_t));
+  t->source_vertex_count = sat_calloc(source_count, sizeof(size_t));
+  t->source_rest = sat_calloc(source_count, sizeof(double *));
+  t->source_dP = sat_calloc(source_count, sizeof(double *));
+  t->pairs = sat_calloc(pair_count, sizeof(pair_state));
+  t->parts = sat_calloc(pair_count, sizeof(sat_part));
+  t->order = sat_calloc(pair_count, sizeof(size_t));
+  t->align_scratch = sat_calloc(pair_count, 1);
+  t->vnew = sat_malloc(3 * t->n * sizeof(double));
+  t->result = sat_malloc(3 * t->n * sizeof(double));
+  spickers = sat_calloc(source_count, sizeof(sat_picker *));
+  sadj = sat_calloc(source_count, sizeof(sat_adjacency));
+  sspacing = sat_calloc(source_count, sizeof(double));
+  if (!t->X || !t->tris || !t->source_vertex_count || !t->source_rest || !t->source_dP || !t->pairs || !t->parts ||
+      !t->order || !t->align_scratch || !t->vnew || !t->result || !spickers || !sadj || !sspacing)
+    goto oom;
+  memcpy(t->X, target->positions, 3 * t->n * sizeof(double));
+  if (t->tri_count) memcpy(t->tris, target->triangles, 3 * t->tri_count * sizeof(int32_t));
+  size_t max_vertices = t->n;
+  for (size_t s = 0; s < source_count; s++) {
+    const size_t sn = sources[s].vertex_count;
+    t->source_vertex_count[s] = sn;
+    t->source_rest[s] = sat_malloc(3 * sn * sizeof(double));
+    t->source_dP[s] = sat_malloc(3 * sn * sizeof(double));
+    if (!t->source_rest[s] || !t->source_dP[s]) goto oom;
+    memcpy(t->source_rest[s], sources[s].rest_positions, 3 * sn * sizeof(double));
+    if (sn > max_vertices) max_vertices = sn;
+  }
+  l_all = sat_malloc(max_vertices * sizeof(double));
+  foot_all = sat_malloc(3 * max_vertices * sizeof(double));
+  if (!l_all || !foot_all) goto oom;
+
+  /* A1: sketches. Pickers (BVH / splats) only for the meshes whose sketches are projected. */
+  const sat_mesh tmesh = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
+  const double tspacing = sat_mean_spacing(&tmesh);
+  if (!(tspacing > 0.0)) {
+    st = sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", -1, "the target's mean edge length is %g; is it degenerate?",
+                  tspacing);
+    goto fail;
+  }
+  for (size_t s = 0; s < source_count; s++) {
+    const sat_mesh m = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
+                        sources[s].triangle_count};
+    sspacing[s] = sat_mean_spacing(&m);
+    if (!(sspacing[s] > 0.0)) {
+      st = sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", (long)s, "source %zu has mean edge length %g; is it degenerate?",
+                    s, sspacing[s]);
+      goto fail;
+    }
+  }
+  for (size_t k = 0; k < pair_count; k++) {
+    const sat_pair *d = &pairs[k];
+    pair_state *p = &t->pairs[k];
+    p->source = d->source;
+    p->weight = d->weight;
+    if (d->source_sketch.mode != SAT_SKETCH_AS_IS && !spickers[d->source]) {
+      const sat_mesh m = {sources[d->source].rest_positions, sources[d->source].vertex_count,
+                          sources[d->source].triangles, sources[d->source].triangle_count};
+      st = sat_picker_create(&m, &spickers[d->source], err);
+      if (st != SAT_OK) goto fail;
+    }
+    if (d->target_sketch.mode != SAT_SKETCH_AS_IS && !tpicker) {
+      st = sat_picker_create(&tmesh, &tpicker, err);
+      if (st != SAT_OK) goto fail;
+    }
+    st = process_sketch(p, k, 0, &d->source_sketch, spickers[d->source], sspacing[d->source], err);
+    if (st != SAT_OK) goto fail;
+    st = process_sketch(p, k, 1, &d->target_sketch, tpicker, tspacing, err);
+    if (st != SAT_OK) goto fail;
+  }
+  t->info.seconds[SAT_STAGE_SKETCH] = sat_now() - t0;
+  if (progress(&opt, "sketch", 1.0)) goto cancelled;
+
+  /* adjacency for connected ROIs and boundaries; kd-tree for point clouds */
+  double ta = sat_now();
+  if (t->tri_count) {
+    st = sat_adjacency_build(&tmesh, &tadj, err);
+    if (st != SAT_OK) goto fail;
+    have_tadj = 1;
+  } else {
+    st = sat_kdtree_create(t->X, t->n, &tree, err);
+    if (st != SAT_OK) goto fail;
+  }
+  if (opt.roi_connected) {
+    for (size_t s = 0; s < source_count; s++) {
+      const sat_mesh m = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
+                          sources[s].triangle_count};
+      st = sat_adjacency_build(&m, &sadj[s], err);
+      if (st != SAT_OK) goto fail;
+    }
+  }
+  t->info.seconds[SAT_STAGE_ROI] += sat_now() - ta;
+
+  /* A2–A5 per pair */
+  for (size_t k = 0; k < pair_count; k++) {
+    st = bind_pair(t, k, &pairs[k], &sources[pairs[k].source], opt.roi_connected ? &sadj[pairs[k].source] : NULL,
+                   have_tadj ? &tadj : NULL, l_all, foot_all, err);
+    if (st != SAT_OK) goto fail;
+    t->weight_nnz += t->pairs[k].W.ptr[t->pairs[k].W.rows];
+    t->info.fallback_rows += t->pairs[k].fallback_rows;
+    t->info.rejected_rows += t->pairs[k].rejected_rows;
+    if (progress(&opt, "weights", (double)(k + 1) / (double)pair_count)) goto cancelled;
+  }
+
+  /* A6 */
+  ta = sat_now();
+  st = build_parts(t, have_tadj ? &tadj : NULL, tree, tspacing, err);
+  if (st == SAT_OK) st = build_cover(t, err);
+  if (st != SAT_OK) goto fail;
+  t->info.seconds[SAT_STAGE_SETUP] = sat_now() - ta;
+
+  /* A7 */
+  if (opt.solver != SAT_SOLVER_NONE) {
+    ta = sat_now();
+    if (progress(&opt, "factorize", 0.0)) goto cancelled;
+    st = build_smoother(t, pairs, &tmesh, tspacing, err);
+    if (st != SAT_OK) goto fail;
+    t->info.seconds[SAT_STAGE_FACTORIZE] = sat_now() - ta;
+    t->info.matrix_nonzeros = sat_smoother_matrix_nonzeros(t->smoother);
+    t->info.invalid_tetrahedra = sat_smoother_invalid_tetrahedra(t->smoother);
+    if (progress(&opt, "factorize", 1.0)) goto cancelled;
+  }
+
+  t->info.target_vertex_count = t->n;
+  t->info.pair_count = pair_count;
+  t->info.covered_vertex_count = t->covered;
+  t->info.weight_nonzeros = t->weight_nnz;
+  goto done;
+
+cancelled:
+  st = sat_fail(err, SAT_ERROR_CANCELLED, "transfer", -1, "the bind was cancelled");
+  goto fail;
+oom:
+  st = sat_fail_oom(err, "transfer");
+fail:
+  sat_transfer_free(t);
+  t = NULL;
+done:
+  sat_picker_free(tpicker);
+  if (spickers)
+    for (size_t s = 0; s < source_count; s++) sat_picker_free(spickers[s]);
+  sat_free(spickers);
+  if (sadj)
+    for (size_t s = 0; s < source_count; s++) sat_adjacency_free(&sadj[s]);
+  sat_free(sadj);
+  if (have_tadj) sat_adjacency_free(&tadj);
+  sat_kdtree_free(tree);
+  sat_free(l_all);
+  sat_free(foot_all);
+  sat_free(sspacing);
+  *r_transfer = t;
+  return st;
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Per frame
+ * --------------------------------------------------------------------------------------------- */
+
+/* B3–B5 from the parts' V^(k): alignment, average, smoothing into t->result. Uncovered vertices
+ * take their position from `base` (the rest pose for key frames, the blend for in-betweens). */
+static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *err) {
+  double t0 = sat_now();
+  sat_align_shifts(t->parts, t->pair_count, t->order, &t->cover, t->options.align, t->align_scratch);
+  sat_average(t->parts, &t->cover, base, t->vnew);
+  t->info.seconds[SAT_STAGE_ALIGN] += sat_now() - t0;
+  t0 = sat_now();
+  if (t->smoother) {
+    sat_status st = sat_smoother_solve(t->smoother, t->vnew, t->result, err);
+    if (st != SAT_OK) return st;
+  } else {
+    memcpy(t->result, t->vnew, 3 * t->n * sizeof(double));
+  }
+  t->info.seconds[SAT_STAGE_SMOOTH] += sat_now() - t0;
+  for (size_t i = 0; i < 3 * t->n; i++)
+    if (!isfinite(t->result[i]))
+      return sat_fail(err, SAT_ERROR_NUMERIC, "transfer", (long)(i / 3), "target vertex %zu came out as NaN or Inf",
+                      i / 3);
+  t->info.frames_evaluated++;
+  return SAT_OK;
+}
+
+sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_positions, double *r_positions,
+                              sat_error *err) {
+  sat_error_clear(err);
+  if (!t || !source_positions || !r_positions)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_frame: a required pointer is NULL");
+  double t0 = sat_now();
+  /* B1: dP = P^f - P^0 */
+  for (size_t s = 0; s < t->source_count; s++) {
+    const double *P = source_positions[s];
+    if (!P) return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", (long)s, "the positions of source %zu are missing", s);
+    const double *P0 = t->source_rest[s];
+    double *d = t->source_dP[s];
+    const size_t m = 3 * t->source_vertex_count[s];
+    for (size_t i = 0; i < m; i++) {
+      if (!isfinite(P[i]))
+        return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", (long)(i / 3),
+                        "source %zu: vertex %zu of this frame is not a finite number", s, i / 3);
+      d[i] = P[i] - P0[i];
+    }
+  }
+  /* B2: per pair dV = W (R dP), (5.1), (5.2) */
+  for (size_t k = 0; k < t->pair_count; k++) {
+    pair_state *p = &t->pairs[k];
+    const double *dP = t->source_dP[p->source];
+    const double *R = p->rotation;
+    if (p->rot_vertex) {
+      /* rmf: per-vertex rotation F_t F_s^T R of the displacement (SPEC §2.5) */
+      for (size_t r = 0; r < p->sroi_count; r++) {
+        const size_t v = (size_t)p->sroi[r];
+        const double *Rv = p->rot_vertex + 9 * v, *x = dP + 3 * v;
+        double *y = p->dP + 3 * v;
+        for (int i = 0; i < 3; i++) y[i] = Rv[3 * i] * x[0] + Rv[3 * i + 1] * x[1] + Rv[3 * i + 2] * x[2];
+      }
+      dP = p->dP;
+      R = NULL;
+    }
+    sat_deform_part(&t->parts[k], &p->W, dP, t->X, p->kappa, t->options.eq51, p->length[0] / p->length[1]);
+    if (R && !(R[0] == 1.0 && R[4] == 1.0 && R[8] == 1.0 && R[1] == 0.0 && R[2] == 0.0 && R[3] == 0.0 && R[5] == 0.0 &&
+               R[6] == 0.0 && R[7] == 0.0)) {
+      /* W (R dP) = R (W dP): rotate the displacement part of each row (V - X for the displacement
+       * reading; for the literal reading the whole offset from C scales, so rotate dV the same way) */
+      sat_part *part = &t->parts[k];
+      for (size_t r = 0; r < part->count; r++) {
+        const double *x = t->X + 3 * (size_t)part->vertex[r];
+        double *v = part->V + 3 * r;
+        double base[3], d[3];
+        if (t->options.eq51 == SAT_EQ51_LITERAL) {
+          const double kk = (p->length[0] / p->length[1]) * p->kappa[r];
+          for (int c = 0; c < 3; c++) {
+            base[c] = part->rest_center[c] + kk * (x[c] - part->rest_center[c]);
+            d[c] = v[c] - base[c];
+          }
+        } else {
+          for (int c = 0; c < 3; c++) {
+            base[c] = x[c];
+            d[c] = v[c] - x[c];
+          }
+        }
+        for (int i = 0; i < 3; i++) v[i] = base[i] + R[3 * i] * d[0] + R[3 * i + 1] * d[1] + R[3 * i + 2] * d[2];
+      }
+    }
+    sat_eq52_apply(&t->parts[k], t->options.eq52);
+  }
+  t->info.seconds[SAT_STAGE_DEFORM] += sat_now() - t0;
+  sat_status st = finish_frame(t, t->X, err);
+  if (st != SAT_OK) return st;
+  memcpy(r_positions, t->result, 3 * t->n * sizeof(double));
+  return SAT_OK;
+}
+
+sat_status sat_transfer_inbetween(sat_transfer *t, const double *key_a, const double *key_b, double s,
+                                  double *r_positions, sat_error *err) {
+  sat_error_clear(err);
+  if (!t || !key_a || !key_b || !r_positions)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "interp", -1, "sat_transfer_inbetween: a required pointer is NULL");
+  if (!(s >= 0.0 && s <= 1.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "interp", -1, "the in-between parameter must lie in [0, 1], got %g", s);
+  double t0 = sat_now();
+  /* corrected eq. (12): a linear blend of the smoothed keys (SPEC §6) */
+  double *blend = t->result; /* free until the smoother writes the result */
+  sat_interp_linear(key_a, key_b, t->n, s, blend);
+  for (size_t i = 0; i < 3 * t->n; i++)
+    if (!isfinite(blend[i]))
+      return sat_fail(err, SAT_ERROR_ARGUMENT, "interp", (long)(i / 3), "key frame vertex %zu is not a finite number",
+                      i / 3);
+  for (size_t k = 0; k < t->pair_count; k++) {
+    sat_part *part = &t->parts[k];
+    for (size_t r = 0; r < part->count; r++) memcpy(part->V + 3 * r, blend + 3 * (size_t)part->vertex[r], 3 * sizeof(double));
+    sat_eq52_apply(part, t->options.eq52);
+  }
+  t->info.seconds[SAT_STAGE_INTERP] += sat_now() - t0;
+  sat_status st = finish_frame(t, blend, err);
+  if (st != SAT_OK) return st;
+  memcpy(r_positions, t->result, 3 * t->n * sizeof(double));
+  return SAT_OK;
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Queries
+ * --------------------------------------------------------------------------------------------- */
+
+sat_status sat_transfer_get_info(const sat_transfer *t, sat_transfer_info *r_info) {
+  if (!t || !r_info) return SAT_ERROR_ARGUMENT;
+  *r_info = t->info;
+  return SAT_OK;
+}
+
+sat_status sat_transfer_get_pair_info(const sat_transfer *t, size_t k, sat_pair_info *r) {
+  if (!t || !r || k >= t->pair_count) return SAT_ERROR_ARGUMENT;
+  const pair_state *p = &t->pairs[k];
+  memset(r, 0, sizeof *r);
+  r->source_roi_count = p->sroi_count;
+  r->target_roi_count = p->troi_count;
+  r->source_sketch_count = p->sketch_count[0];
+  r->target_sketch_count = p->sketch_count[1];
+  r->source_length = p->length[0];
+  r->target_length = p->length[1];
+  r->scale = p->s0;
+  r->source_radius = p->radius[0];
+  r->target_radius = p->radius[1];
+  r->area = p->area;
+  r->order = p->order;
+  r->fallback_rows = p->fallback_rows;
+  r->rejected_rows = p->rejected_rows;
+  return SAT_OK;
+}
+
+sat_status sat_transfer_get_sketch(const sat_transfer *t, size_t k, int which, double *r_points, size_t max_points,
+                                   size_t *r_count) {
+  if (!t || !r_points || !r_count || k >= t->pair_count || (which != 0 && which != 1)) return SAT_ERROR_ARGUMENT;
+  const pair_state *p = &t->pairs[k];
+  if (max_points < p->sketch_count[which]) return SAT_ERROR_ARGUMENT;
+  memcpy(r_points, p->sketch[which], 3 * p->sketch_count[which] * sizeof(double));
+  *r_count = p->sketch_count[which];
+  return SAT_OK;
+}
+
+sat_status sat_transfer_get_roi(const sat_transfer *t, size_t k, int which, uint8_t *r_mask) {
+  if (!t || !r_mask || k >= t->pair_count || (which != 0 && which != 1)) return SAT_ERROR_ARGUMENT;
+  const pair_state *p = &t->pairs[k];
+  if (which) memcpy(r_mask, p->tmask, t->n);
+  else memcpy(r_mask, p->smask, t->source_vertex_count[p->source]);
+  return SAT_OK;
+}

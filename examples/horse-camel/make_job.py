@@ -1,0 +1,127 @@
+#!/usr/bin/env python3
+"""Writes job.json: horse gallop -> camel with 8 sketch pairs (4 legs, body, neck, head, tail).
+
+The strokes are what an animator would draw in a side view (looking along x): each is the centre
+line of a part, found here as the centroids of slices of the part's vertices along its main axis,
+and then projected `inside` the mesh by the engine along the view direction (+x or -x picks the
+left or right leg first). Run it again only to change the pairs; job.json is committed.
+Usage: python3 make_job.py [DATA_DIR]
+"""
+import json
+import math
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = sys.argv[1] if len(sys.argv) > 1 else os.path.join(HERE, "..", "..", "..", "shared", "data")
+
+
+def read_vertices(path):
+    out = []
+    with open(path) as f:
+        for line in f:
+            if line.startswith("v "):
+                out.append(tuple(float(t) for t in line.split()[1:4]))
+    return out
+
+
+def main_axis(points):
+    n = len(points)
+    c = [sum(p[i] for p in points) / n for i in range(3)]
+    cov = [[sum((p[i] - c[i]) * (p[j] - c[j]) for p in points) / n for j in range(3)] for i in range(3)]
+    v = [0.3, 1.0, 0.2]
+    for _ in range(100):  # power iteration: the largest eigenvector is all we need
+        w = [sum(cov[i][j] * v[j] for j in range(3)) for i in range(3)]
+        norm = math.sqrt(sum(x * x for x in w))
+        v = [x / norm for x in w]
+    return c, v
+
+
+def centre_line(vertices, box, start_hint, slices=8):
+    """Centroids of `slices` slabs of the vertices inside box, ordered from the end nearest start_hint."""
+    (x0, x1), (y0, y1), (z0, z1) = box
+    pts = [p for p in vertices if x0 <= p[0] <= x1 and y0 <= p[1] <= y1 and z0 <= p[2] <= z1]
+    if len(pts) < 20:
+        raise SystemExit(f"box {box} holds only {len(pts)} vertices")
+    c, a = main_axis(pts)
+    proj = [sum((p[i] - c[i]) * a[i] for i in range(3)) for p in pts]
+    lo, hi = min(proj), max(proj)
+    line = []
+    for s in range(slices):
+        t0 = lo + (hi - lo) * s / slices
+        t1 = lo + (hi - lo) * (s + 1) / slices
+        slab = [p for p, t in zip(pts, proj) if t0 <= t <= t1]
+        if slab:
+            line.append([round(sum(p[i] for p in slab) / len(slab), 5) for i in range(3)])
+    d0 = sum((line[0][i] - start_hint[i]) ** 2 for i in range(3))
+    d1 = sum((line[-1][i] - start_hint[i]) ** 2 for i in range(3))
+    return line if d0 <= d1 else line[::-1]
+
+
+# Parts: (name, horse box, horse start hint, camel box, camel start hint, view). Boxes are
+# ((x0, x1), (y0, y1), (z0, z1)) in each mesh's own units; y is up, z runs tail -> head.
+INF = 1e9
+PARTS = [
+    ("front-left-leg", ((0.0, INF), (-INF, 0.62), (-0.05, INF)), (0.1, 0.7, 0.2),
+     ((0.0, INF), (-INF, 0.45), (0.0, 0.25)), (0.1, 0.5, 0.1), (-1, 0, 0)),
+    ("front-right-leg", ((-INF, 0.0), (-INF, 0.62), (-0.05, INF)), (-0.1, 0.7, 0.2),
+     ((-INF, 0.0), (-INF, 0.45), (0.0, 0.25)), (-0.1, 0.5, 0.1), (1, 0, 0)),
+    ("hind-left-leg", ((0.0, INF), (-INF, 0.6), (-INF, -0.5)), (0.1, 0.7, -0.6),
+     ((0.0, INF), (-INF, 0.45), (-INF, -0.25)), (0.1, 0.5, -0.35), (-1, 0, 0)),
+    ("hind-right-leg", ((-INF, 0.0), (-INF, 0.6), (-INF, -0.5)), (-0.1, 0.7, -0.6),
+     ((-INF, 0.0), (-INF, 0.45), (-INF, -0.25)), (-0.1, 0.5, -0.35), (1, 0, 0)),
+    ("body", ((-INF, INF), (0.6, 1.05), (-0.55, 0.3)), (0, 0.8, -0.6),
+     ((-INF, INF), (0.45, 0.9), (-0.33, 0.12)), (0, 0.65, -0.35), (1, 0, 0)),
+    ("neck", ((-INF, INF), (0.85, 1.15), (0.3, 0.5)), (0, 0.9, 0.3),
+     ((-INF, INF), (0.45, 0.75), (0.12, 0.3)), (0, 0.5, 0.12), (1, 0, 0)),
+    ("head", ((-INF, INF), (1.0, INF), (0.45, INF)), (0, 1.3, 0.45),
+     ((-INF, INF), (0.75, INF), (0.3, INF)), (0, 0.85, 0.3), (1, 0, 0)),
+    ("tail", ((-INF, INF), (0.9, INF), (-INF, -0.65)), (0, 1.05, -0.65),
+     ((-INF, INF), (0.4, 0.75), (-INF, -0.36)), (0, 0.7, -0.4), (1, 0, 0)),
+]
+
+
+# Body and neck are drawn by hand as a user would (side view, x ignored: the strokes are projected
+# inside along the view); slab centroids wander there because of the hump and the leg tops.
+DRAWN = {
+    "body": ([[0, 0.80, -0.55], [0, 0.82, -0.15], [0, 0.84, 0.28]],
+             [[0, 0.60, -0.33], [0, 0.66, -0.10], [0, 0.62, 0.12]]),
+    "neck": ([[0, 0.88, 0.30], [0, 1.00, 0.38], [0, 1.12, 0.45]],
+             [[0, 0.52, 0.14], [0, 0.62, 0.20], [0, 0.75, 0.27], [0, 0.80, 0.32]]),
+}
+
+
+def main():
+    horse = read_vertices(os.path.join(DATA, "horse-gallop", "0001.obj"))
+    camel = read_vertices(os.path.join(DATA, "static", "camel-reference.obj"))
+    rel = os.path.relpath(DATA, HERE)
+    pairs = []
+    for name, hbox, hstart, cbox, cstart, view in PARTS:
+        slices = 8 if "leg" in name else 6 if name == "tail" else 4
+        if name in DRAWN:
+            hline, cline = DRAWN[name]
+        else:
+            hline = centre_line(horse, hbox, hstart, slices)
+            cline = centre_line(camel, cbox, cstart, slices)
+        pairs.append({
+            "name": name,
+            "source": "horse",
+            "source_sketch": {"points": hline, "mode": "inside", "view": list(view)},
+            "target_sketch": {"points": cline, "mode": "inside", "view": list(view)},
+        })
+    job = {
+        "format": "sketch-transfer-job/1",
+        "target": {"mesh": f"{rel}/static/camel-reference.obj"},
+        "sources": [{"name": "horse", "frames": f"{rel}/horse-gallop/*.obj"}],
+        "pairs": pairs,
+        "keyframes": "all",
+        "options": {"window": 0.18, "hole": "paper", "map": "paper", "eq52": True},
+    }
+    with open(os.path.join(HERE, "job.json"), "w") as f:
+        json.dump(job, f, indent=1)
+        f.write("\n")
+    print(f"wrote {len(pairs)} pairs to {os.path.join(HERE, 'job.json')}")
+
+
+if __name__ == "__main__":
+    main()

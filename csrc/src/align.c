@@ -118,19 +118,17 @@ void sat_align_shifts(sat_part *parts, size_t part_count, const size_t *order, c
 void sat_average(const sat_part *parts, const sat_cover *cover, const double *X, double *r_vnew) {
   for (size_t v = 0; v < cover->vertex_count; v++) {
     double *out = r_vnew + 3 * v;
+    const double *x = X + 3 * v;
     double sum = 0.0, acc[3] = {0.0, 0.0, 0.0};
+    /* averaged as offsets from the base, so that parts that did not move leave it bit-exact */
     for (size_t e = cover->ptr[v]; e < cover->ptr[v + 1]; e++) {
       const sat_part *p = &parts[cover->part[e]];
       const double w = cover->omega[e];
       const double *q = p->V + 3 * (size_t)cover->row[e];
-      for (int c = 0; c < 3; c++) acc[c] += w * (q[c] + p->shift[c]);
+      for (int c = 0; c < 3; c++) acc[c] += w * ((q[c] - x[c]) + p->shift[c]);
       sum += w;
     }
-    if (sum > 0.0) {
-      for (int c = 0; c < 3; c++) out[c] = acc[c] / sum;
-    } else {
-      /* uncovered: unchanged (SPEC §3.7) */
-      for (int c = 0; c < 3; c++) out[c] = X[3 * v + c];
-    }
+    /* uncovered vertices (sum 0) are unchanged (SPEC §3.7) */
+    for (int c = 0; c < 3; c++) out[c] = sum > 0.0 ? x[c] + acc[c] / sum : x[c];
   }
 }

@@ -85,7 +85,12 @@ double sat_v3_dist(const double a[3], const double b[3]);
 /* Axis-aligned bounding box diagonal of positions (0 for fewer than 2 points). */
 double sat_bbox_diagonal(const double *positions, size_t count);
 /* Mean edge length over the triangles' edges (each undirected edge once); for a point cloud
- * (no triangles) the mean distance to the 6 nearest neighbours. Returns 0 when undefined. */
+ * (no triangles) the mean distance to the 6 nearest neighbours. *r_spacing = 0 when undefined (no
+ * edges, a single point). Allocates (adjacency or kd-tree), so it can fail with
+ * SAT_ERROR_OUT_OF_MEMORY; also SAT_ERROR_ARGUMENT for a NULL mesh or bad triangle indices. */
+sat_status sat_mesh_spacing(const sat_mesh *mesh, double *r_spacing, sat_error *err);
+/* The same value, or 0 when undefined OR when sat_mesh_spacing fails (e.g. out of memory): prefer
+ * sat_mesh_spacing where an allocation failure must be reported as such. */
 double sat_mean_spacing(const sat_mesh *mesh);
 
 /* Vertex adjacency (1-rings) in CSR: neighbours of v are col[ptr[v] .. ptr[v+1]), sorted ascending,
@@ -203,7 +208,8 @@ double sat_keys_eval(const sat_key *keys, size_t key_count, double l, int which)
 void sat_pca_box(const double *positions, const int32_t *indices, size_t count, double r_axes[9],
                  double r_extents[3], double r_center[3]);
 
-/* Default scale s0 from the two PCA boxes by `rule` (SPEC §2.5, T4). */
+/* Default scale s0 from the two PCA boxes by `rule` (SPEC §2.5, T4). Returns 0 when an extent is
+ * not positive and finite (an empty or single-point box), so the caller can name the pair. */
 double sat_scale_from_boxes(const double source_extents[3], const double target_extents[3], sat_scale_rule rule);
 
 /* Rotation-minimizing frames along a polyline by double reflection (Wang et al. 2008). The first
@@ -214,8 +220,11 @@ void sat_rmf_frames(const sat_polyline *line, double *r_frames);
 /* Maps source ROI vertices into target space (SPEC §2.5):
  *   P^_j = A^t(l_j) + s0 R_j (P_j - foot_j),
  * with R_j = R (paper) or R_j = F_t(l_j) F_s(l_j)^T R (rmf). For each j in `indices` (count):
- * source_l[j], source_foot[j] are the source sketch feet. r_mapped: count x 3 (in the order of
- * `indices`); r_rotations (may be NULL): count x 9, the per-vertex R_j applied to displacements. */
+ * source_l[j] and source_foot[3 j .. 3 j + 2] are the source sketch feet, both indexed by source
+ * VERTEX as sat_roi_compute writes them (r_l[v], r_foot[3 v]). rotation may be NULL (= I).
+ * r_mapped: count x 3 (in the order of `indices`); r_rotations (may be NULL): count x 9, the
+ * per-vertex R_j applied to displacements. The target's first RMF frame is the source's first frame
+ * turned by the smallest rotation taking the first source tangent onto the first target tangent. */
 sat_status sat_map_vertices(const double *source_positions, const int32_t *indices, size_t count,
                             const double *source_l, const double *source_foot,
                             const sat_polyline *source_line, const sat_polyline *target_line,
@@ -230,7 +239,8 @@ typedef enum sat_mvc_kind {
   SAT_MVC_GENERAL = 0,
   SAT_MVC_ON_VERTEX = 1,
   SAT_MVC_ON_FACE = 2,
-  SAT_MVC_DEGENERATE = 3   /* no triangle contributed (x at infinity of every triangle) */
+  SAT_MVC_DEGENERATE = 3   /* no triangle contributed (x at infinity of every triangle), or x lies on
+                              a virtual vertex (its direction is undefined); all weights are 0 */
 } sat_mvc_kind;
 
 /* Unnormalized robust MVC of x with respect to a closed, consistently oriented triangle cage
@@ -238,7 +248,8 @@ typedef enum sat_mvc_kind {
  * directions only, and their own weight is 0 (the paper's vertex at infinity). For ON_VERTEX and
  * ON_FACE the weights are the exact normalized coordinates. r_weights: cage_count (zeroed first).
  * scratch: room for 4 x cage_count doubles. The return value says which case applied; r_sum_all
- * (may be NULL) receives the sum of weights as if every mu were 1 (for the safeguard). */
+ * (may be NULL) receives the sum of weights as if every mu were 1 (for the safeguard), on the same
+ * scale as r_weights (ON_VERTEX: 1; ON_FACE: 1 / (real share of the face's barycentrics)). */
 sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
                              const int32_t *triangles, size_t triangle_count, double *r_weights,
                              double *scratch, double *r_sum_all);
@@ -283,6 +294,9 @@ typedef struct sat_weights_input {
   int threads;
   sat_progress_fn progress;        /* may be NULL; called from the calling thread only */
   void *progress_user;
+  size_t window_bins;              /* 0: exact per-vertex windows (DEFAULT); b > 0: OPTION "cage cache
+                                      per l-bin" (SPEC §3.3), every window centred at the centre of its
+                                      l-bin of width window / b (16 = the SPEC's r/16) */
 } sat_weights_input;
 
 typedef struct sat_weights_stats {
@@ -290,11 +304,16 @@ typedef struct sat_weights_stats {
   size_t shepard_rows;
   size_t rejected_rows;
   size_t grown_windows;
+  size_t nonmanifold_rows;         /* rows whose cage chained a loop through a non-manifold boundary
+                                      vertex (smallest turn taken, SPEC §3.2 step 1) */
 } sat_weights_stats;
 
 /* Builds W (query_count x cage_count, rows normalized to sum 1, keep-centroid weights folded into
- * the loop vertices) and r_flags (query_count bytes, SAT_ROW_*). r_W is overwritten; free it with
- * sat_csr_free. */
+ * the loop vertices, columns ascending within a row, exact zeros left out) and r_flags (query_count
+ * bytes, SAT_ROW_*; may be NULL). r_stats may be NULL. r_W is overwritten; free it with
+ * sat_csr_free. On failure r_W is zeroed and r_flags, r_stats are not written. The extrapolation
+ * guard is off when extrapolation_limit <= 0. Returns SAT_ERROR_CANCELLED when the progress
+ * callback (called between chunks of queries, stage "weights") returns non-zero. */
 sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t *r_flags,
                              sat_weights_stats *r_stats, sat_error *err);
 

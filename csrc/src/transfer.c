@@ -406,13 +406,14 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   st = build_roi(p, k, 0, src->rest_positions, sn, desc->source_planes, desc->source_plane_count, desc->source_radius,
                  t->options.roi_connected, sadj, l_all, foot_all, err);
   if (st != SAT_OK) goto cleanup;
+  /* kept apart from l_all / foot_all, which the target ROI reuses; indexed by source vertex */
   source_l = sat_calloc(sn, sizeof(double));
-  source_foot = sat_malloc(3 * p->sroi_count * sizeof(double));
+  source_foot = sat_calloc(3 * sn, sizeof(double));
   if (!source_l || !source_foot) goto oom;
   for (size_t r = 0; r < p->sroi_count; r++) {
     const size_t v = (size_t)p->sroi[r];
     source_l[v] = l_all[v];
-    memcpy(source_foot + 3 * r, foot_all + 3 * v, 3 * sizeof(double));
+    memcpy(source_foot + 3 * v, foot_all + 3 * v, 3 * sizeof(double));
   }
 
   /* A2 + A4: target ROI, per-vertex l, W and s (SPEC §2.6) */

@@ -91,6 +91,38 @@ DRAWN = {
 }
 
 
+def seg_dist2(p, a, b):
+    e = [b[i] - a[i] for i in range(3)]
+    ee = sum(x * x for x in e)
+    t = 0.0 if ee == 0 else max(0.0, min(1.0, sum((p[i] - a[i]) * e[i] for i in range(3)) / ee))
+    return sum((p[i] - a[i] - t * e[i]) ** 2 for i in range(3))
+
+
+def line_dist(p, line):
+    return math.sqrt(min(seg_dist2(p, a, b) for a, b in zip(line, line[1:])))
+
+
+def radii(vertices, lines, view_axes, margin=1.15, quantile=0.97):
+    """ROI radius per line, as a user sets it by eye: every vertex is given to its nearest line,
+    and a line's radius covers the `quantile` of its vertices plus a margin, so that the parts
+    together cover the mesh with a little overlap. Lines drawn in a side view (view along x) are
+    compared in the (y, z) plane only, since their depth is found by the inside projection."""
+    owned = [[] for _ in lines]
+    for p in vertices:
+        best, arg = None, 0
+        for k, (line, flat) in enumerate(zip(lines, view_axes)):
+            q = (0.0, p[1], p[2]) if flat else p
+            d = line_dist(q, [(0.0, a[1], a[2]) for a in line] if flat else line)
+            if best is None or d < best:
+                best, arg = d, k
+        owned[arg].append(best)
+    out = []
+    for ds in owned:
+        ds.sort()
+        out.append(round(margin * ds[min(len(ds) - 1, int(quantile * len(ds)))], 4) if ds else 0.0)
+    return out
+
+
 def main():
     horse = read_vertices(os.path.join(DATA, "horse-gallop", "0001.obj"))
     camel = read_vertices(os.path.join(DATA, "static", "camel-reference.obj"))
@@ -109,6 +141,11 @@ def main():
             "source_sketch": {"points": hline, "mode": "inside", "view": list(view)},
             "target_sketch": {"points": cline, "mode": "inside", "view": list(view)},
         })
+    hlines = [p["source_sketch"]["points"] for p in pairs]
+    clines = [p["target_sketch"]["points"] for p in pairs]
+    flat = ["leg" not in p["name"] for p in pairs]
+    for p, rs, rt in zip(pairs, radii(horse, hlines, flat), radii(camel, clines, flat)):
+        p["source_radius"], p["target_radius"] = rs, rt
     job = {
         "format": "sketch-transfer-job/1",
         "target": {"mesh": f"{rel}/static/camel-reference.obj"},

@@ -833,7 +833,9 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
 
   /* A1: sketches. Pickers (BVH / splats) only for the meshes whose sketches are projected. */
   const sat_mesh tmesh = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
-  const double tspacing = sat_mean_spacing(&tmesh);
+  double tspacing = 0.0;
+  st = sat_mesh_spacing(&tmesh, &tspacing, err);
+  if (st != SAT_OK) goto fail;
   if (!(tspacing > 0.0)) {
     st = sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", -1, "the target's mean edge length is %g; is it degenerate?",
                   tspacing);
@@ -842,7 +844,8 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   for (size_t s = 0; s < source_count; s++) {
     const sat_mesh m = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
                         sources[s].triangle_count};
-    sspacing[s] = sat_mean_spacing(&m);
+    st = sat_mesh_spacing(&m, &sspacing[s], err);
+    if (st != SAT_OK) goto fail;
     if (!(sspacing[s] > 0.0)) {
       st = sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", (long)s, "source %zu has mean edge length %g; is it degenerate?",
                     s, sspacing[s]);

@@ -390,6 +390,21 @@ static sat_status build_roi(pair_state *p, size_t k, int which, const double *po
   return SAT_OK;
 }
 
+/* The weights builder reports its own fraction; the bind reports one monotonic "weights" fraction
+ * over all pairs, pair k covering [k/K, (k+1)/K). */
+typedef struct pair_progress {
+  const sat_options *options;
+  size_t pair, pair_count;
+} pair_progress;
+
+static int pair_progress_fn(void *user, const char *stage, double f) {
+  const pair_progress *pp = user;
+  (void)stage;
+  if (f < 0.0) f = 0.0;
+  if (f > 1.0) f = 1.0;
+  return progress(pp->options, "weights", ((double)pp->pair + f) / (double)pp->pair_count);
+}
+
 /* A2–A5 for one pair. l_all / foot_all: scratch of max(vertex counts) (x3 for foot). */
 static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, const sat_source *src,
                             const sat_adjacency *sadj, const sat_adjacency *tadj, double *l_all, double *foot_all,
@@ -512,8 +527,9 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
     in.rho_min = t->options.rho_min;
     in.extrapolation_limit = t->options.extrapolation_limit;
     in.threads = sat_thread_count(t->options.threads);
-    in.progress = t->options.progress;
-    in.progress_user = t->options.progress_user;
+    pair_progress pp = {&t->options, k, t->pair_count};
+    in.progress = t->options.progress ? pair_progress_fn : NULL;
+    in.progress_user = &pp;
     p->flags = sat_malloc(p->troi_count);
     if (!p->flags) goto oom;
     sat_weights_stats stats;

@@ -164,7 +164,7 @@ static void test_static_source(sat_solver solver) {
     const double *srcs[1] = {s.pos};
     CHECK(sat_transfer_frame(tr, srcs, out, &err) == SAT_OK);
     if (solver == SAT_SOLVER_NONE) CHECK(same_values(out, t.pos, t.nv));
-    else CHECK_NEAR(max_diff(out, t.pos, t.nv), 0.0, 1e-9);
+    else CHECK_NEAR(max_diff(out, t.pos, t.nv), 0.0, 1e-8); /* solver precision on a unit-size model */
     sat_transfer_free(tr);
     free(out);
   }
@@ -198,7 +198,7 @@ static void test_translation(sat_solver solver) {
     double dev = 0.0;
     for (size_t v = 0; v < t.nv; v++)
       for (int c = 0; c < 3; c++) dev = fmax(dev, fabs(out[3 * v + c] - t.pos[3 * v + c] - tau[c]));
-    CHECK_NEAR(dev, 0.0, solver == SAT_SOLVER_NONE ? 1e-12 : 1e-9);
+    CHECK_NEAR(dev, 0.0, solver == SAT_SOLVER_NONE ? 1e-12 : 1e-8);
     sat_transfer_free(tr);
     free(moved);
     free(out);

@@ -8,7 +8,7 @@ PYTHON ?= /usr/bin/python3
 BLENDER ?= blender
 CMAKE_FLAGS ?=
 
-.PHONY: all build deps test test-c test-python test-blender demo clean
+.PHONY: all build deps test test-c test-python test-blender test-matrix demo clean
 
 all: build
 
@@ -38,3 +38,7 @@ demo: build
 
 clean:
 	rm -rf $(BUILD) addon/sketch_transfer/_sat.abi3.so
+
+# Blender 3.4 (this machine), 4.3 (Debian 13 chroot) and 5.2 (Debian sid chroot); chroots are cached.
+test-matrix: build
+	@scripts/test-matrix.sh

@@ -270,10 +270,13 @@ void sat_csr_free(sat_csr *m);    /* frees the arrays and zeroes the struct */
 /* Row flags of a weight matrix. */
 enum {
   SAT_ROW_NORMAL = 0,
-  SAT_ROW_KEEP_CENTROID = 1,   /* safeguard: keep-centroid weights (paper rule failed rho_min) */
+  SAT_ROW_KEEP_CENTROID = 1,   /* safeguard: keep-centroid weights (paper rule failed rho_min, its sum
+                                  cancelled, x sat on a hole centroid, or its row failed the
+                                  extrapolation guard while the keep-centroid row passed) */
   SAT_ROW_SHEPARD = 2,         /* last resort: Shepard weights over the window vertices */
   SAT_ROW_REJECTED = 4,        /* extrapolation guard: sum |lambda| > limit; the row holds the best
-                                  fallback, to be used only if no other ROI covers the vertex */
+                                  fallback, to be used only if no other ROI covers the vertex
+                                  (always with SAT_ROW_SHEPARD) */
   SAT_ROW_GROWN = 8            /* the window was grown to reach 4 triangles */
 };
 

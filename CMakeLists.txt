@@ -6,7 +6,7 @@ option(SAT_BUILD_TESTS "Build the C tests" ON)
 option(SAT_BUILD_MODULE "Build the CPython extension (limited API 3.11, abi3)" ON)
 option(SAT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SAT_WERROR "Treat compiler warnings as errors" OFF)
-option(SAT_STATIC_SUITESPARSE "Link SuiteSparse (and BLAS/LAPACK) statically into the module" OFF)
+option(SAT_STATIC_SUITESPARSE "Link SuiteSparse (and BLAS/LAPACK) statically: one module for every Blender" ON)
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -56,8 +56,15 @@ else()
     list(APPEND SAT_SUITESPARSE_LIBS ${SAT_LIB_${_n}})
   endforeach()
   if(SAT_STATIC_SUITESPARSE)
-    find_package(LAPACK REQUIRED)
-    list(APPEND SAT_SUITESPARSE_LIBS ${LAPACK_LIBRARIES})
+    # Static LAPACK and BLAS (after SuiteSparse, which calls them); find_package(LAPACK) would give the
+    # shared ones. Debian's archives are -fPIE: csrc/support/suitesparse_static.c explains the rest.
+    foreach(_n lapack blas)
+      find_library(SAT_LIB_${_n} NAMES ${_sat_prefix}${_n}${_sat_suffix})
+      if(NOT SAT_LIB_${_n})
+        message(FATAL_ERROR "Static ${_n} not found. On Debian/Ubuntu: apt-get install lib${_n}-dev")
+      endif()
+      list(APPEND SAT_SUITESPARSE_LIBS ${SAT_LIB_${_n}})
+    endforeach()
   endif()
   message(STATUS "SuiteSparse: headers in ${SAT_SUITESPARSE_INCLUDE}")
 endif()
@@ -72,6 +79,13 @@ if(SAT_SUITESPARSE_INCLUDE)
   target_include_directories(sat_core PRIVATE ${SAT_SUITESPARSE_INCLUDE})
 endif()
 target_compile_options(sat_core PRIVATE ${SAT_WARNINGS})
+if(SAT_STATIC_SUITESPARSE)
+  # An object, not an archive member, so that it is linked before the archives that need it
+  # (csrc/support/suitesparse_static.c says what it provides and why).
+  add_library(sat_static_support OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/csrc/support/suitesparse_static.c)
+  target_link_libraries(sat_core PUBLIC $<TARGET_OBJECTS:sat_static_support>)
+  target_link_options(sat_core INTERFACE -Wl,--wrap=stdout -Wl,--wrap=stderr)
+endif()
 target_link_libraries(sat_core PUBLIC ${SAT_SUITESPARSE_LIBS} Threads::Threads m)
 
 # --- C tests ----------------------------------------------------------------------------------------
@@ -98,6 +112,10 @@ if(SAT_BUILD_MODULE)
   target_include_directories(_sat PRIVATE ${Python3_INCLUDE_DIRS} ${CMAKE_CURRENT_SOURCE_DIR}/csrc/src)
   target_compile_options(_sat PRIVATE ${SAT_WARNINGS})
   target_link_libraries(_sat PRIVATE sat_core)
+  if(SAT_STATIC_SUITESPARSE)
+    # The archives' symbols become local: required for their -fPIE code, and nothing leaks into Blender.
+    target_link_options(_sat PRIVATE -Wl,--exclude-libs,ALL)
+  endif()
   # CMake 3.25 cannot name an abi3 module itself.
   set_target_properties(_sat PROPERTIES PREFIX "" SUFFIX ".abi3.so"
                         C_VISIBILITY_PRESET hidden

@@ -14,6 +14,9 @@ need cmake cmake
 need gcc gcc
 need make make
 need /usr/include/suitesparse/umfpack.h libsuitesparse-dev
+# the module links SuiteSparse, LAPACK and BLAS statically (one binary for every Blender)
+compgen -G "/usr/lib/*/liblapack.a" >/dev/null || pkgs+=(liblapack-dev)
+compgen -G "/usr/lib/*/libblas.a" >/dev/null || pkgs+=(libblas-dev)
 need /usr/bin/python3 python3
 python_inc=$(/usr/bin/python3 -c 'import sysconfig; print(sysconfig.get_paths()["include"])' 2>/dev/null || true)
 [ -n "$python_inc" ] && [ -e "$python_inc/Python.h" ] || pkgs+=(python3-dev)

@@ -225,6 +225,10 @@ typedef struct sat_options {
   double rho_min;              /* safeguard of the paper's hole rule (0.1), SPEC §3.2 */
   double extrapolation_limit;  /* reject a weight row when sum |lambda| exceeds this (5), SPEC §3.2 */
   int roi_connected;           /* keep only the ROI components touching the sketch (0) */
+  int falloff;                 /* 0: the paper's constant multi-ROI weight omega = w_sketch W (DEFAULT);
+                                  1: omega also fades as (1 - (d/r)^2)^2 with the distance d to the
+                                  target sketch, r the target radius, so overlapping parts blend
+                                  smoothly instead of switching at ROI borders (OPTION) */
   sat_solver solver;
   sat_weighting weighting;
   sat_smoothing smoothing;     /* global energy weights; negative components: built-in defaults */

@@ -42,6 +42,7 @@ typedef struct pair_state {
   uint8_t *tmask;
   double *kappa;      /* per target ROI row: (L_t / L_s) s_i */
   double *wvertex;    /* per target ROI row: W_i */
+  double *fade;       /* per target ROI row: the falloff factor of omega (1 without falloff) */
   double s0;
   double rotation[9];
   double *rot_vertex; /* rmf: per source vertex 3x3 (only ROI vertices set); NULL for the paper map */
@@ -123,6 +124,7 @@ static void pair_state_free(pair_state *p) {
   sat_free(p->tmask);
   sat_free(p->kappa);
   sat_free(p->wvertex);
+  sat_free(p->fade);
   sat_free(p->rot_vertex);
   sat_csr_free(&p->W);
   sat_free(p->flags);
@@ -433,13 +435,14 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
 
   /* A2 + A4: target ROI, per-vertex l, W and s (SPEC §2.6) */
   st = build_roi(p, k, 1, t->X, t->n, desc->target_planes, desc->target_plane_count, desc->target_radius,
-                 t->options.roi_connected, tadj, l_all, NULL, err);
+                 t->options.roi_connected, tadj, l_all, foot_all, err);
   if (st != SAT_OK) goto cleanup;
   p->kappa = sat_malloc(p->troi_count * sizeof(double));
   p->wvertex = sat_malloc(p->troi_count * sizeof(double));
+  p->fade = sat_malloc(p->troi_count * sizeof(double));
   query = sat_malloc(3 * p->troi_count * sizeof(double));
   query_l = sat_malloc(p->troi_count * sizeof(double));
-  if (!p->kappa || !p->wvertex || !query || !query_l) goto oom;
+  if (!p->kappa || !p->wvertex || !p->fade || !query || !query_l) goto oom;
   const double length_ratio = p->length[1] / p->length[0]; /* R_len = L_t / L_s (SPEC T13) */
   for (size_t r = 0; r < p->troi_count; r++) {
     const size_t v = (size_t)p->troi[r];
@@ -447,6 +450,14 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
     memcpy(query + 3 * r, t->X + 3 * v, 3 * sizeof(double));
     p->wvertex[r] = sat_keys_eval(desc->keys, desc->key_count, query_l[r], 0);
     p->kappa[r] = length_ratio * sat_keys_eval(desc->keys, desc->key_count, query_l[r], 1);
+    p->fade[r] = 1.0;
+    if (t->options.falloff) {
+      /* smooth fade to (almost) 0 at the ROI border; a floor keeps a vertex that only this ROI
+       * covers fully driven by it */
+      const double u = sat_v3_dist(t->X + 3 * v, foot_all + 3 * v) / p->radius[1];
+      const double a = u < 1.0 ? 1.0 - u * u : 0.0;
+      p->fade[r] = fmax(a * a, 1e-6);
+    }
   }
 
   /* ROI triangles: the source triangles whose three vertices are in S_k */
@@ -600,7 +611,7 @@ static sat_status build_cover(sat_transfer *t, sat_error *err) {
       const size_t e = fill[v]++;
       c->part[e] = (int32_t)k;
       c->row[e] = (int32_t)r;
-      c->omega[e] = p->weight * p->wvertex[r]; /* omega_ik = w_sketch,k W_i (SPEC §3.7) */
+      c->omega[e] = p->weight * p->wvertex[r] * p->fade[r]; /* omega_ik = w_sketch,k W_i (SPEC §3.7) */
     }
   }
   t->covered = 0;

@@ -102,24 +102,41 @@ def line_dist(p, line):
     return math.sqrt(min(seg_dist2(p, a, b) for a, b in zip(line, line[1:])))
 
 
-def radii(vertices, lines, view_axes, margin=1.15, quantile=0.97):
-    """ROI radius per line, as a user sets it by eye: every vertex is given to its nearest line,
-    and a line's radius covers the `quantile` of its vertices plus a margin, so that the parts
-    together cover the mesh with a little overlap. Lines drawn in a side view (view along x) are
-    compared in the (y, z) plane only, since their depth is found by the inside projection."""
+def radii(vertices, lines, is_leg, leg_factor=2.2, margin=1.05):
+    """ROI radii as a user sets them by eye. A leg's ROI hugs the leg: its radius is leg_factor times
+    the median distance of the vertices nearest to it (which are mostly on the shaft), and a
+    separating plane at the mid-plane keeps the other leg out. Every other line (drawn in a side
+    view, so compared in the (y, z) plane) takes the vertices that no leg ROI holds and are nearest
+    to it, and its radius covers all of them plus a margin: together the parts cover the mesh."""
+    def near(p, k):
+        line = lines[k]
+        if is_leg[k]:
+            if (p[0] > 0) != (line[0][0] > 0):
+                return None  # across the mid-plane: the separating plane keeps it out
+            return line_dist(p, line)
+        return line_dist((0.0, p[1], p[2]), [(0.0, a[1], a[2]) for a in line])
+
     owned = [[] for _ in lines]
+    dists = []
     for p in vertices:
-        best, arg = None, 0
-        for k, (line, flat) in enumerate(zip(lines, view_axes)):
-            q = (0.0, p[1], p[2]) if flat else p
-            d = line_dist(q, [(0.0, a[1], a[2]) for a in line] if flat else line)
-            if best is None or d < best:
-                best, arg = d, k
-        owned[arg].append(best)
-    out = []
-    for ds in owned:
-        ds.sort()
-        out.append(round(margin * ds[min(len(ds) - 1, int(quantile * len(ds)))], 4) if ds else 0.0)
+        d = [near(p, k) for k in range(len(lines))]
+        dists.append(d)
+        k = min((k for k in range(len(lines)) if d[k] is not None), key=lambda k: d[k])
+        owned[k].append(d[k])
+    out = [0.0] * len(lines)
+    for k in range(len(lines)):
+        if is_leg[k]:
+            ds = sorted(owned[k])
+            out[k] = round(leg_factor * ds[len(ds) // 2], 4)
+    rest = [[] for _ in lines]
+    for d in dists:
+        if any(is_leg[k] and d[k] is not None and d[k] < out[k] for k in range(len(lines))):
+            continue
+        k = min((k for k in range(len(lines)) if not is_leg[k]), key=lambda k: d[k])
+        rest[k].append(d[k])
+    for k in range(len(lines)):
+        if not is_leg[k]:
+            out[k] = round(margin * max(rest[k]), 4) if rest[k] else 0.0
     return out
 
 
@@ -143,9 +160,13 @@ def main():
         })
     hlines = [p["source_sketch"]["points"] for p in pairs]
     clines = [p["target_sketch"]["points"] for p in pairs]
-    flat = ["leg" not in p["name"] for p in pairs]
-    for p, rs, rt in zip(pairs, radii(horse, hlines, flat), radii(camel, clines, flat)):
+    legs = ["leg" in p["name"] for p in pairs]
+    for p, rs, rt in zip(pairs, radii(horse, hlines, legs), radii(camel, clines, legs)):
         p["source_radius"], p["target_radius"] = rs, rt
+        if "leg" in p["name"]:
+            # the left and right legs of a pair of legs are closer than the ROI radius: a separating
+            # plane between them (the animal's mid-plane x = 0) keeps each leg's ROI on its own side
+            p["source_planes"] = p["target_planes"] = [{"point": [0, 0, 0], "normal": [1, 0, 0]}]
     job = {
         "format": "sketch-transfer-job/1",
         "target": {"mesh": f"{rel}/static/camel-reference.obj"},

@@ -1,26 +1,35 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Job files, format "sketch-transfer-job/1": parse, validate strictly, load the meshes they name.
 
-A job is a JSON object naming a target mesh, source animations (OBJ frames), sketch pairs and
-options; docs/job-format.md is its reference. Validation stops at the first problem with one line
-that names the field path, e.g.
+A job is a JSON object naming a target (a mesh, or a point cloud: an OBJ without faces), source
+animations (3D OBJ frames, or 2D contours, masks or SVG frames that become bipyramid control meshes,
+SPEC §7), sketch pairs and options; docs/job-format.md is its reference. Validation stops at the
+first problem with one line that names the field path, e.g.
 
     pairs[2].target_sketch.mode: expected one of 'as-is', 'surface', 'inside', got 'inner'
 
+Sources of different lengths share one output timeline: source frame i sits at timeline frame
+offset + i * step and is held until the next one; before its start a source holds frame 0 (its rest
+pose), after its end its last frame, unless it loops (see Source.frame_at).
+
 Paths in a job are relative to the job file's folder (absolute input paths are allowed). Output
 names (the optional "outputs" object) must stay inside the output folder: no absolute paths, no
-'..'. Nothing here imports the compiled core: a job can be checked without it.
+'..'. parse_job never imports the compiled core: a job with 3D sources can be checked without it
+(2D sources need it in load_meshes, where the contours are put into correspondence).
 """
 
 import glob
 import json
+import math
 import os
 import time
 import string
+from array import array
 
-from . import engine, objio
+from . import engine, objio, pngread, sources2d
 
-__all__ = ["FORMAT", "JobError", "Job", "Source", "LoadedJob", "load_job", "parse_job", "load_meshes", "LIMITS"]
+__all__ = ["FORMAT", "JobError", "Job", "Source", "SourceFrames", "LoadedJob", "load_job", "parse_job",
+           "load_meshes", "LIMITS"]
 
 FORMAT = "sketch-transfer-job/1"
 
@@ -39,8 +48,15 @@ LIMITS = {
 
 TOP_KEYS = ("format", "target", "sources", "pairs", "keyframes", "inbetweens", "options", "outputs", "name",
             "comment")
-SOURCE_KEYS = ("name", "frames")
-FUTURE_SOURCE_KEYS = ("contours", "masks", "svg")  # 2D sources (SPEC §7), documented, not yet run
+TIMELINE_KEYS = ("offset", "step", "loop")
+SOURCE_KEYS = ("name", "frames") + TIMELINE_KEYS
+SOURCE_KINDS = ("frames", "contours", "masks", "svg")
+# 2D sources (SPEC §7): the keys each kind takes besides its own
+SOURCE_2D_COMMON = ("marker", "plane", "apex_height", "points")
+SOURCE_2D_EXTRA = {"contours": (), "masks": ("threshold", "channel"), "svg": ("tolerance",)}
+SIDE_MARKERS = ("top", "bottom", "left", "right")
+PLANE_KEYS = ("origin", "x_axis", "y_axis", "scale")
+DEFAULT_MASK_POINTS = 200
 TARGET_KEYS = ("mesh",)
 OUTPUT_KEYS = ("frames", "report")
 DEFAULT_OUTPUTS = {"frames": "frame_{index:04d}.obj", "report": "report.json"}
@@ -62,17 +78,55 @@ _show = engine._show
 
 
 class Source:
-    """One source animation: its name and frame files (absolute paths; frames[0] is the rest pose)."""
+    """One source animation on the output timeline.
 
-    __slots__ = ("name", "frames", "frames_spec")
+    name         how pairs refer to it
+    frames       per frame, the OBJ file (absolute path) or, for a 2D source, what the frame was read
+                 from (a mask or SVG file, or 'contours.json#k'); frames[0] is the rest pose
+    frames_spec  the job's "frames" (or "contours", "masks", "svg") value as written
+    kind         'frames' (3D OBJ frames) or 'contours', 'masks', 'svg' (2D, SPEC §7)
+    spec         for a 2D source, the validated loader arguments: marker, plane, apex_height, points,
+                 and threshold/channel (masks) or tolerance (svg); None for 3D
+    offset, step, loop   the placement on the timeline (:meth:`frame_at`)
+    """
 
-    def __init__(self, name, frames, frames_spec=None):
+    __slots__ = ("name", "frames", "frames_spec", "kind", "spec", "offset", "step", "loop", "contours")
+
+    def __init__(self, name, frames, frames_spec=None, *, kind="frames", spec=None, offset=0.0, step=1.0,
+                 loop=False):
         self.name = name
         self.frames = list(frames)
         self.frames_spec = frames_spec
+        self.kind = kind
+        self.spec = spec
+        self.offset = offset
+        self.step = step
+        self.loop = loop
+        self.contours = None  # contour JSON read during validation, reused by load_meshes
+
+    @property
+    def is_2d(self):
+        return self.kind != "frames"
+
+    @property
+    def end(self):
+        """The timeline position just after the hold of the last frame: offset + step * frames."""
+        return self.offset + self.step * len(self.frames)
+
+    def frame_at(self, t):
+        """The source frame shown at timeline frame t: floor((t - offset) / step), held at 0 before
+        the start and at the last frame after the end, or taken modulo the frame count if the source
+        loops. The 1e-9 keeps t = offset + i * step on frame i despite rounding of a fractional step."""
+        i = math.floor((t - self.offset) / self.step + 1e-9)
+        n = len(self.frames)
+        if self.loop:
+            return i % n
+        return min(max(i, 0), n - 1)
 
     def __repr__(self):
-        return f"Source({self.name!r}, {len(self.frames)} frames)"
+        where = "" if (self.offset, self.step, self.loop) == (0.0, 1.0, False) else \
+            f", offset {self.offset:g}, step {self.step:g}" + (", loop" if self.loop else "")
+        return f"Source({self.name!r}, {self.kind}, {len(self.frames)} frames{where})"
 
 
 class Job:
@@ -81,10 +135,12 @@ class Job:
     path          the job file (absolute), or None for a job built in code
     base_dir      folder the relative paths were resolved against
     target_mesh   absolute path of the target OBJ
-    sources       list of Source
+    sources       list of Source (3D or 2D)
     pairs         engine pair dicts (source = index), normalized by engine.normalize_pair
     pair_names    a label per pair ("name" in the job, or "pair k")
-    keyframes     list of frame indices to evaluate, in order
+    keyframes     list of timeline frames to evaluate, in order (Source.frame_at maps them to each
+                  source's own frame)
+    timeline_length  frames of the timeline: the largest Source.end, rounded up (at least 1)
     inbetweens    in-between frames between consecutive key frames (>= 0)
     options       engine option dict (only the keys the job gives)
     outputs       {"frames": pattern with {index}, "report": name}, relative to the output folder
@@ -101,6 +157,7 @@ class Job:
         self.pair_names = []
         self.keyframes = []
         self.keyframes_spec = "all"
+        self.timeline_length = 0
         self.inbetweens = 0
         self.options = {}
         self.options_spec = {}
@@ -248,6 +305,162 @@ def _check_counts(pair, path):
             _fail(f"{path}.{key}", f"{len(v)} entries is more than this version accepts ({limit})")
 
 
+def _check(fn, *args, **kwargs):
+    """Runs one of the engine's field validators, turning its EngineError into a JobError."""
+    try:
+        return fn(*args, **kwargs)
+    except engine.EngineError as e:
+        raise JobError(str(e), e.field) from None
+
+
+def _source_keys(kind):
+    if kind == "frames":
+        return SOURCE_KEYS
+    return ("name", kind) + SOURCE_2D_COMMON + SOURCE_2D_EXTRA[kind] + TIMELINE_KEYS
+
+
+def _check_source_keys(src, path, kind):
+    allowed = _source_keys(kind)
+    for key in src:
+        if key in allowed:
+            continue
+        if kind == "frames" and (key in SOURCE_2D_COMMON or any(key in v for v in SOURCE_2D_EXTRA.values())):
+            _fail(f"{path}.{key}", f"only 2D sources ('contours', 'masks', 'svg') take {key!r}; this source "
+                                   "has 3D OBJ 'frames'")
+        owners = [k for k, extra in SOURCE_2D_EXTRA.items() if key in extra]
+        if owners:
+            _fail(f"{path}.{key}", f"{key!r} is for {owners[0]!r} sources only, not {kind!r}")
+        listed = ", ".join(repr(a) for a in allowed)
+        _fail(f"{path}.{key}", f"unknown key (known keys here: {listed})")
+
+
+def _pattern_files(value, path, base_dir, extension):
+    """The files of a folder or glob for a masks/svg source, in natural order."""
+    if not isinstance(value, str) or not value:
+        _fail(path, f"expected a folder or a glob pattern such as 'frames/*{extension}', got {_show(value)}")
+    try:
+        files = sources2d._frame_files(os.path.expanduser(value), base_dir, extension)
+    except sources2d.SourceError as e:
+        _fail(path, str(e))
+    if len(files) > LIMITS["frames"]:
+        _fail(path, f"{len(files)} frames is more than this version accepts ({LIMITS['frames']})")
+    return [os.path.normpath(f) for f in files]
+
+
+def _marker(value, path, frame_count):
+    """A start marker (SPEC §7.1): a vertex index of frame 0, {"near": [x, y]}, one index per frame,
+    or a side name; checked against the points of frame 0 when the contours are read."""
+    if isinstance(value, bool):
+        _fail(path, f"expected a vertex index, {{\"near\": [x, y]}}, a list of indices or a side name, got "
+                    f"{_show(value)}")
+    if isinstance(value, int):
+        if value < 0:
+            _fail(path, f"expected a vertex index >= 0, got {value}")
+        return value
+    if isinstance(value, str):
+        return _check(engine._choice, value, path, SIDE_MARKERS)
+    if isinstance(value, dict):
+        _require_dict(value, path, ("near",))
+        if "near" not in value:
+            _fail(f"{path}.near", "missing (the pixel [x, y] nearest to the marker in frame 0)")
+        near = value["near"]
+        if not isinstance(near, list) or len(near) != 2:
+            _fail(f"{path}.near", f"expected 2 numbers [x, y], got {_show(near)}")
+        return {"near": [_check(engine._number, c, f"{path}.near[{k}]") for k, c in enumerate(near)]}
+    if isinstance(value, list):
+        if len(value) != frame_count:
+            _fail(path, f"a marker list needs one vertex index per frame ({frame_count}), got {len(value)}")
+        return [_check(engine._integer, m, f"{path}[{f}]", low=0) for f, m in enumerate(value)]
+    _fail(path, f"expected a vertex index, {{\"near\": [x, y]}}, a list of indices or a side name, got "
+                f"{_show(value)}")
+
+
+def _plane(value, path):
+    _require_dict(value, path, PLANE_KEYS)
+    out = {}
+    for key in ("origin", "x_axis", "y_axis"):
+        if key in value:
+            out[key] = list(_check(engine._vec3, value[key], f"{path}.{key}", nonzero=key != "origin"))
+    if "scale" in value:
+        out["scale"] = _check(engine._number, value["scale"], f"{path}.scale", low=0.0, low_open=True)
+    try:
+        sources2d.Plane.from_dict(out)
+    except sources2d.SourceError as e:
+        _fail(path, str(e))
+    return out
+
+
+def _parse_2d(src, path, kind, base_dir):
+    """Validates the loader arguments of a 2D source; returns (frame labels, spec, cached contours)."""
+    contours = None
+    if kind == "contours":
+        file = _input_path(src["contours"], f"{path}.contours", base_dir)
+        try:
+            contours, _size = sources2d.load_contours_json(file)
+        except sources2d.SourceError as e:
+            _fail(f"{path}.contours", str(e))
+        if len(contours) > LIMITS["frames"]:
+            _fail(f"{path}.contours", f"{len(contours)} frames is more than this version accepts "
+                                      f"({LIMITS['frames']})")
+        frames = [f"{file}#{k}" for k in range(len(contours))]
+    else:
+        frames = _pattern_files(src[kind], f"{path}.{kind}", base_dir, ".png" if kind == "masks" else ".svg")
+    spec = {"marker": _marker(src.get("marker", 0), f"{path}.marker", len(frames)),
+            "plane": _plane(src["plane"], f"{path}.plane") if "plane" in src else None,
+            "apex_height": None, "points": DEFAULT_MASK_POINTS if kind == "masks" else None}
+    if src.get("apex_height") is not None:
+        spec["apex_height"] = _check(engine._number, src["apex_height"], f"{path}.apex_height", low=0.0,
+                                     low_open=True)
+    if "points" in src:
+        spec["points"] = None if src["points"] is None else \
+            _check(engine._integer, src["points"], f"{path}.points", low=3, high=LIMITS["points"])
+    if kind == "masks":
+        spec["threshold"] = _check(engine._integer, src.get("threshold", 128), f"{path}.threshold", low=0,
+                                   high=255)
+        spec["channel"] = _check(engine._choice, src.get("channel", "luminance"), f"{path}.channel",
+                                 pngread.CHANNELS)
+    if kind == "svg":
+        spec["tolerance"] = _check(engine._number, src.get("tolerance", 0.25), f"{path}.tolerance", low=0.0,
+                                   low_open=True)
+    return frames, spec, contours
+
+
+def _parse_source(src, path, base_dir, names):
+    if not isinstance(src, dict):
+        _fail(path, f"expected an object {{...}}, got {_show(src)}")
+    kinds = [k for k in SOURCE_KINDS if k in src]
+    if len(kinds) > 1:
+        _fail(f"{path}.{kinds[1]}", f"a source gives exactly one of 'frames', 'contours', 'masks' or 'svg'; "
+                                    f"this one also has {kinds[0]!r}")
+    kind = kinds[0] if kinds else "frames"
+    _check_source_keys(src, path, kind)
+    if "name" not in src:
+        _fail(f"{path}.name", "missing (pairs name their source by it)")
+    name = src["name"]
+    if not isinstance(name, str) or not name:
+        _fail(f"{path}.name", f"expected a non-empty string, got {_show(name)}")
+    if name in names:
+        _fail(f"{path}.name", f"{name!r} is already the name of sources[{names[name]}]")
+    if not kinds:
+        _fail(f"{path}.frames", "missing (a list of OBJ files, or a glob pattern such as 'walk/*.obj'; or a 2D "
+                                "source: 'contours', 'masks' or 'svg')")
+    offset = _check(engine._number, src.get("offset", 0), f"{path}.offset")
+    if abs(offset) > LIMITS["output_frames"]:
+        _fail(f"{path}.offset", f"{offset:g} frames is more than this version accepts "
+                                f"({LIMITS['output_frames']})")
+    step = _check(engine._number, src.get("step", 1), f"{path}.step", low=0.0, low_open=True)
+    if not 1e-3 <= step <= 1e4:
+        _fail(f"{path}.step", f"expected timeline frames per source frame in [0.001, 10000], got {step:g}")
+    loop = _check(engine._boolean, src.get("loop", False), f"{path}.loop")
+    if kind == "frames":
+        return Source(name, _frames(src["frames"], f"{path}.frames", base_dir), src["frames"], offset=offset,
+                      step=step, loop=loop)
+    frames, spec, contours = _parse_2d(src, path, kind, base_dir)
+    source = Source(name, frames, src[kind], kind=kind, spec=spec, offset=offset, step=step, loop=loop)
+    source.contours = contours
+    return source
+
+
 def parse_job(data, base_dir):
     """Validates a decoded job object; relative paths are resolved against base_dir."""
     job = Job()
@@ -279,24 +492,9 @@ def parse_job(data, base_dir):
     sources = _require_list(data["sources"], "sources", minimum=1, limit=LIMITS["sources"])
     names = {}
     for i, src in enumerate(sources):
-        path = f"sources[{i}]"
-        if isinstance(src, dict):
-            for key in FUTURE_SOURCE_KEYS:
-                if key in src:
-                    _fail(f"{path}.{key}", "2D sources ('contours', 'masks', 'svg') are not supported by this "
-                                           "version; give the source as 3D OBJ 'frames'")
-        _require_dict(src, path, SOURCE_KEYS)
-        if "name" not in src:
-            _fail(f"{path}.name", "missing (pairs name their source by it)")
-        name = src["name"]
-        if not isinstance(name, str) or not name:
-            _fail(f"{path}.name", f"expected a non-empty string, got {_show(name)}")
-        if name in names:
-            _fail(f"{path}.name", f"{name!r} is already the name of sources[{names[name]}]")
-        names[name] = i
-        if "frames" not in src:
-            _fail(f"{path}.frames", "missing (a list of OBJ files, or a glob pattern such as 'walk/*.obj')")
-        job.sources.append(Source(name, _frames(src["frames"], f"{path}.frames", base_dir), src["frames"]))
+        source = _parse_source(src, f"sources[{i}]", base_dir, names)
+        names[source.name] = i
+        job.sources.append(source)
 
     # pairs
     pairs = _require_list(data["pairs"], "pairs", minimum=1, limit=LIMITS["pairs"])
@@ -336,20 +534,21 @@ def parse_job(data, base_dir):
             if isinstance(sk, dict) and sk.get("view") is not None and sk.get("mode", "as-is") == "as-is":
                 job.warnings.append(f"{path}.{side}.view is ignored for mode 'as-is'")
 
-    # keyframes: "all" (every frame, in order) or explicit frame indices
-    counts = [len(s.frames) for s in job.sources]
+    # keyframes: "all" (every timeline frame, in order) or explicit timeline frames
+    job.timeline_length = max(1, max(math.ceil(src.end - 1e-9) for src in job.sources))
+    length = job.timeline_length
     spec = data.get("keyframes", "all")
     job.keyframes_spec = spec
     if spec == "all":
-        if len(set(counts)) != 1:
-            i = next(i for i, c in enumerate(counts) if c != counts[0])
-            _fail(f"sources[{i}].frames", f"{counts[i]} frames, but sources[0] has {counts[0]}; with keyframes "
-                                          "'all' every source needs the same number of frames")
-        job.keyframes = list(range(counts[0]))
+        job.keyframes = list(range(length))
+        if length > LIMITS["output_frames"]:
+            _fail("keyframes", f"the timeline has {length} frames, more than this version accepts "
+                               f"({LIMITS['output_frames']}); check the sources' offset and step")
     else:
         if isinstance(spec, str):
             _fail("keyframes", f"expected 'all' or a list of frame indices, got {_show(spec)}")
         _require_list(spec, "keyframes", minimum=1, limit=LIMITS["frames"])
+        looping = any(src.loop for src in job.sources)
         last = -1
         for i, f in enumerate(spec):
             p = f"keyframes[{i}]"
@@ -359,11 +558,18 @@ def parse_job(data, base_dir):
                 _fail(p, f"expected a frame index >= 0, got {f}")
             if f <= last:
                 _fail(p, f"frame indices must increase, got {f} after {last}")
-            for s, c in enumerate(counts):
-                if f >= c:
-                    _fail(p, f"frame {f} is out of range: source {job.sources[s].name!r} has {c} frames (0..{c - 1})")
+            if f >= length and not looping:
+                longest = max(job.sources, key=lambda src: src.end)
+                _fail(p, f"frame {f} is out of range: the timeline has {length} frame"
+                         f"{'s' if length != 1 else ''} (0..{length - 1}), the end of source "
+                         f"{longest.name!r}; past it every source holds its last frame (set 'loop' on a "
+                         "source to repeat it)")
             last = f
         job.keyframes = list(spec)
+    for src in job.sources:
+        if not src.loop and job.keyframes[-1] >= src.end - 1e-9:
+            job.warnings.append(f"source {src.name!r} ends at timeline frame {math.ceil(src.end - 1e-9) - 1} "
+                                f"and holds its last frame until frame {job.keyframes[-1]}")
 
     if "inbetweens" in data:
         v = data["inbetweens"]
@@ -402,18 +608,50 @@ def parse_job(data, base_dir):
 # Loading the meshes a job names
 # ------------------------------------------------------------------------------------------------
 
-class LoadedJob:
-    """The meshes of a job: the target (objio.ObjMesh) and, per source, {frame index: ObjMesh} for the
-    rest frame (0) and every key frame."""
+class SourceFrames:
+    """The frames of one source on the timeline: ``frames[t]`` is the mesh the source shows at
+    timeline frame t (Source.frame_at). Iterates over the timeline frames it was loaded for."""
 
-    def __init__(self, target, source_frames, seconds=0.0, warnings=()):
+    __slots__ = ("source", "meshes", "timeline")
+
+    def __init__(self, source, meshes, timeline):
+        self.source = source
+        self.meshes = meshes          # {source frame index: ObjMesh}
+        self.timeline = list(timeline)
+
+    def __getitem__(self, t):
+        return self.meshes[self.source.frame_at(t)]
+
+    def __iter__(self):
+        return iter(self.timeline)
+
+    def __len__(self):
+        return len(self.timeline)
+
+    def __contains__(self, t):
+        return t in self.timeline
+
+    def index(self, t):
+        """The source's own frame index shown at timeline frame t."""
+        return self.source.frame_at(t)
+
+
+class LoadedJob:
+    """The meshes of a job: the target (objio.ObjMesh) and, per source, what it shows at each key frame
+    of the timeline (``source_frames[s][t]``, a SourceFrames or, for jobs built in code, a plain dict
+    {frame: ObjMesh}) and its rest frame (``rest(s)``, the source's frame 0). ``sources2d[s]`` is the
+    sources2d.Source2D of a 2D source (contours, markers, plane, apex height), None for a 3D one."""
+
+    def __init__(self, target, source_frames, seconds=0.0, warnings=(), rests=None, sources_2d=None):
         self.target = target
         self.source_frames = source_frames
         self.seconds = seconds
         self.warnings = list(warnings)
+        self.rests = rests
+        self.sources2d = sources_2d if sources_2d is not None else [None] * len(source_frames)
 
     def rest(self, s):
-        return self.source_frames[s][0]
+        return self.rests[s] if self.rests is not None else self.source_frames[s][0]
 
 
 def _read(path, field):
@@ -425,11 +663,57 @@ def _read(path, field):
         raise JobError(f"{field}: cannot read {path} ({e.strerror})", field) from None
 
 
-def load_meshes(job, progress=None):
-    """Reads the target, and the rest frame and key frames of every source.
+def _read_contours(src, field, base_dir):
+    kind = src.kind
+    try:
+        if kind == "contours":
+            if src.contours is not None:
+                return src.contours
+            return sources2d.load_contours_json(src.frames[0].rsplit("#", 1)[0])[0]
+        if kind == "masks":
+            return sources2d.load_mask_contours(os.path.expanduser(src.frames_spec), base_dir,
+                                                src.spec["threshold"], src.spec["channel"])[0]
+        return sources2d.load_svg_contours(os.path.expanduser(src.frames_spec), base_dir,
+                                           src.spec["tolerance"])[0]
+    except sources2d.SourceError as e:
+        _fail(f"{field}.{kind}", str(e))
 
-    Checks that every frame read has the vertex count of its source's first frame, and that the first
-    frame is a triangle mesh. progress(message) is called once per source.
+
+def _load_2d(src, s, base_dir):
+    """Reads a 2D source and builds its bipyramid frames (SPEC §7); returns (Source2D, {index: ObjMesh}).
+    Needs the compiled core (tracing, correspondence and bipyramids run in C)."""
+    field = f"sources[{s}]"
+    contours = _read_contours(src, field, base_dir)
+    if len(contours) != len(src.frames):
+        _fail(f"{field}.{src.kind}", f"{len(contours)} frames were read but {len(src.frames)} were found when "
+                                     "the job was checked; did the files change?")
+    marker = src.spec["marker"]
+    if isinstance(marker, int) and marker >= len(contours[0]):
+        _fail(f"{field}.marker", f"vertex {marker} does not exist: frame 0 has {len(contours[0])} points "
+                                 f"(0..{len(contours[0]) - 1})")
+    if isinstance(marker, list):
+        for f, (m, c) in enumerate(zip(marker, contours)):
+            if m >= len(c):
+                _fail(f"{field}.marker[{f}]", f"vertex {m} does not exist: frame {f} has {len(c)} points")
+    try:
+        built = sources2d.build_bipyramids(contours, marker, src.spec["plane"], src.spec["apex_height"],
+                                           src.spec["points"], src.name)
+    except sources2d.SourceError as e:
+        _fail(field, str(e))
+    n = len(built.triangles) // 3
+    sizes = array("i", [3]) * n
+    meshes = {f: objio.ObjMesh(positions, built.triangles, sizes, built.triangles, src.frames[f])
+              for f, positions in enumerate(built.frames)}
+    return built, meshes
+
+
+def load_meshes(job, progress=None):
+    """Reads the target, and the rest frame and the frames shown at the key frames of every source.
+
+    3D sources: checks that every frame read has the vertex count of the source's first frame, and
+    that the first frame is a triangle mesh. 2D sources: reads the contours and builds every frame's
+    bipyramid (closed, outward, the same triangles in every frame). progress(message) is called once
+    per source.
     """
     start = time.perf_counter()
     warnings = []
@@ -442,30 +726,45 @@ def load_meshes(job, progress=None):
         warnings.append(f"target: {target.dropped_triangles} triangles repeating a vertex were left out")
     if target.is_point_cloud:
         warnings.append(f"target: {os.path.basename(job.target_mesh)} has no faces and is used as a point cloud")
-    wanted = sorted({0, *job.keyframes})
-    frames = []
+    frames, rests, built_2d = [], [], []
     for s, src in enumerate(job.sources):
-        if progress:
-            progress(f"reading {len(wanted)} frame{'s' if len(wanted) != 1 else ''} of source {src.name!r}")
-        meshes = {}
-        for f in wanted:
-            path = src.frames[f]
-            field = f"sources[{s}].frames[{f}]"
-            m = _read(path, field)
-            if f == 0:
-                if m.is_point_cloud:
-                    _fail(field, f"{path} has no faces; a source must be a triangle mesh (its rest frame is "
-                                 "the cage of the mean value coordinates)")
-                if m.ngon_count:
-                    warnings.append(f"source {src.name!r}: {m.ngon_count} polygons of the rest frame were "
-                                    "fan-triangulated")
-                if m.dropped_triangles:
-                    warnings.append(f"source {src.name!r}: {m.dropped_triangles} triangles repeating a vertex "
-                                    "were left out of the rest frame")
-            elif m.vertex_count != meshes[0].vertex_count:
-                _fail(field, f"{path} has {m.vertex_count} vertices but the first frame "
-                             f"{src.frames[0]} has {meshes[0].vertex_count}; all frames of a source need the "
-                             "same vertices in the same order")
-            meshes[f] = m
-        frames.append(meshes)
-    return LoadedJob(target, frames, time.perf_counter() - start, warnings)
+        wanted = sorted({0, *(src.frame_at(t) for t in job.keyframes)})
+        if src.is_2d:
+            if progress:
+                progress(f"building {len(src.frames)} bipyramid frame{'s' if len(src.frames) != 1 else ''} of "
+                         f"2D source {src.name!r} ({src.kind})")
+            built, meshes = _load_2d(src, s, job.base_dir or ".")
+            meshes = {f: meshes[f] for f in wanted}
+            built_2d.append(built)
+        else:
+            if progress:
+                progress(f"reading {len(wanted)} frame{'s' if len(wanted) != 1 else ''} of source {src.name!r}")
+            meshes = _load_3d(src, s, wanted, warnings)
+            built_2d.append(None)
+        frames.append(SourceFrames(src, meshes, job.keyframes))
+        rests.append(meshes[0])
+    return LoadedJob(target, frames, time.perf_counter() - start, warnings, rests, built_2d)
+
+
+def _load_3d(src, s, wanted, warnings):
+    meshes = {}
+    for f in wanted:
+        path = src.frames[f]
+        field = f"sources[{s}].frames[{f}]"
+        m = _read(path, field)
+        if f == 0:
+            if m.is_point_cloud:
+                _fail(field, f"{path} has no faces; a source must be a triangle mesh (its rest frame is "
+                             "the cage of the mean value coordinates)")
+            if m.ngon_count:
+                warnings.append(f"source {src.name!r}: {m.ngon_count} polygons of the rest frame were "
+                                "fan-triangulated")
+            if m.dropped_triangles:
+                warnings.append(f"source {src.name!r}: {m.dropped_triangles} triangles repeating a vertex "
+                                "were left out of the rest frame")
+        elif m.vertex_count != meshes[0].vertex_count:
+            _fail(field, f"{path} has {m.vertex_count} vertices but the first frame "
+                         f"{src.frames[0]} has {meshes[0].vertex_count}; all frames of a source need the "
+                         "same vertices in the same order")
+        meshes[f] = m
+    return meshes

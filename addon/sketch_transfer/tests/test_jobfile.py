@@ -10,7 +10,7 @@ import sys
 import tempfile
 import unittest
 
-from sketch_transfer import engine, jobfile
+from sketch_transfer import engine, jobfile, objio
 
 from . import support
 
@@ -102,7 +102,17 @@ CATALOGUE = [
                                             {"name": "octa", "frames": ["src/0001.obj"]}])],
      "sources[1].name: 'octa' is already"),
     ("source without name", [("sources.0.name", DELETE)], "sources[0].name: missing"),
-    ("2D source", [("sources.0.contours", "c.json")], "sources[0].contours: 2D sources"),
+    ("frames and contours", [("sources.0.contours", "c.json")],
+     "sources[0].contours: a source gives exactly one of"),
+    ("2D key on a 3D source", [("sources.0.marker", 0)], "sources[0].marker: only 2D sources"),
+    ("mask key on a 3D source", [("sources.0.threshold", 9)], "sources[0].threshold: only 2D sources"),
+    ("offset a string", [("sources.0.offset", "late")], "sources[0].offset: expected a number, got 'late'"),
+    ("offset NaN", [("sources.0.offset", float("nan"))], "sources[0].offset: expected a finite number"),
+    ("step zero", [("sources.0.step", 0)], "sources[0].step: expected a number > 0, got 0"),
+    ("step tiny", [("sources.0.step", 1e-6)], "sources[0].step: expected timeline frames per source frame"),
+    ("loop a number", [("sources.0.loop", 1)], "sources[0].loop: expected true or false, got 1"),
+    ("keyframe past the timeline", [("sources.0.offset", 1), ("keyframes", [0, 3])],
+     "keyframes[1]: frame 3 is out of range: the timeline has 3 frames (0..2)"),
     ("missing target file", [("target.mesh", "nope.obj")], "target.mesh: file not found"),
     ("missing frame file", [("sources.0.frames", ["src/0001.obj", "src/0009.obj"])],
      "sources[0].frames[1]: file not found"),
@@ -286,6 +296,115 @@ class BadJobs(unittest.TestCase):
         self.assertEqual(proc.returncode, 2)
         self.assertEqual(proc.stderr.strip(), f"sketch-transfer: error: {INSIDE_MSG}")
         self.assertFalse(os.path.exists(os.path.join(self.tmp.name, "entry-out")))
+
+
+class Timeline(unittest.TestCase):
+    """Sources of different lengths on one output timeline: source frame i sits at timeline frame
+    offset + i * step and is held until the next; before its start a source shows frame 0 (rest),
+    after its end its last frame, or it repeats with "loop"."""
+
+    def test_frame_at(self):
+        src = jobfile.Source("s", ["f"] * 4)
+        self.assertEqual([src.frame_at(t) for t in range(7)], [0, 1, 2, 3, 3, 3, 3])
+        self.assertEqual(src.end, 4)
+        late = jobfile.Source("s", ["f"] * 4, offset=2)
+        self.assertEqual([late.frame_at(t) for t in range(8)], [0, 0, 0, 1, 2, 3, 3, 3])
+        self.assertEqual(late.end, 6)
+        early = jobfile.Source("s", ["f"] * 4, offset=-2)
+        self.assertEqual([early.frame_at(t) for t in range(4)], [2, 3, 3, 3])
+        twos = jobfile.Source("s", ["f"] * 3, step=2)  # "on twos": each drawing held two frames
+        self.assertEqual([twos.frame_at(t) for t in range(8)], [0, 0, 1, 1, 2, 2, 2, 2])
+        half = jobfile.Source("s", ["f"] * 6, step=0.5)  # two source frames per output frame
+        self.assertEqual([half.frame_at(t) for t in range(4)], [0, 2, 4, 5])
+        third = jobfile.Source("s", ["f"] * 10, step=1 / 3)  # rounding of a fractional step
+        self.assertEqual([third.frame_at(t) for t in range(4)], [0, 3, 6, 9])
+        loop = jobfile.Source("s", ["f"] * 3, offset=1, loop=True)
+        self.assertEqual([loop.frame_at(t) for t in range(8)], [2, 0, 1, 2, 0, 1, 2, 0])
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        d = cls.tmp.name
+        v, f = support.octahedron()
+        # source a: 3 frames, translated by 0.1 i along y; source b: 5 frames, by 0.1 i along z
+        for name, count, axis in (("a", 3, 1), ("b", 5, 2)):
+            os.makedirs(os.path.join(d, name))
+            for i in range(count):
+                moved = [tuple(c + (0.1 * i if k == axis else 0.0) for k, c in enumerate(p)) for p in v]
+                support.write_simple_obj(os.path.join(d, name, f"{i:04d}.obj"), moved, f)
+        left, _ = support.octahedron()
+        right, _ = support.octahedron(offset=(3.0, 0.0, 0.0))
+        support.write_simple_obj(os.path.join(d, "two.obj"), left + right, f + [tuple(i + 6 for i in t) for t in f])
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def job(self, a=None, b=None, **top):
+        def pair(source, x):
+            return {"source": source, "source_sketch": {"points": [[0, 0, -0.5], [0, 0, 0.5]]},
+                    "target_sketch": {"points": [[x, 0, -0.5], [x, 0, 0.5]]},
+                    "source_radius": 1.5, "target_radius": 1.5, "scale": 1}
+        job = {"format": jobfile.FORMAT, "target": {"mesh": "two.obj"},
+               "sources": [{"name": "a", "frames": "a/*.obj", **(a or {})},
+                           {"name": "b", "frames": "b/*.obj", **(b or {})}],
+               "pairs": [pair("a", 0.0), pair("b", 3.0)],
+               "options": {"eq52": False, "align": "off", "solver": "none"}}
+        job.update(top)
+        return job
+
+    def test_lengths_and_warnings(self):
+        job = jobfile.parse_job(self.job(), self.tmp.name)
+        self.assertEqual(job.timeline_length, 5)  # the longer source sets the length
+        self.assertEqual(job.keyframes, [0, 1, 2, 3, 4])
+        self.assertEqual(len(job.warnings), 1)
+        self.assertIn("source 'a' ends at timeline frame 2 and holds its last frame until frame 4", job.warnings[0])
+        job = jobfile.parse_job(self.job(a={"offset": 4}), self.tmp.name)
+        self.assertEqual(job.timeline_length, 7)
+        self.assertIn("source 'b' ends at timeline frame 4", job.warnings[0])
+        job = jobfile.parse_job(self.job(a={"step": 2}), self.tmp.name)
+        self.assertEqual((job.timeline_length, job.warnings), (6, [job.warnings[0]]))
+        job = jobfile.parse_job(self.job(a={"loop": True}, keyframes=[0, 20]), self.tmp.name)
+        self.assertEqual(job.keyframes, [0, 20])
+        self.assertEqual([s.frame_at(20) for s in job.sources], [2, 4])
+        with self.assertRaises(jobfile.JobError) as ctx:
+            jobfile.parse_job(self.job(keyframes=[0, 5]), self.tmp.name)
+        self.assertIn("keyframes[1]: frame 5 is out of range: the timeline has 5 frames (0..4), the end of source "
+                      "'b'", str(ctx.exception))
+
+    def test_only_shown_frames_are_read(self):
+        job = jobfile.parse_job(self.job(a={"offset": 1}, keyframes=[0, 3]), self.tmp.name)
+        loaded = jobfile.load_meshes(job)
+        self.assertEqual(sorted(loaded.source_frames[0].meshes), [0, 2])
+        self.assertEqual(sorted(loaded.source_frames[1].meshes), [0, 3])
+        self.assertEqual(list(loaded.source_frames[0]), [0, 3])
+        self.assertIs(loaded.rest(0), loaded.source_frames[0].meshes[0])
+        self.assertEqual(loaded.source_frames[0].index(3), 2)
+
+    def test_run_places_each_source_on_the_timeline(self):
+        """Each octahedron of the target follows its own source exactly (translation covariance,
+        SPEC §10.9), at the source frame the timeline shows."""
+        support.skip_without_core()
+        cases = [({}, {}, None), ({"offset": 2}, {"step": 2}, None), ({"loop": True}, {"offset": -1}, [0, 2, 3, 7])]
+        for a, b, keys in cases:
+            with self.subTest(a=a, b=b):
+                spec = self.job(a=a, b=b) if keys is None else self.job(a=a, b=b, keyframes=keys)
+                path = os.path.join(self.tmp.name, "timeline.json")
+                support.write_json(path, spec)
+                out = os.path.join(self.tmp.name, "timeline-out")
+                code, _, stderr = support.run_cli("run", path, "--out", out, "--quiet", "--force")
+                self.assertEqual(code, 0, stderr)
+                job = jobfile.parse_job(spec, self.tmp.name)
+                with open(os.path.join(out, "report.json")) as f:
+                    report = json.load(f)
+                self.assertEqual([fr["keyframe"] for fr in report["frames"]], job.keyframes)
+                rest, right = support.octahedron()[0], support.octahedron(offset=(3.0, 0.0, 0.0))[0]
+                for k, t in enumerate(job.keyframes):
+                    ia, ib = job.sources[0].frame_at(t), job.sources[1].frame_at(t)
+                    got = objio.read_obj(os.path.join(out, job.frame_name(k))).positions
+                    want = [c + (0.1 * ia if j == 1 else 0.0) for p in rest for j, c in enumerate(p)]
+                    want += [c + (0.1 * ib if j == 2 else 0.0) for p in right for j, c in enumerate(p)]
+                    self.assertLess(max(abs(g - w) for g, w in zip(got, want)), 1e-9, f"timeline frame {t}")
 
 
 class EngineValidation(unittest.TestCase):

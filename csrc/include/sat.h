@@ -232,7 +232,9 @@ typedef struct sat_options {
   sat_solver solver;
   sat_weighting weighting;
   sat_smoothing smoothing;     /* global energy weights; negative components: built-in defaults */
-  double neighbourhood_radius; /* l of SPEC §5.1; <= 0: 2 x mean edge length (mesh) or 6-NN (cloud) */
+  double neighbourhood_radius; /* l of SPEC §5.1; <= 0: 0.5 x mean edge length (mesh) or 6-NN distance
+                                  (cloud), plus the 1-ring on meshes (SPEC's 2 h: measured slower, no
+                                  better on real meshes; docs/smoothing.md) */
   int el_rotated;              /* E_l against rotated rest edges (OPTION, SPEC §5.2) */
   int force_rotation;          /* polar factor always a rotation (OPTION, SPEC §5.3) */
   int threads;                 /* worker threads; 0: one per core */
@@ -240,7 +242,8 @@ typedef struct sat_options {
   void *progress_user;
 } sat_options;
 
-/* Fills the paper's defaults (the DEFAULT column of SPEC). */
+/* Fills the defaults: the paper's method (the DEFAULT column of SPEC), except for the smoothing solve,
+ * where measurement chose CHOLMOD and normalized weights (docs/smoothing.md). */
 void sat_options_defaults(sat_options *options);
 
 /* Fills a pair with defaults: source 0, no sketches, radii auto, no planes, weight 1, scale auto,

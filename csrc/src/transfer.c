@@ -93,8 +93,11 @@ void sat_options_defaults(sat_options *o) {
   o->rho_min = 0.1;
   o->extrapolation_limit = 5.0;
   o->roi_connected = 0;
-  o->solver = SAT_SOLVER_UMFPACK;
-  o->weighting = SAT_WEIGHTING_LITERAL;
+  /* Measured on horse gallop -> camel, 8 pairs (docs/smoothing.md): with the paper's literal weights
+   * smoothing moves nothing (worst seam edge stretched 12x before and after); normalized weights close
+   * the seams (1.8x); CHOLMOD is faster than UMFPACK at the same result. */
+  o->solver = SAT_SOLVER_CHOLMOD;
+  o->weighting = SAT_WEIGHTING_NORMALIZED;
   o->smoothing.smooth = -1.0;
   o->smoothing.rigid = -1.0;
   o->smoothing.length = -1.0;
@@ -747,7 +750,9 @@ static sat_status build_smoother(sat_transfer *t, const sat_pair *pairs, const s
   in.w_rigid = ws + n;
   in.w_length = ws + 2 * n;
   in.w_data = ws + 3 * n;
-  in.radius = t->options.neighbourhood_radius > 0.0 ? t->options.neighbourhood_radius : 2.0 * spacing;
+  /* l = 0.5 h plus the 1-ring: as good a seam as 2 h on real meshes, whose uneven edges give 2 h
+   * neighbourhoods of 50-400 vertices, at a third of the cost (docs/smoothing.md) */
+  in.radius = t->options.neighbourhood_radius > 0.0 ? t->options.neighbourhood_radius : 0.5 * spacing;
   in.weighting = t->options.weighting;
   in.el_rotated = t->options.el_rotated;
   in.force_rotation = t->options.force_rotation;

@@ -131,18 +131,27 @@ class HorseGallop(unittest.TestCase):
         got = self.outputs(out, FRAMES)
         exact = self.worst(got, [f.positions for f in self.frames], self.diag)
         self.assertLess(support.max_distance(got[0], self.rest.positions), 1e-12 * self.diag)
-        # With the default smoothing (UMFPACK, literal weights).
-        out = self.run_job(self.job("self-smooth", target, {"eq52": False}), "self-smooth")
+        # With the paper's literal smoothing weights (UMFPACK): smoothing barely moves the result (SPEC §5.2).
+        out = self.run_job(self.job("self-smooth", target, {"eq52": False, "solver": "umfpack",
+                                                            "weighting": "literal"}), "self-smooth")
         smooth = self.worst(self.outputs(out, FRAMES), [f.positions for f in self.frames], self.diag)
+        # With the default smoothing (CHOLMOD, normalized weights), which closes seams between parts: it
+        # also resists the source's own non-rigid motion at the joints, by a bounded amount
+        # (docs/smoothing.md: 3.3 % of the diagonal at the worst vertex when this was written).
+        out = self.run_job(self.job("self-default", target, {"eq52": False}), "self-default")
+        default = self.worst(self.outputs(out, FRAMES), [f.positions for f in self.frames], self.diag)
         # eq. (5.2) on (the paper's default, rest centre): how far does it move the result?
         out = self.run_job(self.job("self-eq52", target, {"eq52": True, "solver": "none"}), "self-eq52")
         eq52 = self.worst(self.outputs(out, FRAMES), [f.positions for f in self.frames], self.diag)
         print(f"\n  horse self-transfer, 3 whole-mesh pairs, {FRAMES} frames, max |output - source| / bbox diagonal:"
               f"\n    eq52 off, no smoothing      {exact:.2e}"
-              f"\n    eq52 off, default smoothing {smooth:.2e}"
+              f"\n    eq52 off, literal smoothing {smooth:.2e}"
+              f"\n    eq52 off, default smoothing {default:.2e}"
               f"\n    eq52 rest, no smoothing     {eq52:.2e}")
         self.assertLess(exact, 1e-9)
         self.assertLess(smooth, 1e-4)
+        self.assertLess(default, 0.05)
+        self.assertGreater(default, 10 * smooth)  # the normalized weights do act
         self.assertTrue(math.isfinite(eq52))
 
     def test_similarity_transfer(self):

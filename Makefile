@@ -34,7 +34,7 @@ test-blender:
 
 demo: build
 	@scripts/ensure-deps.sh demo
-	@PYTHONPATH=addon $(PYTHON) -m sketch_transfer demo --out out/demo
+	@$(BLENDER) -b --factory-startup --python-exit-code 1 --python demo/run_demo.py -- --out out/demo
 
 clean:
 	rm -rf $(BUILD) addon/sketch_transfer/_sat.abi3.so

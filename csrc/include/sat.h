@@ -193,9 +193,9 @@ typedef enum sat_eq52_rule {
 
 typedef enum sat_align_rule {
   SAT_ALIGN_OFF = 0,
-  SAT_ALIGN_PAPER = 1,         /* smallest ROI first, translations (DEFAULT, SPEC §4) */
+  SAT_ALIGN_PAPER = 1,         /* smallest ROI first, translations (the paper's, SPEC §4) */
   SAT_ALIGN_COVERED_ONLY = 2,  /* average the offset over covered boundary vertices only */
-  SAT_ALIGN_ANCHOR_FIRST = 3   /* breadth-first from the largest ROI over the overlap graph */
+  SAT_ALIGN_ANCHOR_FIRST = 3   /* breadth-first from the largest ROI over the overlap graph (default) */
 } sat_align_rule;
 
 typedef enum sat_solver {
@@ -225,10 +225,10 @@ typedef struct sat_options {
   double rho_min;              /* safeguard of the paper's hole rule (0.1), SPEC §3.2 */
   double extrapolation_limit;  /* reject a weight row when sum |lambda| exceeds this (5), SPEC §3.2 */
   int roi_connected;           /* keep only the ROI components touching the sketch (0) */
-  int falloff;                 /* 0: the paper's constant multi-ROI weight omega = w_sketch W (DEFAULT);
-                                  1: omega also fades as (1 - (d/r)^2)^2 with the distance d to the
-                                  target sketch, r the target radius, so overlapping parts blend
-                                  smoothly instead of switching at ROI borders (OPTION) */
+  int falloff;                 /* 0: the paper's constant multi-ROI weight omega = w_sketch W;
+                                  1 (default, measured better): omega also fades as (1 - (d/r)^2)^2
+                                  with the distance d to the target sketch, r the target radius, so
+                                  overlapping parts blend smoothly instead of switching at ROI borders */
   sat_solver solver;
   sat_weighting weighting;
   sat_smoothing smoothing;     /* global energy weights; negative components: built-in defaults */
@@ -242,8 +242,9 @@ typedef struct sat_options {
   void *progress_user;
 } sat_options;
 
-/* Fills the defaults: the paper's method (the DEFAULT column of SPEC), except for the smoothing solve,
- * where measurement chose CHOLMOD and normalized weights (docs/smoothing.md). */
+/* Fills the defaults: the paper's method (the DEFAULT column of SPEC), except where measurement on real
+ * data chose better (docs/smoothing.md): CHOLMOD, normalized smoothing weights, l = 0.5 h, falloff
+ * blending and anchor-first alignment. */
 void sat_options_defaults(sat_options *options);
 
 /* Fills a pair with defaults: source 0, no sketches, radii auto, no planes, weight 1, scale auto,

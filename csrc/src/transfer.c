@@ -89,7 +89,10 @@ void sat_options_defaults(sat_options *o) {
   o->scale_rule = SAT_SCALE_CUBE_ROOT;
   o->eq51 = SAT_EQ51_DISPLACEMENT;
   o->eq52 = SAT_EQ52_REST_CENTER;
-  o->align = SAT_ALIGN_PAPER;
+  /* Measured (docs/smoothing.md): with smoothing, falloff blending and anchor-first alignment stitch
+   * better than the paper's constant weights and smallest-first order (worst seam 1.40 vs 1.94). */
+  o->align = SAT_ALIGN_ANCHOR_FIRST;
+  o->falloff = 1;
   o->rho_min = 0.1;
   o->extrapolation_limit = 5.0;
   o->roi_connected = 0;

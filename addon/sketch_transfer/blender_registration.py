@@ -1,0 +1,29 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Registers the Blender half of the add-on: property groups, operators, panels and handlers.
+
+``sketch_transfer.register()`` (``__init__.py``) calls :func:`register`; ``classes`` lists every
+class in registration order (property groups before the groups and panels that use them).
+"""
+
+import bpy
+
+from . import bridge, operators, properties, ui
+
+classes = properties.classes + operators.classes + ui.classes
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    properties.register_properties()
+    bridge.register_handlers()
+    operators.register_handlers()
+
+
+def unregister():
+    operators.unregister_handlers()
+    bridge.unregister_handlers()
+    bridge.forget()
+    properties.unregister_properties()
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

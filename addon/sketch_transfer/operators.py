@@ -1,0 +1,512 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Operators of the Sketch Transfer panel (``sketch_transfer.<verb>``).
+
+Every operator is undoable and reports a failure as one sentence with ``{'CANCELLED'}``. Bind and
+Bake run as modal operators when invoked from the UI: the work goes in slices on a timer, with a
+progress bar and a status-bar text, and Esc cancels, leaving everything as it was. Run from a script
+(``EXEC_DEFAULT``) they finish before returning.
+"""
+
+import time
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.types import Operator
+from mathutils import Vector
+
+from . import bridge, gpencil
+from .properties import pair_color, pair_layer_name
+
+SKETCH_OBJECT_NAME = "Sketch Transfer Sketches"
+
+
+def _settings(context):
+    return context.scene.sketch_transfer
+
+
+def _active_pair(context):
+    settings = _settings(context)
+    i = settings.active_pair_index
+    return settings.pairs[i] if 0 <= i < len(settings.pairs) else None
+
+
+class _PairOperator:
+    @classmethod
+    def poll(cls, context):
+        return _active_pair(context) is not None
+
+
+class SKETCH_TRANSFER_OT_pair_add(Operator):
+    """Add a sketch pair"""
+
+    bl_idname = "sketch_transfer.pair_add"
+    bl_label = "Add Sketch Pair"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        settings = _settings(context)
+        pair = add_pair(settings)
+        active = context.active_object
+        if active is not None and active.type == "MESH" and active != settings.target:
+            pair.source = active
+        return {"FINISHED"}
+
+
+def add_pair(settings, name=None):
+    """Appends a pair with a unique name and its own stroke colour; makes it active."""
+    taken = {p.name for p in settings.pairs}
+    serial = settings.next_serial
+    settings.next_serial += 1
+    if name is None:
+        n = len(settings.pairs) + 1
+        name = "Pair %d" % n
+        while name in taken:
+            n += 1
+            name = "Pair %d" % n
+    pair = settings.pairs.add()
+    pair.name = name
+    pair.serial = serial
+    pair.material = gpencil.new_stroke_material("Sketch Transfer %s" % name, pair_color(serial))
+    settings.active_pair_index = len(settings.pairs) - 1
+    return pair
+
+
+class SKETCH_TRANSFER_OT_pair_remove(_PairOperator, Operator):
+    """Remove the active sketch pair (its strokes stay where they were drawn)"""
+
+    bl_idname = "sketch_transfer.pair_remove"
+    bl_label = "Remove Sketch Pair"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        settings = _settings(context)
+        settings.pairs.remove(settings.active_pair_index)
+        settings.active_pair_index = min(settings.active_pair_index, len(settings.pairs) - 1)
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_pair_move(_PairOperator, Operator):
+    """Move the active sketch pair up or down the list"""
+
+    bl_idname = "sketch_transfer.pair_move"
+    bl_label = "Move Sketch Pair"
+    bl_options = {"REGISTER", "UNDO"}
+
+    direction: EnumProperty(items=(("UP", "Up", ""), ("DOWN", "Down", "")))
+
+    def execute(self, context):
+        settings = _settings(context)
+        i = settings.active_pair_index
+        j = i - 1 if self.direction == "UP" else i + 1
+        if 0 <= j < len(settings.pairs):
+            settings.pairs.move(i, j)
+            settings.active_pair_index = j
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_key_add(_PairOperator, Operator):
+    """Add a weight / scale key along the target stroke of the active pair"""
+
+    bl_idname = "sketch_transfer.key_add"
+    bl_label = "Add Stroke Key"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        pair = _active_pair(context)
+        key = pair.keys.add()
+        key.at = 0.0 if len(pair.keys) == 1 else 1.0
+        pair.active_key_index = len(pair.keys) - 1
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_key_remove(_PairOperator, Operator):
+    """Remove the active stroke key"""
+
+    bl_idname = "sketch_transfer.key_remove"
+    bl_label = "Remove Stroke Key"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        pair = _active_pair(context)
+        return pair is not None and 0 <= pair.active_key_index < len(pair.keys)
+
+    def execute(self, context):
+        pair = _active_pair(context)
+        pair.keys.remove(pair.active_key_index)
+        pair.active_key_index = min(pair.active_key_index, len(pair.keys) - 1)
+        return {"FINISHED"}
+
+
+def ensure_sketch_object(scene):
+    """The scene's grease-pencil object for drawn strokes (made, at the origin, when missing)."""
+    settings = scene.sketch_transfer
+    ob = settings.sketch_object
+    if ob is None or not gpencil.is_gp_object(ob) or ob.name not in scene.objects:
+        ob = gpencil.new_gp_object(SKETCH_OBJECT_NAME, scene.collection)
+        settings.sketch_object = ob
+    return ob
+
+
+def stroke_layer(scene, pair, which):
+    """The pair's own layer for ``which`` ('source'/'target') and the pair's material slot; points
+    the pair's stroke reference at that layer."""
+    ob = ensure_sketch_object(scene)
+    name = pair_layer_name(pair.name, which)
+    layer = gpencil.ensure_layer(ob.data, name)
+    if pair.material is None:
+        pair.material = gpencil.new_stroke_material("Sketch Transfer %s" % pair.name, pair_color(pair.serial))
+    slot = gpencil.material_slot(ob, pair.material)
+    ref = getattr(pair, which + "_stroke")
+    ref.kind = "LAYER"
+    ref.object = ob
+    ref.layer = name
+    ref.owned = True
+    return ob, layer, slot
+
+
+class SKETCH_TRANSFER_OT_draw_stroke(_PairOperator, Operator):
+    """Draw this stroke: grease-pencil draw mode on the pair's own layer, placed on surfaces"""
+
+    bl_idname = "sketch_transfer.draw_stroke"
+    bl_label = "Draw Stroke"
+    bl_options = {"REGISTER", "UNDO"}
+
+    which: EnumProperty(items=(("SOURCE", "Source", "The stroke on the source mesh"),
+                               ("TARGET", "Target", "The stroke on the target mesh")))
+
+    def execute(self, context):
+        pair = _active_pair(context)
+        which = self.which.lower()
+        mesh_ob = pair.source if which == "source" else _settings(context).target
+        if mesh_ob is None:
+            self.report({"ERROR"}, "Choose the %s mesh of pair '%s' before drawing on it." % (which, pair.name))
+            return {"CANCELLED"}
+        scene = context.scene
+        rest = scene.sketch_transfer.rest_frame
+        if scene.frame_current != rest:
+            scene.frame_set(rest)  # strokes are drawn on the rest pose
+        ob, layer, slot = stroke_layer(scene, pair, which)
+        ref = getattr(pair, which + "_stroke")
+        area = context.area if context.area is not None and context.area.type == "VIEW_3D" else None
+        in_view = area is not None and context.region_data is not None
+        ref.has_view = in_view
+        if in_view:
+            ref.view = _view_direction(context.region_data)
+        try:
+            gpencil.enter_draw_mode(context, ob, layer, slot, surface_object=mesh_ob)
+        except RuntimeError as e:
+            self.report({"ERROR"}, "Cannot enter grease-pencil draw mode: %s" % str(e).strip())
+            return {"CANCELLED"}
+        if in_view:  # after entering draw mode: the watcher drops sessions outside it
+            _DRAW_SESSIONS[(scene.name, pair.serial, which)] = {
+                "area": area.as_pointer(), "count": gpencil.layer_stroke_count(ob, ref.layer, rest)}
+        self.report({"INFO"}, "Draw the %s stroke of pair '%s' on '%s' (frame %d); the newest stroke on layer "
+                    "'%s' is used." % (which, pair.name, mesh_ob.name, rest, gpencil.layer_name(layer)))
+        return {"FINISHED"}
+
+
+def _view_direction(region_3d):
+    return region_3d.view_rotation @ Vector((0.0, 0.0, -1.0))
+
+
+# Strokes being drawn after a Draw button: (scene name, pair serial, 'source'/'target') ->
+# {"area": pointer of the 3D view the button was pressed in, "count": strokes on the layer}.
+_DRAW_SESSIONS = {}
+
+
+def _region_3d_of(area_pointer):
+    for window in bpy.context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.as_pointer() == area_pointer and area.type == "VIEW_3D":
+                return area.spaces.active.region_3d
+    return None
+
+
+@bpy.app.handlers.persistent
+def watch_new_strokes(scene, depsgraph=None):
+    """When a new stroke lands on a layer a Draw button opened, store the direction of the view it
+    was drawn in (the user may have turned the view since pressing the button)."""
+    if not _DRAW_SESSIONS:
+        return
+    settings = getattr(scene, "sketch_transfer", None)
+    for key, session in list(_DRAW_SESSIONS.items()):
+        scene_name, serial, which = key
+        if scene_name != scene.name:
+            continue
+        pair = next((p for p in settings.pairs if p.serial == serial), None) if settings else None
+        ref = getattr(pair, which + "_stroke") if pair is not None else None
+        if ref is None or ref.kind != "LAYER" or not gpencil.in_draw_mode(ref.object):
+            del _DRAW_SESSIONS[key]  # the pair is gone or the user left draw mode
+            continue
+        count = gpencil.layer_stroke_count(ref.object, ref.layer, settings.rest_frame)
+        if count == session["count"]:
+            continue
+        session["count"] = count
+        region_3d = _region_3d_of(session["area"])
+        if region_3d is not None:
+            view = _view_direction(region_3d)
+            if (view - Vector(ref.view)).length > 1e-6 or not ref.has_view:
+                ref.view = view
+                ref.has_view = True
+
+
+def register_handlers():
+    if watch_new_strokes not in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.append(watch_new_strokes)
+
+
+def unregister_handlers():
+    _DRAW_SESSIONS.clear()
+    if watch_new_strokes in bpy.app.handlers.depsgraph_update_post:
+        bpy.app.handlers.depsgraph_update_post.remove(watch_new_strokes)
+
+
+class _JobOperator:
+    """Runs a bridge job: synchronously from scripts, in timer slices with Esc from the UI."""
+
+    _timer = None
+    _job = None
+    _steps = None
+
+    def make_job(self, context, threaded):
+        raise NotImplementedError
+
+    def finish(self, context, summary):
+        """Reports the result; may return {'CANCELLED'} when the last step failed."""
+        raise NotImplementedError
+
+    def execute(self, context):
+        try:
+            job = self.make_job(context, threaded=False)
+            summary = job.run()
+        except bridge.BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        except bridge.Cancelled:
+            self.report({"WARNING"}, "Cancelled; nothing was changed.")
+            return {"CANCELLED"}
+        return self.finish(context, summary) or {"FINISHED"}
+
+    def invoke(self, context, event):
+        if context.window is None:
+            return self.execute(context)
+        try:
+            self._job = self.make_job(context, threaded=True)
+        except bridge.BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self._steps = self._job.steps()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.02, window=context.window)
+        wm.progress_begin(0, 1000)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        if self._steps is not None:
+            self._steps.close()  # unwinds the job: restores the frame, drops partial results
+            self._steps = None
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+            self._end(context)
+            self.report({"WARNING"}, "Cancelled; nothing was changed.")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"RUNNING_MODAL"}
+        deadline = time.perf_counter() + 0.1
+        try:
+            while time.perf_counter() < deadline:
+                fraction, text = next(self._steps)
+                context.window_manager.progress_update(int(1000 * fraction))
+                if context.workspace is not None:
+                    context.workspace.status_text_set("%s: %s (%d%%) - Esc to cancel"
+                                                      % (self.bl_label, text, int(100 * fraction)))
+        except StopIteration:
+            summary = self._job.summary
+            self._steps = None
+            self._end(context)
+            return self.finish(context, summary) or {"FINISHED"}
+        except bridge.Cancelled:
+            self._end(context)
+            self.report({"WARNING"}, "Cancelled; nothing was changed.")
+            return {"CANCELLED"}
+        except bridge.BridgeError as e:
+            self._end(context)
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        if context.area is not None:
+            context.area.tag_redraw()
+        return {"RUNNING_MODAL"}
+
+
+class SKETCH_TRANSFER_OT_bind(_JobOperator, Operator):
+    """Bind the target to the sources through the sketch pairs (only when an input changed)"""
+
+    bl_idname = "sketch_transfer.bind"
+    bl_label = "Bind"
+    bl_options = {"REGISTER", "UNDO"}
+
+    force: BoolProperty(name="Force", default=False, description="Bind again even if nothing changed")
+
+    def make_job(self, context, threaded):
+        return bridge.BindJob(context.scene, force=self.force, threaded=threaded)
+
+    def finish(self, context, summary):
+        bound = summary["bound"]
+        info = bound.info
+        if summary["rebound"]:
+            self.report({"INFO"}, "Bound: %d of %d target vertices covered by %d pair(s)."
+                        % (info.get("covered_vertex_count", 0), info.get("target_vertex_count", 0),
+                           info.get("pair_count", 0)))
+        else:
+            self.report({"INFO"}, "The binding is up to date.")
+
+
+class SKETCH_TRANSFER_OT_bake(_JobOperator, Operator):
+    """Compute every output frame and store them on the target (replaces the previous bake)"""
+
+    bl_idname = "sketch_transfer.bake"
+    bl_label = "Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def make_job(self, context, threaded):
+        return bridge.BakeJob(context.scene, threaded=threaded)
+
+    def finish(self, context, summary):
+        self.report({"INFO"}, "Baked %d frames (%d key frames)." % (summary["frames"], summary["keys"]))
+
+
+class SKETCH_TRANSFER_OT_preview(_JobOperator, Operator):
+    """Show the transfer live on the target while scrubbing, without baking (toggle)"""
+
+    bl_idname = "sketch_transfer.preview"
+    bl_label = "Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        if bridge.preview_stop(context.scene):
+            return {"FINISHED"}
+        return _JobOperator.execute(self, context)
+
+    def invoke(self, context, event):
+        if bridge.preview_stop(context.scene):
+            return {"FINISHED"}
+        return _JobOperator.invoke(self, context, event)  # binds first (modal) when needed
+
+    def make_job(self, context, threaded):
+        return bridge.BindJob(context.scene, threaded=threaded)
+
+    def finish(self, context, summary):
+        try:
+            bridge.preview_start(context.scene)
+        except bridge.BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        return None
+
+
+class SKETCH_TRANSFER_OT_clear(Operator):
+    """Remove the bake and the preview from the target (only what Sketch Transfer made)"""
+
+    bl_idname = "sketch_transfer.clear"
+    bl_label = "Clear Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        ob = _settings(context).target
+        if ob is None or ob.type != "MESH":
+            self.report({"ERROR"}, "Choose the target mesh whose bake should be cleared.")
+            return {"CANCELLED"}
+        bridge.preview_stop(context.scene)
+        if not bridge.clear_bake(ob):
+            self.report({"INFO"}, "'%s' has no bake to clear." % ob.name)
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_export_obj(Operator):
+    """Write the target at every frame of the range as an OBJ sequence"""
+
+    bl_idname = "sketch_transfer.export_obj"
+    bl_label = "Export OBJ Sequence"
+    bl_options = {"REGISTER", "UNDO"}
+
+    directory: StringProperty(subtype="DIR_PATH")
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        ob = _settings(context).target
+        if ob is None or ob.type != "MESH":
+            self.report({"ERROR"}, "Choose the target mesh to export.")
+            return {"CANCELLED"}
+        if not self.directory:
+            self.report({"ERROR"}, "Choose a folder for the OBJ sequence.")
+            return {"CANCELLED"}
+        try:
+            paths = bridge.export_obj_sequence(context.scene, ob, self.directory)
+        except OSError as e:
+            self.report({"ERROR"}, "Cannot write the OBJ sequence: %s." % e.strerror)
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Wrote %d OBJ files to %s." % (len(paths), self.directory))
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_export_fbx(Operator):
+    """Export the target with its baked shape keys and their animation as FBX"""
+
+    bl_idname = "sketch_transfer.export_fbx"
+    bl_label = "Export FBX"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.fbx", options={"HIDDEN"})
+
+    def invoke(self, context, event):
+        ob = _settings(context).target
+        if not self.filepath:
+            self.filepath = bpy.path.ensure_ext(ob.name if ob else "sketch_transfer", ".fbx")
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        ob = _settings(context).target
+        if ob is None or ob.type != "MESH":
+            self.report({"ERROR"}, "Choose the target mesh to export.")
+            return {"CANCELLED"}
+        if not self.filepath:
+            self.report({"ERROR"}, "Choose a file to export to.")
+            return {"CANCELLED"}
+        try:
+            bridge.export_fbx(context.scene, ob, bpy.path.ensure_ext(self.filepath, ".fbx"))
+        except (bridge.BridgeError, RuntimeError) as e:
+            self.report({"ERROR"}, str(e).strip())
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+classes = (
+    SKETCH_TRANSFER_OT_pair_add,
+    SKETCH_TRANSFER_OT_pair_remove,
+    SKETCH_TRANSFER_OT_pair_move,
+    SKETCH_TRANSFER_OT_key_add,
+    SKETCH_TRANSFER_OT_key_remove,
+    SKETCH_TRANSFER_OT_draw_stroke,
+    SKETCH_TRANSFER_OT_bind,
+    SKETCH_TRANSFER_OT_bake,
+    SKETCH_TRANSFER_OT_preview,
+    SKETCH_TRANSFER_OT_clear,
+    SKETCH_TRANSFER_OT_export_obj,
+    SKETCH_TRANSFER_OT_export_fbx,
+)

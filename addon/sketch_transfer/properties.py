@@ -1,0 +1,254 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Scene settings of the add-on: ``scene.sketch_transfer``.
+
+The settings are plain data: a target, a list of sketch pairs (each with a source object, a source
+stroke and a target stroke), the global options of the transfer, the frames to produce and how to
+store the result. ``bridge`` turns them into the engine's inputs.
+"""
+
+import colorsys
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+from bpy.types import PropertyGroup
+
+from . import gpencil
+
+STROKE_KINDS = (
+    ("LAYER", "Grease Pencil", "The newest stroke on a layer of a grease-pencil object"),
+    ("ANNOTATION", "Annotation", "The newest stroke on a layer of the scene's annotations"),
+    ("CURVE", "Curve", "The last spline of a Curve object"),
+)
+
+PLACEMENTS = (
+    ("SURFACE", "On Surface", "The stroke lies on the surface of the mesh"),
+    ("INSIDE", "Inside",
+     "The stroke is moved to the middle of the mesh: along the view direction stored when it was "
+     "drawn, or along the surface normal when it was not drawn from a 3D view"),
+    ("AS_IS", "As Drawn", "The points are used where they are (e.g. a curve placed inside the mesh)"),
+)
+
+
+def _is_mesh(self, ob):
+    return ob.type == "MESH"
+
+
+def _is_sketch_object(self, ob):
+    if self.kind == "CURVE":
+        return ob.type == "CURVE"
+    return gpencil.is_gp_object(ob)
+
+
+def _is_empty(self, ob):
+    return ob.type == "EMPTY"
+
+
+def pair_layer_name(pair_name, which):
+    """Name of the grease-pencil layer the add-on draws a pair's stroke on ('source'/'target')."""
+    return "%s: %s" % (pair_name, which)
+
+
+def pair_color(serial):
+    """A stroke colour for the pair with creation number ``serial``: hues spread by the golden ratio."""
+    hue = (0.61803398875 * serial + 0.05) % 1.0
+    r, g, b = colorsys.hsv_to_rgb(hue, 0.85, 0.95)
+    return (r, g, b, 1.0)
+
+
+class SKETCH_TRANSFER_PG_key(PropertyGroup):
+    """A weight / scale key along a pair's target stroke (SPEC §2.6)."""
+
+    at: FloatProperty(name="Position", description="Position along the raw target stroke, "
+                      "0 at its start and 1 at its end", default=0.0, min=0.0, max=1.0)
+    weight: FloatProperty(name="Weight", description="Vertex weight W at this position",
+                          default=1.0, min=1e-6, soft_max=10.0)
+    scale: FloatProperty(name="Scale", description="Motion scale s at this position",
+                         default=1.0, min=1e-6, soft_max=10.0)
+
+
+class SKETCH_TRANSFER_PG_stroke(PropertyGroup):
+    """Where a pair finds one of its strokes, and how to place it on its mesh."""
+
+    kind: EnumProperty(name="Stroke From", items=STROKE_KINDS, default="LAYER")
+    object: PointerProperty(name="Object", type=bpy.types.Object, poll=_is_sketch_object,
+                            description="Grease-pencil or Curve object holding the stroke")
+    layer: StringProperty(name="Layer", description="Layer whose newest stroke is used")
+    placement: EnumProperty(name="Placement", items=PLACEMENTS, default="SURFACE")
+    has_view: BoolProperty(name="Has View Direction", default=False,
+                           description="The stroke was drawn from a 3D view whose direction is stored")
+    view: FloatVectorProperty(name="View Direction", size=3, default=(0.0, 0.0, -1.0),
+                              description="World-space direction from the eye into the scene when "
+                              "the stroke was drawn")
+    owned: BoolProperty(default=False, options={"HIDDEN"},
+                        description="The layer was made by the add-on and follows the pair's name")
+
+
+def _pair_renamed(self, context):
+    for which in ("source", "target"):
+        ref = getattr(self, which + "_stroke")
+        if ref.owned and ref.kind == "LAYER" and gpencil.is_gp_object(ref.object):
+            new = pair_layer_name(self.name, which)
+            if ref.layer != new:
+                gpencil.rename_layer(ref.object.data, ref.layer, new)
+                if gpencil.find_layer(ref.object.data, new) is not None:
+                    ref.layer = new
+
+
+class SKETCH_TRANSFER_PG_pair(PropertyGroup):
+    """One sketch pair: a source stroke on a source mesh and the target stroke it maps to."""
+
+    name: StringProperty(name="Name", default="Pair", update=_pair_renamed)
+    source: PointerProperty(name="Source", type=bpy.types.Object, poll=_is_mesh,
+                            description="Animated mesh whose motion this pair transfers")
+    source_stroke: PointerProperty(type=SKETCH_TRANSFER_PG_stroke)
+    target_stroke: PointerProperty(type=SKETCH_TRANSFER_PG_stroke)
+    auto_source_radius: BoolProperty(name="Automatic", default=True,
+                                     description="Source region radius 0.25 x the stroke length")
+    source_radius: FloatProperty(name="Source Radius", default=1.0, min=0.0, subtype="DISTANCE",
+                                 description="Vertices closer than this to the source stroke are "
+                                 "the source region (world units)")
+    auto_target_radius: BoolProperty(name="Automatic", default=True,
+                                     description="Target region radius 0.25 x the stroke length")
+    target_radius: FloatProperty(name="Target Radius", default=1.0, min=0.0, subtype="DISTANCE",
+                                 description="Vertices closer than this to the target stroke are "
+                                 "the target region (world units)")
+    source_plane: PointerProperty(name="Source Plane", type=bpy.types.Object, poll=_is_empty,
+                                  description="Empty whose XY plane cuts the source region; its Z "
+                                  "axis is the normal")
+    target_plane: PointerProperty(name="Target Plane", type=bpy.types.Object, poll=_is_empty,
+                                  description="Empty whose XY plane cuts the target region; its Z "
+                                  "axis is the normal")
+    weight: FloatProperty(name="Weight", default=1.0, min=1e-6, soft_max=10.0,
+                          description="Weight of this pair where regions overlap")
+    auto_scale: BoolProperty(name="Automatic Scale", default=True,
+                             description="Scale from the sizes of the two regions")
+    scale: FloatProperty(name="Scale", default=1.0, min=1e-6, soft_max=100.0,
+                         description="Scale from source offsets to target offsets")
+    rotation: FloatVectorProperty(name="Rotation", size=3, subtype="EULER", unit="ROTATION",
+                                  description="Rotation applied to source offsets and motion")
+    keys: CollectionProperty(type=SKETCH_TRANSFER_PG_key)
+    active_key_index: IntProperty(default=0)
+    material: PointerProperty(type=bpy.types.Material,
+                              description="Colour shared by this pair's two strokes")
+    serial: IntProperty(default=0, options={"HIDDEN"})
+
+
+SOLVERS = (
+    ("NONE", "None", "No smoothing: the averaged deformation is the result"),
+    ("UMFPACK", "UMFPACK", "Sparse LU (the paper's solver)"),
+    ("CHOLMOD", "CHOLMOD", "Sparse Cholesky, factored once (faster, same result)"),
+)
+
+
+class SKETCH_TRANSFER_PG_settings(PropertyGroup):
+    """Everything the add-on needs to bind and bake one target in a scene."""
+
+    target: PointerProperty(name="Target", type=bpy.types.Object, poll=_is_mesh,
+                            description="Mesh that receives the transferred animation")
+    pairs: CollectionProperty(type=SKETCH_TRANSFER_PG_pair)
+    active_pair_index: IntProperty(default=0)
+    next_serial: IntProperty(default=0, options={"HIDDEN"})
+    sketch_object: PointerProperty(name="Sketches", type=bpy.types.Object,
+                                   description="Grease-pencil object the Draw buttons draw into")
+
+    # Global options of the transfer (SPEC: DEFAULT first).
+    window: FloatProperty(name="Window", default=0.18, min=0.0, max=1.0,
+                          description="Width of the local window along the target stroke, as a "
+                          "fraction of its length (0: the whole region)")
+    hole: EnumProperty(name="Hole Rule", default="PAPER", items=(
+        ("PAPER", "Paper", "Virtual vertex at infinity with a safeguard"),
+        ("KEEP_CENTROID", "Keep Centroid", "Hole centroid as a real vertex (exact for rigid motion)"),
+    ))
+    mapping: EnumProperty(name="Mapping", default="PAPER", items=(
+        ("PAPER", "Paper", "Translate offsets along the strokes"),
+        ("RMF", "Rotation-Minimizing Frames", "Turn offsets with frames that follow the strokes"),
+    ))
+    scale_rule: EnumProperty(name="Automatic Scale", default="CUBE_ROOT", items=(
+        ("CUBE_ROOT", "Cube Root", "Cube root of the region volume ratio"),
+        ("LITERAL", "Volume Ratio", "The volume ratio itself"),
+        ("CROSS", "Cross Section", "From the two minor axes only"),
+    ))
+    eq51: EnumProperty(name="Length Scaling", default="DISPLACEMENT", items=(
+        ("DISPLACEMENT", "Displacement", "Scale motion by the stroke length ratio"),
+        ("LITERAL", "Literal", "The paper's formula as printed"),
+    ))
+    eq52: EnumProperty(name="Keep Size", default="REST_CENTER", items=(
+        ("OFF", "Off", "Do not restore the region's mean radius"),
+        ("REST_CENTER", "Rest Centre", "Restore the mean radius about the rest centroid"),
+        ("DEFORMED_CENTER", "Deformed Centre", "Restore the mean radius about the deformed centroid"),
+    ))
+    align: EnumProperty(name="Alignment", default="ANCHOR_FIRST", items=(
+        ("OFF", "Off", "Do not move regions to meet"),
+        ("PAPER", "Paper", "Smallest region first"),
+        ("COVERED_ONLY", "Covered Only", "Average only over boundary vertices other regions cover"),
+        ("ANCHOR_FIRST", "Anchor First", "Outward from the largest region"),
+    ))
+    falloff: BoolProperty(name="Falloff", default=True,
+                          description="Fade each pair's weight with the distance to its target stroke, so "
+                          "overlapping regions blend instead of switching at their borders")
+    # Smoothing: the core's defaults, which measurement chose over the paper's UMFPACK and literal weights.
+    solver: EnumProperty(name="Solver", items=SOLVERS, default="CHOLMOD")
+    weighting: EnumProperty(name="Weighting", default="NORMALIZED", items=(
+        ("LITERAL", "Literal", "Weights inside the norms, as in the paper"),
+        ("NORMALIZED", "Normalized", "Weights on squared norms, target scaled to unit size"),
+    ))
+    smooth_weight: FloatProperty(name="Smoothness", default=0.0005, min=0.0, precision=5,
+                                 description="Weight of the smoothness energy E_s")
+    rigid_weight: FloatProperty(name="Rigidity", default=0.0005, min=0.0, precision=5,
+                                description="Weight of the rigidity energy E_r")
+    length_weight: FloatProperty(name="Edge Length", default=0.001, min=0.0, precision=5,
+                                 description="Weight of the edge-length energy E_l")
+    data_weight: FloatProperty(name="Data", default=500.0, min=0.0,
+                               description="Weight of the data energy E_d (keep above 0)")
+    threads: IntProperty(name="Threads", default=0, min=0, max=256,
+                         description="Worker threads (0: one per core)")
+
+    # Frames.
+    rest_frame: IntProperty(name="Rest Frame", default=1,
+                            description="Frame at which sources are in their rest pose and the "
+                            "strokes are read")
+    use_scene_range: BoolProperty(name="Scene Range", default=True,
+                                  description="Bake the scene's frame range")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=24)
+    key_step: IntProperty(name="Key Step", default=1, min=1,
+                          description="Compute every this many frames fully; frames between "
+                          "come from in-betweens")
+    inbetweens: IntProperty(name="In-betweens", default=0, min=0, max=99,
+                            description="Frames interpolated between two key frames")
+
+    # Output.
+    bake_mode: EnumProperty(name="Store As", default="RELATIVE", items=(
+        ("RELATIVE", "Shape Keys", "One relative shape key per output frame, keyed on the timeline"),
+        ("ABSOLUTE", "Absolute Shape Keys", "One absolute shape key per frame, driven by one "
+         "Evaluation Time curve (target must have no shape keys of its own)"),
+        ("CACHE", "Point Cache", "A .pc2 file read by a Mesh Cache modifier"),
+    ))
+    cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="",
+                               description="Where the .pc2 point cache is written (empty: next to "
+                               "the .blend file, named after the target)")
+
+
+classes = (
+    SKETCH_TRANSFER_PG_key,
+    SKETCH_TRANSFER_PG_stroke,
+    SKETCH_TRANSFER_PG_pair,
+    SKETCH_TRANSFER_PG_settings,
+)
+
+
+def register_properties():
+    bpy.types.Scene.sketch_transfer = PointerProperty(type=SKETCH_TRANSFER_PG_settings)
+
+
+def unregister_properties():
+    del bpy.types.Scene.sketch_transfer

@@ -1,0 +1,239 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""The "Sketch Transfer" tab of the 3D viewport's sidebar."""
+
+from bpy.types import Panel, UIList
+
+from . import bridge, gpencil
+
+
+def _settings(context):
+    return context.scene.sketch_transfer
+
+
+def _active_pair(settings):
+    i = settings.active_pair_index
+    return settings.pairs[i] if 0 <= i < len(settings.pairs) else None
+
+
+class SKETCH_TRANSFER_UL_pairs(UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        if item.material is not None and item.material.is_grease_pencil:
+            sub = row.row()
+            sub.ui_units_x = 1.2
+            sub.prop(item.material.grease_pencil, "color", text="")
+        row.prop(item, "name", text="", emboss=False)
+        row.label(text=item.source.name if item.source else "(no source)", icon="MESH_DATA")
+
+
+class SKETCH_TRANSFER_UL_keys(UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.prop(item, "at", text="At")
+        row.prop(item, "weight", text="W")
+        row.prop(item, "scale", text="s")
+
+
+class _SidebarPanel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Sketch Transfer"
+
+
+class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
+    bl_label = "Sketch Transfer"
+
+    def draw(self, context):
+        layout = self.layout
+        scene = context.scene
+        settings = _settings(context)
+        layout.prop(settings, "target")
+        status = layout.box()
+        reason = bridge.stale_reason(scene)
+        if reason is None:
+            bound = bridge.cached(scene)
+            info = bound.info
+            status.label(text="Bound: %d of %d vertices covered" % (info.get("covered_vertex_count", 0),
+                                                                    info.get("target_vertex_count", 0)),
+                         icon="CHECKMARK")
+        else:
+            status.label(text=reason, icon="INFO" if bridge.cached(scene) is None else "ERROR")
+        error = bridge.preview_error(scene)
+        if error:
+            status.label(text="Preview stopped: %s" % error, icon="ERROR")
+        rec = bridge.bake_record(settings.target) if settings.target is not None else None
+        if rec:
+            status.label(text="Baked: %d frames (%s)" % (len(rec.get("times", [])), rec.get("mode", "").lower()),
+                         icon="SHAPEKEY_DATA")
+        row = layout.row(align=True)
+        row.operator("sketch_transfer.bind", icon="LINKED")
+        row.operator("sketch_transfer.preview", icon="PLAY", depress=bridge.preview_active(scene))
+        row = layout.row(align=True)
+        row.operator("sketch_transfer.bake", icon="REC")
+        row.operator("sketch_transfer.clear", icon="TRASH")
+
+
+class SKETCH_TRANSFER_PT_pairs(_SidebarPanel, Panel):
+    bl_label = "Sketch Pairs"
+    bl_parent_id = "SKETCH_TRANSFER_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = _settings(context)
+        row = layout.row()
+        row.template_list("SKETCH_TRANSFER_UL_pairs", "", settings, "pairs", settings, "active_pair_index", rows=3)
+        col = row.column(align=True)
+        col.operator("sketch_transfer.pair_add", icon="ADD", text="")
+        col.operator("sketch_transfer.pair_remove", icon="REMOVE", text="")
+        col.separator()
+        col.operator("sketch_transfer.pair_move", icon="TRIA_UP", text="").direction = "UP"
+        col.operator("sketch_transfer.pair_move", icon="TRIA_DOWN", text="").direction = "DOWN"
+
+
+def _draw_stroke(layout, context, pair, which):
+    ref = getattr(pair, which + "_stroke")
+    box = layout.box()
+    header = box.row()
+    header.label(text="%s Stroke" % which.capitalize())
+    op = header.operator("sketch_transfer.draw_stroke", text="Draw", icon="GREASEPENCIL")
+    op.which = which.upper()
+    box.prop(ref, "kind", text="From")
+    if ref.kind == "ANNOTATION":
+        data = gpencil.annotation_data(context.scene)
+        if data is not None:
+            box.prop_search(ref, "layer", data, "layers", text="Layer")
+        else:
+            box.label(text="The scene has no annotations yet")
+    else:
+        box.prop(ref, "object")
+        if ref.kind == "LAYER" and gpencil.is_gp_object(ref.object):
+            box.prop_search(ref, "layer", ref.object.data, "layers", text="Layer")
+    box.prop(ref, "placement", expand=True)
+    if ref.has_view:
+        v = ref.view
+        box.label(text="View direction (%.2f, %.2f, %.2f)" % (v[0], v[1], v[2]), icon="VIEW_CAMERA")
+    elif ref.placement == "INSIDE":
+        box.label(text="No view stored: placed along the surface normal", icon="NORMALS_FACE")
+
+
+class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
+    bl_label = "Active Pair"
+    bl_parent_id = "SKETCH_TRANSFER_PT_main"
+
+    @classmethod
+    def poll(cls, context):
+        return _active_pair(_settings(context)) is not None
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        pair = _active_pair(_settings(context))
+        layout.prop(pair, "source")
+        _draw_stroke(layout, context, pair, "source")
+        _draw_stroke(layout, context, pair, "target")
+
+        col = layout.column(heading="Regions")
+        row = col.row(align=True)
+        row.prop(pair, "auto_source_radius", text="Auto Source Radius")
+        sub = col.row()
+        sub.active = not pair.auto_source_radius
+        sub.prop(pair, "source_radius")
+        row = col.row(align=True)
+        row.prop(pair, "auto_target_radius", text="Auto Target Radius")
+        sub = col.row()
+        sub.active = not pair.auto_target_radius
+        sub.prop(pair, "target_radius")
+        col.prop(pair, "source_plane")
+        col.prop(pair, "target_plane")
+
+        col = layout.column(heading="Mapping")
+        col.prop(pair, "weight")
+        col.prop(pair, "auto_scale")
+        sub = col.row()
+        sub.active = not pair.auto_scale
+        sub.prop(pair, "scale")
+        col.prop(pair, "rotation")
+
+        layout.label(text="Weight / Scale Along the Target Stroke")
+        row = layout.row()
+        row.template_list("SKETCH_TRANSFER_UL_keys", "", pair, "keys", pair, "active_key_index", rows=2)
+        col = row.column(align=True)
+        col.operator("sketch_transfer.key_add", icon="ADD", text="")
+        col.operator("sketch_transfer.key_remove", icon="REMOVE", text="")
+
+
+class SKETCH_TRANSFER_PT_options(_SidebarPanel, Panel):
+    bl_label = "Options"
+    bl_parent_id = "SKETCH_TRANSFER_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = _settings(context)
+        for name in ("window", "hole", "mapping", "scale_rule", "eq51", "eq52", "align", "falloff"):
+            layout.prop(s, name)
+        col = layout.column(heading="Smoothing")
+        col.prop(s, "solver")
+        sub = col.column()
+        sub.active = s.solver != "NONE"
+        for name in ("weighting", "smooth_weight", "rigid_weight", "length_weight", "data_weight"):
+            sub.prop(s, name)
+        layout.prop(s, "threads")
+
+
+class SKETCH_TRANSFER_PT_frames(_SidebarPanel, Panel):
+    bl_label = "Frames"
+    bl_parent_id = "SKETCH_TRANSFER_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = _settings(context)
+        layout.prop(s, "rest_frame")
+        layout.prop(s, "use_scene_range")
+        col = layout.column(align=True)
+        col.active = not s.use_scene_range
+        col.prop(s, "frame_start")
+        col.prop(s, "frame_end")
+        layout.prop(s, "key_step")
+        layout.prop(s, "inbetweens")
+        start, end = bridge.frame_range(context.scene)
+        try:
+            keys, outputs, spacing = bridge.output_plan(start, end, s.key_step, s.inbetweens)
+            layout.label(text="%d output frames, %d key frames, every %g frame(s)"
+                         % (len(outputs), len(keys), spacing))
+        except bridge.BridgeError as e:
+            layout.label(text=str(e), icon="ERROR")
+
+
+class SKETCH_TRANSFER_PT_output(_SidebarPanel, Panel):
+    bl_label = "Output"
+    bl_parent_id = "SKETCH_TRANSFER_PT_main"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = _settings(context)
+        layout.prop(s, "bake_mode")
+        if s.bake_mode == "CACHE":
+            layout.prop(s, "cache_path")
+        row = layout.row(align=True)
+        row.operator("sketch_transfer.export_fbx", icon="EXPORT")
+        row.operator("sketch_transfer.export_obj", icon="EXPORT")
+
+
+classes = (
+    SKETCH_TRANSFER_UL_pairs,
+    SKETCH_TRANSFER_UL_keys,
+    SKETCH_TRANSFER_PT_main,
+    SKETCH_TRANSFER_PT_pairs,
+    SKETCH_TRANSFER_PT_pair,
+    SKETCH_TRANSFER_PT_options,
+    SKETCH_TRANSFER_PT_frames,
+    SKETCH_TRANSFER_PT_output,
+)

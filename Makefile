@@ -8,7 +8,7 @@ PYTHON ?= /usr/bin/python3
 BLENDER ?= blender
 CMAKE_FLAGS ?=
 
-.PHONY: all build deps test test-c test-python test-blender test-matrix demo clean
+.PHONY: all build deps test test-c test-python test-blender test-matrix package demo clean
 
 all: build
 
@@ -36,8 +36,12 @@ demo: build
 	@scripts/ensure-deps.sh demo
 	@$(BLENDER) -b --factory-startup --python-exit-code 1 --python demo/run_demo.py -- --out out/demo
 
+# dist/: add-on zip (Blender 3.4-4.1) and extension (4.2+, built and validated in the trixie chroot when available)
+package: build
+	@$(PYTHON) scripts/package.py
+
 clean:
-	rm -rf $(BUILD) addon/sketch_transfer/_sat.abi3.so
+	rm -rf $(BUILD) dist addon/sketch_transfer/_sat.abi3.so
 
 # Blender 3.4 (this machine), 4.3 (Debian 13 chroot) and 5.2 (Debian sid chroot); chroots are cached.
 test-matrix: build

@@ -18,7 +18,6 @@ bl_info = {
     "blender": (3, 4, 0),
     "location": "View3D > Sidebar > Sketch Transfer",
     "description": "Transfer animation from several sources to one target along drawn stroke pairs",
-    "doc_url": "https://example.invalid/sketch-transfer/docs",
     "category": "Animation",
 }
 

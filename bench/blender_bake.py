@@ -1,0 +1,106 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Bind, bake and live-preview speed of the horse gallop -> camel job inside Blender (issue 5).
+
+  blender -b --factory-startup --python-exit-code 1 --python bench/blender_bake.py -- [--frames N]
+
+Builds the scene the add-on user would have: the horse gallop as an animated mesh (24 OBJ frames as
+shape keys keyed over time), the camel as target, and the 8 stroke pairs of examples/horse-camel/job.json
+drawn as grease-pencil strokes (inside placement, side view), with their ROI radii and separating planes.
+Prints the bind time, the bake time per frame (reading the evaluated source, the engine, writing shape
+keys), and the time of a frame change with the live preview on and off.
+"""
+import json
+import math
+import os
+import statistics
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(REPO, "addon"))
+sys.path.insert(0, os.path.join(REPO, "blender_tests"))
+
+import bpy  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+import support  # noqa: E402  (blender_tests/support.py: scene helpers)
+from sketch_transfer import api  # noqa: E402
+
+
+def main():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    frames = int(argv[argv.index("--frames") + 1]) if "--frames" in argv else 24
+    data = support.data_dir()
+    if data is None:
+        print("blender_bake: ../shared/data not found")
+        return
+    support.register()
+    job = json.load(open(os.path.join(REPO, "examples", "horse-camel", "job.json")))
+    scene = support.empty_scene()
+    paths = [os.path.join(data, "horse-gallop", "%04d.obj" % i) for i in range(1, 25)]
+    horse = support.animated_source("Horse", paths)
+    horse.rotation_euler = (math.radians(90), 0.0, 0.0)  # y-up data -> Blender's z-up
+    horse.location = (-1.5, 0.0, 0.0)
+    verts, faces = support.read_obj(os.path.join(data, "static", "camel-reference.obj"))
+    camel = support.mesh_object("Camel", verts, faces)
+    camel.rotation_euler = (math.radians(90), 0.0, 0.0)
+    camel.location = (1.0, 0.0, 0.0)
+    bpy.context.view_layer.update()
+    s = scene.sketch_transfer
+    s.target = camel
+    s.use_scene_range = False
+    s.frame_start, s.frame_end = 1, frames
+    scene.frame_set(1)
+    for p in job["pairs"]:
+        pair = api.add_pair(horse, name=p["name"])
+        for which, ob in (("source", horse), ("target", camel)):
+            sk = p[which + "_sketch"]
+            view = (ob.matrix_world.to_3x3() @ Vector(sk["view"])).normalized()
+            api.set_stroke(pair, which, support.world_points(ob, sk["points"]), placement="INSIDE",
+                           view=tuple(view))
+        pair.auto_source_radius = pair.auto_target_radius = False
+        # radii are in each mesh's own units; both objects have unit scale here
+        pair.source_radius = p["source_radius"]
+        pair.target_radius = p["target_radius"]
+        if "target_planes" in p:
+            for which, ob in (("source", horse), ("target", camel)):
+                plane = bpy.data.objects.new(f"{p['name']} {which} plane", None)
+                scene.collection.objects.link(plane)
+                plane.matrix_world = ob.matrix_world
+                # the empty's Z axis is the plane normal: rotate z onto the mesh's x axis
+                plane.rotation_euler = (0.0, math.radians(90), 0.0)
+                plane.matrix_world = ob.matrix_world @ plane.matrix_basis
+                setattr(pair, which + "_plane", plane)
+    bpy.context.view_layer.update()
+    t0 = time.perf_counter()
+    info = api.bind(force=True)
+    bind = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    summary = api.bake()
+    bake = time.perf_counter() - t0
+    camel.shape_key_clear() if False else None
+    # frame changes: with the bake playing, then with the live preview instead
+    api.clear()
+    def frame_changes():
+        times = []
+        for f in range(1, frames + 1):
+            t = time.perf_counter()
+            scene.frame_set(f)
+            times.append(time.perf_counter() - t)
+        return statistics.median(times)
+    plain = frame_changes()
+    api.preview(True)
+    scene.frame_set(1)
+    preview = frame_changes()
+    api.preview(False)
+    print(f"blender_bake: Blender {bpy.app.version_string}, camel {len(camel.data.vertices)} vertices, "
+          f"{len(job['pairs'])} pairs, {frames} frames")
+    print(f"blender_bake: bind {bind:.2f} s (engine stages: {json.dumps(info['info'].get('seconds', {}))})")
+    print(f"blender_bake: bake {bake:.2f} s = {1000 * bake / frames:.1f} ms per frame "
+          f"(the bake re-binds only if an input changed: rebound={summary.get('rebound')})")
+    print(f"blender_bake: frame change without preview {1000 * plain:.1f} ms, with live preview "
+          f"{1000 * preview:.1f} ms (median over {frames} frames)")
+
+
+main()

@@ -305,7 +305,14 @@ static sat_status process_sketch(pair_state *p, size_t k, int which, const sat_s
     raw_count = sk->point_count;
   } else {
     st = sat_sketch_project(picker, sk, raw, &raw_count, err);
-    if (st != SAT_OK) goto cleanup;
+    if (st != SAT_OK) {
+      if (err) {
+        char inner[256];
+        memcpy(inner, err->message, sizeof inner);
+        sat_fail(err, st, "sketch", (long)k, "pair %zu, %s sketch: %.200s", k, side, inner);
+      }
+      goto cleanup;
+    }
     if (raw_count < 2) {
       st = sat_fail(err, SAT_ERROR_GEOMETRY, "sketch", (long)k,
                     "pair %zu: only %zu of the %zu points of the %s sketch hit the mesh when projected %s; "

@@ -8,7 +8,7 @@ PYTHON ?= /usr/bin/python3
 BLENDER ?= blender
 CMAKE_FLAGS ?=
 
-.PHONY: all build deps test test-c test-python test-blender test-matrix package demo clean
+.PHONY: all build deps test test-c test-python test-blender test-matrix package demo fuzz sanitize valgrind clean
 
 all: build
 
@@ -39,6 +39,17 @@ demo: build
 # dist/: add-on zip (Blender 3.4-4.1) and extension (4.2+, built and validated in the trixie chroot when available)
 package: build
 	@$(PYTHON) scripts/package.py
+
+# Reliability (docs/reliability.md): libFuzzer harnesses (FUZZ_SECONDS per harness, default 600), the C and Python
+# tests under ASan+UBSan, and the C tests under valgrind.
+fuzz:
+	@scripts/fuzz.sh
+
+sanitize:
+	@PYTHON=$(PYTHON) scripts/sanitize.sh
+
+valgrind:
+	@scripts/valgrind.sh
 
 clean:
 	rm -rf $(BUILD) dist addon/sketch_transfer/_sat.abi3.so

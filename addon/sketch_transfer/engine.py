@@ -293,7 +293,10 @@ def _is_number(v):
 def _number(v, path, *, low=None, high=None, low_open=False, index=-1):
     if not _is_number(v):
         _fail(path, f"expected a number, got {_show(v)}", index)
-    v = float(v)
+    try:
+        v = float(v)
+    except OverflowError:  # an integer beyond the range of a double (found by fuzz/fuzz_jobfile.py)
+        _fail(path, f"expected a finite number, got an integer of {len(str(abs(v)))} digits", index)
     if not math.isfinite(v):
         _fail(path, f"expected a finite number, got {_show(v)}", index)
     if low is not None and (v < low or (low_open and v == low)):

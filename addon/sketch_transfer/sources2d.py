@@ -644,8 +644,11 @@ class Plane:
         ax, ay, az = self.x_axis
         bx, by, bz = self.y_axis
         n = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
-        length = math.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
-        scale_ref = math.sqrt(ax * ax + ay * ay + az * az) * math.sqrt(bx * bx + by * by + bz * bz)
+        # hypot, not a sum of squares: huge axes must not overflow (found by fuzz/fuzz_jobfile.py)
+        length = math.hypot(*n)
+        scale_ref = math.hypot(ax, ay, az) * math.hypot(bx, by, bz)
+        if not (math.isfinite(length) and math.isfinite(scale_ref)):
+            raise SourceError("plane x_axis and y_axis are too large: their lengths overflow")
         if not length > 1e-12 * max(scale_ref, 1e-300):
             raise SourceError("plane x_axis and y_axis are parallel (or zero); they must span a plane")
         self.normal = (n[0] / length, n[1] / length, n[2] / length)

@@ -384,6 +384,10 @@ sat_status sat_contour_bipyramid(const double *points, size_t n, double h, doubl
    * the mean vertex displacement, which keeps in-plane affine motions exact. */
   gx /= (double)n;
   gy /= (double)n;
+  if (!isfinite(gx) || !isfinite(gy))
+    /* finite but huge coordinates whose sum overflows (found by fuzz/fuzz_contour.c) */
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "contour", -1,
+                    "the contour's centroid overflows: its coordinates (up to %g) are too large", fmax(fabs(gx), fabs(gy)));
 
   for (size_t i = 0; i < n; i++) {
     r_positions[3 * i] = points[2 * i];

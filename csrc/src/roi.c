@@ -89,36 +89,7 @@ static int nearest_within(const sat_polyline *line, const seg_block *blocks, siz
     /* the slack keeps near-ties (where rounding could reorder) inside the exact comparison */
     if (lb > best * (1.0 + 1e-9)) continue;
     const size_t end = (bi + 1) * BLOCK < segs ? (bi + 1) * BLOCK : segs;
-    for (size_t i = bi * BLOCK; i < end; i++) {
-      const double *a = P + 3 * i, *b = a + 3;
-      const double e0 = b[0] - a[0], e1 = b[1] - a[1], e2 = b[2] - a[2];
-      const double w0 = x[0] - a[0], w1 = x[1] - a[1], w2 = x[2] - a[2];
-      const double ee = e0 * e0 + e1 * e1 + e2 * e2, we = w0 * e0 + w1 * e1 + w2 * e2;
-      if (ee == 0.0 || we <= 0.0) {
-        const double d2 = w0 * w0 + w1 * w1 + w2 * w2;
-        if (d2 < best) {
-          best = d2;
-          seg = i;
-          where = 0;
-        }
-      } else if (we >= ee) {
-        const double v0 = x[0] - b[0], v1 = x[1] - b[1], v2 = x[2] - b[2];
-        const double d2 = v0 * v0 + v1 * v1 + v2 * v2;
-        if (d2 < best) {
-          best = d2;
-          seg = i;
-          where = 1;
-        }
-      } else {
-        const double c0 = w1 * e2 - w2 * e1, c1 = w2 * e0 - w0 * e2, c2 = w0 * e1 - w1 * e0;
-        const double cc = c0 * c0 + c1 * c1 + c2 * c2;
-        if (cc < best * ee) {
-          best = cc / ee;
-          seg = i;
-          where = 2;
-        }
-      }
-    }
+    for (size_t i = bi * BLOCK; i < end; i++) sat_segment_nearest(x, P + 3 * i, P + 3 * i + 3, i, &best, &seg, &where);
   }
   if (where < 0) return 0;
   *hint = seg / BLOCK;

@@ -172,6 +172,41 @@ typedef struct sat_foot {
   double t;             /* parameter inside the segment, [0, 1] */
 } sat_foot;
 
+/* One segment of the nearest-point search (SPEC §2.3), shared by sketch.c and roi.c so both give
+ * bit-identical feet: if segment i = (a, b) is strictly nearer to x than *best (squared), updates
+ * *best, *seg and *where (0: a, 1: b, 2: inside). The perpendicular distance is |w x e|^2 / |e|^2,
+ * compared without dividing and free of the cancellation of |w|^2 - (w.e)^2/|e|^2. */
+static inline void sat_segment_nearest(const double x[3], const double *a, const double *b, size_t i, double *best,
+                                       size_t *seg, int *where) {
+  const double e0 = b[0] - a[0], e1 = b[1] - a[1], e2 = b[2] - a[2];
+  const double w0 = x[0] - a[0], w1 = x[1] - a[1], w2 = x[2] - a[2];
+  const double ee = e0 * e0 + e1 * e1 + e2 * e2, we = w0 * e0 + w1 * e1 + w2 * e2;
+  if (ee == 0.0 || we <= 0.0) {
+    const double d2 = w0 * w0 + w1 * w1 + w2 * w2;
+    if (d2 < *best) {
+      *best = d2;
+      *seg = i;
+      *where = 0;
+    }
+  } else if (we >= ee) {
+    const double v0 = x[0] - b[0], v1 = x[1] - b[1], v2 = x[2] - b[2];
+    const double d2 = v0 * v0 + v1 * v1 + v2 * v2;
+    if (d2 < *best) {
+      *best = d2;
+      *seg = i;
+      *where = 1;
+    }
+  } else {
+    const double c0 = w1 * e2 - w2 * e1, c1 = w2 * e0 - w0 * e2, c2 = w0 * e1 - w1 * e0;
+    const double cc = c0 * c0 + c1 * c1 + c2 * c2;
+    if (cc < *best * ee) {
+      *best = cc / ee;
+      *seg = i;
+      *where = 2;
+    }
+  }
+}
+
 /* Nearest point of the polyline to x (SPEC §2.3; strict '<', ties to the smallest arc length). */
 void sat_polyline_nearest(const sat_polyline *line, const double x[3], sat_foot *r_foot);
 

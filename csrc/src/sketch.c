@@ -255,38 +255,7 @@ void sat_polyline_nearest(const sat_polyline *line, const double x[3], sat_foot 
   double best = INFINITY;
   size_t seg = 0;
   int where = 0; /* 0: start vertex, 1: end vertex, 2: inside */
-  for (size_t i = 0; i + 1 < n; i++) {
-    const double *a = P + 3 * i, *b = a + 3;
-    const double e0 = b[0] - a[0], e1 = b[1] - a[1], e2 = b[2] - a[2];
-    const double w0 = x[0] - a[0], w1 = x[1] - a[1], w2 = x[2] - a[2];
-    const double ee = e0 * e0 + e1 * e1 + e2 * e2, we = w0 * e0 + w1 * e1 + w2 * e2;
-    if (ee == 0.0 || we <= 0.0) {
-      const double d2 = w0 * w0 + w1 * w1 + w2 * w2;
-      if (d2 < best) {
-        best = d2;
-        seg = i;
-        where = 0;
-      }
-    } else if (we >= ee) {
-      const double v0 = x[0] - b[0], v1 = x[1] - b[1], v2 = x[2] - b[2];
-      const double d2 = v0 * v0 + v1 * v1 + v2 * v2;
-      if (d2 < best) {
-        best = d2;
-        seg = i;
-        where = 1;
-      }
-    } else {
-      /* perpendicular distance |w x e|^2 / |e|^2, compared without dividing and free of the
-       * cancellation of |w|^2 - (w.e)^2/|e|^2 */
-      const double c0 = w1 * e2 - w2 * e1, c1 = w2 * e0 - w0 * e2, c2 = w0 * e1 - w1 * e0;
-      const double cc = c0 * c0 + c1 * c1 + c2 * c2;
-      if (cc < best * ee) {
-        best = cc / ee;
-        seg = i;
-        where = 2;
-      }
-    }
-  }
+  for (size_t i = 0; i + 1 < n; i++) sat_segment_nearest(x, P + 3 * i, P + 3 * i + 3, i, &best, &seg, &where);
   const double *a = P + 3 * seg, *b = a + 3;
   double t = 0.0;
   if (where == 1) {

@@ -73,6 +73,7 @@ class RegistrationTest(unittest.TestCase):
         for key in ("hole", "map", "scale", "eq51", "eq52", "align", "weighting", "solver", "falloff"):
             self.assertEqual(ours[key], core[key], key)
         self.assertAlmostEqual(ours["window"], core["window"])
+        self.assertAlmostEqual(ours["far_field"], core["far_field"])
         for key, value in core["smoothing"].items():
             if value >= 0:  # negative: the core's built-in default (SPEC §5.2), checked above
                 self.assertAlmostEqual(ours["smoothing"][key], value, msg=key)

@@ -18,6 +18,8 @@ import copy
 import json
 import os
 import random
+import resource
+import signal
 import sys
 import tempfile
 import time
@@ -29,6 +31,8 @@ sys.path.insert(0, os.path.join(ROOT, "addon"))
 from sketch_transfer import jobfile  # noqa: E402
 
 MAX_INPUT = 64 * 1024
+TIME_LIMIT = 10        # seconds per input: a slower load_job is a finding (a hang)
+MEMORY_LIMIT = 4 << 30 # address space of the fuzzer: a MemoryError in load_job is a finding
 WATCHED = tuple(os.path.join(ROOT, "addon", "sketch_transfer", n) for n in ("jobfile.py", "engine.py"))
 HOSTILE = [None, True, False, 0, -1, 1, 2**31, 2**63, 10**400, -10**400, 0.5, -0.0, 1e-320, 1e308,
            float("nan"), float("inf"), float("-inf"), "", " ", "x", "/etc/passwd", "../../x", "~/x",
@@ -134,13 +138,23 @@ class Tracer:
         return self.local
 
 
+class Hang(Exception):
+    pass
+
+
+def _on_alarm(signum, frame):
+    raise Hang(f"load_job took more than {TIME_LIMIT} s")
+
+
 def run_one(raw, base_dir, tracer):
-    """Runs load_job on raw bytes placed in base_dir. Returns None, or the traceback of a finding."""
+    """Runs load_job on raw bytes placed in base_dir. Returns None, or the traceback of a finding
+    (an unexpected exception, a bad message, a hang past TIME_LIMIT or a MemoryError)."""
     fd, path = tempfile.mkstemp(suffix=".json", dir=base_dir, prefix=".fuzz-")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(raw)
         sys.settrace(tracer)
+        signal.setitimer(signal.ITIMER_REAL, TIME_LIMIT)
         try:
             jobfile.load_job(path)
         except jobfile.JobError as e:
@@ -149,6 +163,7 @@ def run_one(raw, base_dir, tracer):
         except BaseException:  # noqa: B902 — every other exception is the finding
             return traceback.format_exc()
         finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
             sys.settrace(None)
     finally:
         os.unlink(path)
@@ -164,6 +179,10 @@ def main():
     ap.add_argument("replay", nargs="*")
     args = ap.parse_args()
     sys.setrecursionlimit(10000)
+    signal.signal(signal.SIGALRM, _on_alarm)
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if soft == resource.RLIM_INFINITY or soft > MEMORY_LIMIT:
+        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, hard))
 
     # Seeds: each is (bytes, base folder) so that the relative data paths of the examples resolve.
     seeds = []

@@ -146,7 +146,13 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     opt.solver = (sat_solver)enum_value(&r, 3);
     opt.weighting = (sat_weighting)enum_value(&r, 2);
     opt.roi_connected = rd_u8(&r) & 1;
-    opt.falloff = rd_u8(&r) & 1;
+    {
+      /* one byte: falloff in bit 0, far_field from the next three bits (incl. invalid values) */
+      const uint8_t b = rd_u8(&r);
+      static const double far[8] = {0.0, 0.1, 0.25, 0.5, 1.0, -0.1, 2.0, NAN};
+      opt.falloff = b & 1;
+      opt.far_field = far[(b >> 1) & 7];
+    }
     opt.el_rotated = rd_u8(&r) & 1;
     opt.force_rotation = rd_u8(&r) & 1;
     if (rd_u8(&r) & 1) {

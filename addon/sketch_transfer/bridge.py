@@ -210,6 +210,7 @@ def _options(settings):
         "eq52": _OPTION_VALUES["eq52"][settings.eq52],
         "align": _OPTION_VALUES["align"][settings.align],
         "falloff": settings.falloff,
+        "far_field": settings.far_field,
         "solver": _OPTION_VALUES["solver"][settings.solver],
         "weighting": _OPTION_VALUES["weighting"][settings.weighting],
         "smoothing": {"smooth": settings.smooth_weight, "rigid": settings.rigid_weight,

@@ -191,7 +191,8 @@ def execute(job, loaded, out_dir, *, log, force=False):
     try:
         info = binding.info()
         log(f"bound in {binding.bind_seconds:.2f} s: {info['covered_vertex_count']} of {target.vertex_count} "
-            f"target vertices covered, {info['weight_nonzeros']} weights")
+            f"target vertices covered, {info['weight_nonzeros']} weights"
+            + (f" and {info['weight_far_entries']} far-field terms" if info["weight_far_entries"] else ""))
         binding.set_progress(None)  # per-frame stage lines would drown the frame lines
         temp = staging.open()
         try:
@@ -297,6 +298,7 @@ def _evaluate(job, loaded, binding, temp, log, diag):
             "covered_vertices": info["covered_vertex_count"],
             "uncovered_vertices": uncovered,
             "weight_nonzeros": info["weight_nonzeros"],
+            "weight_far_entries": info["weight_far_entries"],
             "fallback_rows": info["fallback_rows"],
             "rejected_rows": info["rejected_rows"],
             "matrix_nonzeros": info["matrix_nonzeros"],

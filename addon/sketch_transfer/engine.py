@@ -35,7 +35,8 @@ Option keys (all optional; defaults are the core's, see :func:`options_defaults`
     scale ('cube-root' | 'literal' | 'cross'), eq51 ('displacement' | 'literal'),
     eq52 (True | False | 'rest' | 'deformed' | 'off'; True = 'rest'),
     align ('paper' | 'covered-only' | 'anchor-first' | 'off'), rho_min, extrapolation_limit,
-    roi_connected (bool), falloff (bool), solver ('none' | 'umfpack' | 'cholmod'), weighting ('literal' | 'normalized'),
+    roi_connected (bool), falloff (bool), far_field (0..1, 0 = exact weights),
+    solver ('none' | 'umfpack' | 'cholmod'), weighting ('literal' | 'normalized'),
     smoothing ({smooth, rigid, length, data}), neighbourhood_radius (None / 0 = automatic),
     el_rotated (bool), force_rotation (bool), threads (int >= 0, 0 = one per core)
 """
@@ -81,7 +82,7 @@ PAIR_KEYS = ("source", "source_sketch", "target_sketch", "source_radius", "targe
              "target_planes", "weight", "scale", "rotation", "keys", "smoothing", "name")
 SKETCH_KEYS = ("points", "mode", "view", "origins")
 OPTION_KEYS = ("window", "hole", "map", "scale", "eq51", "eq52", "align", "rho_min", "extrapolation_limit",
-               "roi_connected", "falloff", "solver", "weighting", "smoothing", "neighbourhood_radius", "el_rotated",
+               "roi_connected", "falloff", "far_field", "solver", "weighting", "smoothing", "neighbourhood_radius", "el_rotated",
                "force_rotation", "threads")
 
 
@@ -534,6 +535,8 @@ def normalize_options(options, path="options"):
             out[key] = _number(v, p, low=0.0, high=1.0)
         elif key == "extrapolation_limit":
             out[key] = _number(v, p, low=1.0)
+        elif key == "far_field":
+            out[key] = _number(v, p, low=0.0, high=1.0)
         elif key == "neighbourhood_radius":
             out[key] = 0.0 if v is None or v == "auto" else _number(v, p, low=0.0)
         elif key in ("roi_connected", "falloff", "el_rotated", "force_rotation"):

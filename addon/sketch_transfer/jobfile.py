@@ -540,10 +540,12 @@ def parse_job(data, base_dir):
     spec = data.get("keyframes", "all")
     job.keyframes_spec = spec
     if spec == "all":
-        job.keyframes = list(range(length))
+        # checked before the list is made: an offset of 1e15 would otherwise ask for petabytes (found by
+        # fuzz/fuzz_jobfile.py, which then sat at 10 GB)
         if length > LIMITS["output_frames"]:
             _fail("keyframes", f"the timeline has {length} frames, more than this version accepts "
                                f"({LIMITS['output_frames']}); check the sources' offset and step")
+        job.keyframes = list(range(length))
     else:
         if isinstance(spec, str):
             _fail("keyframes", f"expected 'all' or a list of frame indices, got {_show(spec)}")

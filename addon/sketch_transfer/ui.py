@@ -173,7 +173,7 @@ class SKETCH_TRANSFER_PT_options(_SidebarPanel, Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         s = _settings(context)
-        for name in ("window", "hole", "mapping", "scale_rule", "eq51", "eq52", "align", "falloff"):
+        for name in ("window", "hole", "mapping", "scale_rule", "eq51", "eq52", "align", "falloff", "far_field"):
             layout.prop(s, name)
         col = layout.column(heading="Smoothing")
         col.prop(s, "solver")

@@ -229,6 +229,11 @@ typedef struct sat_options {
                                   1 (default, measured better): omega also fades as (1 - (d/r)^2)^2
                                   with the distance d to the target sketch, r the target radius, so
                                   overlapping parts blend smoothly instead of switching at ROI borders */
+  double far_field;            /* far-field compression of the weights (not in the paper): a cluster of
+                                  source vertices whose radius is at most far_field times its distance
+                                  from a target vertex enters that vertex's row as one affine term
+                                  instead of a weight per vertex (exact for affine motion of the
+                                  cluster). 0: the exact matrix. Default 0.25 (docs/benchmarks.md) */
   sat_solver solver;
   sat_weighting weighting;
   sat_smoothing smoothing;     /* global energy weights; negative components: built-in defaults */
@@ -298,7 +303,8 @@ typedef struct sat_transfer_info {
   size_t target_vertex_count;
   size_t pair_count;
   size_t covered_vertex_count;   /* target vertices in at least one ROI */
-  size_t weight_nonzeros;        /* total nnz of all W_k */
+  size_t weight_nonzeros;        /* total nnz of all W_k (near entries, one weight each) */
+  size_t weight_far_entries;     /* far-field entries of all W_k (four numbers each; 0 when off) */
   size_t fallback_rows;          /* rows that used keep-centroid or Shepard weights (safeguard) */
   size_t rejected_rows;          /* rows rejected by the extrapolation guard */
   size_t matrix_nonzeros;        /* nnz of the smoothing normal matrix (0 without smoothing) */

@@ -471,7 +471,7 @@ static int parse_smoothing(PyObject *obj, const char *what, sat_smoothing *r) {
 }
 
 static const char *const OPTION_KEYS[] = {"window", "hole", "map", "scale", "eq51", "eq52", "align", "rho_min",
-                                          "extrapolation_limit", "roi_connected", "falloff", "solver",
+                                          "extrapolation_limit", "roi_connected", "falloff", "far_field", "solver",
                                           "weighting", "smoothing", "neighbourhood_radius", "el_rotated", "force_rotation",
                                           "threads", NULL};
 
@@ -513,6 +513,7 @@ static int parse_options(PyObject *obj, sat_options *o) {
     return -1;
   if (OPT("roi_connected") && get_bool(v, "options.roi_connected", &o->roi_connected) < 0) return -1;
   if (OPT("falloff") && get_bool(v, "options.falloff", &o->falloff) < 0) return -1;
+  if (OPT("far_field") && get_double(v, "options.far_field", &o->far_field) < 0) return -1;
   if (OPT("solver")) {
     if (get_enum(v, "options.solver", SOLVER_NAMES, &e) < 0) return -1;
     o->solver = (sat_solver)e;
@@ -1046,6 +1047,7 @@ static PyObject *transfer_info(PyObject *self_obj, PyObject *unused) {
       dict_set_size(d, "pair_count", info.pair_count) < 0 ||
       dict_set_size(d, "covered_vertex_count", info.covered_vertex_count) < 0 ||
       dict_set_size(d, "weight_nonzeros", info.weight_nonzeros) < 0 ||
+      dict_set_size(d, "weight_far_entries", info.weight_far_entries) < 0 ||
       dict_set_size(d, "fallback_rows", info.fallback_rows) < 0 ||
       dict_set_size(d, "rejected_rows", info.rejected_rows) < 0 ||
       dict_set_size(d, "matrix_nonzeros", info.matrix_nonzeros) < 0 ||
@@ -1479,12 +1481,12 @@ static PyObject *module_options_defaults(PyObject *module, PyObject *unused) {
   PyObject *smoothing = smoothing_dict(&o.smoothing);
   if (!smoothing) return NULL;
   return Py_BuildValue(
-      "{s:d,s:s,s:s,s:s,s:s,s:s,s:s,s:d,s:d,s:O,s:O,s:s,s:s,s:N,s:d,s:O,s:O,s:i}", "window", o.window, "hole",
+      "{s:d,s:s,s:s,s:s,s:s,s:s,s:s,s:d,s:d,s:O,s:O,s:d,s:s,s:s,s:N,s:d,s:O,s:O,s:i}", "window", o.window, "hole",
       enum_name(HOLE_NAMES, o.hole), "map", enum_name(MAP_NAMES, o.map), "scale",
       enum_name(SCALE_NAMES, o.scale_rule), "eq51", enum_name(EQ51_NAMES, o.eq51), "eq52",
       enum_name(EQ52_NAMES, o.eq52), "align", enum_name(ALIGN_NAMES, o.align), "rho_min", o.rho_min,
       "extrapolation_limit", o.extrapolation_limit, "roi_connected", o.roi_connected ? Py_True : Py_False,
-      "falloff", o.falloff ? Py_True : Py_False, "solver",
+      "falloff", o.falloff ? Py_True : Py_False, "far_field", o.far_field, "solver",
       enum_name(SOLVER_NAMES, o.solver), "weighting", enum_name(WEIGHTING_NAMES, o.weighting), "smoothing",
       smoothing, "neighbourhood_radius", o.neighbourhood_radius, "el_rotated", o.el_rotated ? Py_True : Py_False,
       "force_rotation", o.force_rotation ? Py_True : Py_False, "threads", o.threads);

@@ -293,12 +293,67 @@ sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_
  * weights.c (SPEC §3.2–3.4): CSR weight matrices
  * --------------------------------------------------------------------------------------------- */
 
+/* farfield.c: a cluster tree over one pair's source ROI, for far-field compressed weight rows. */
+typedef struct sat_ftree {
+  size_t node_count, member_count;
+  int32_t *member;          /* member_count: ROI rank of each member, in tree order */
+  int32_t *member_src;      /* member_count: source vertex index, tree order */
+  double *member_q;         /* 3 x member_count: fit position minus origin, tree order */
+  int32_t *node_range;      /* 2 x node: members [begin, end) */
+  int32_t *node_child;      /* 2 x node: children (-1 for a leaf); a child's index exceeds its parent's */
+  double *node_center;      /* 3 x node: member centroid (cage positions: the far test) */
+  double *node_radius;      /* node: largest member distance from that centroid */
+  double *node_fit_center;  /* 3 x node: member centroid in fit positions */
+  double *node_inv_radius;  /* node: 1 / fit radius (0 for a point cluster) */
+  double *node_lrange;      /* 2 x node: smallest and largest member l (window test) */
+  double *node_cinv;        /* 12 x node: pseudo-inverse of C = sum q q^T, q = (fit - fit centroid) / fit
+                               radius, as eigenvectors (3 rows) and inverse eigenvalues (3, 0 if dropped) */
+  double *raw;              /* 12 x node: per-frame scratch */
+  double *moment;           /* 12 x node: this frame's M1 (3 x 3, row-major) and S0 (3) */
+  double origin[3];         /* fit-position centroid of the whole ROI */
+} sat_ftree;
+
+/* Builds the tree over n ROI vertices given by rank: cage positions pos (3n; the tree and the far
+ * test live there), fit positions fit (3n; where a cluster's motion is fitted affinely: the source
+ * rest positions, whose displacements dP are), source indices src, arc lengths l. The tree is
+ * deterministic. On failure everything is freed (out of memory). */
+sat_status sat_ftree_build(sat_ftree *tree, const double *pos, const double *fit, const int32_t *src, const double *l,
+                           size_t n, sat_error *err);
+void sat_ftree_free(sat_ftree *tree);
+size_t sat_ftree_stack_size(const sat_ftree *tree);
+
+/* One compressed row: near entries (source column, weight) and far entries (node, 4 coefficients).
+ * The caller provides near room for every member and far room for every node. */
+typedef struct sat_frow {
+  int32_t *near_col;
+  double *near_val;
+  size_t near_count;
+  int32_t *far_node;
+  double *far_coef;
+  size_t far_count;
+} sat_frow;
+/* Compresses the row lam (dense, by ROI rank; members whose l is outside [lo, hi] must have weight
+ * 0) at x with opening ratio theta (a cluster is far when radius <= theta * distance). stack:
+ * sat_ftree_stack_size entries. */
+void sat_ftree_compress_row(const sat_ftree *tree, const double x[3], double theta, const double *lam, double lo,
+                            double hi, int32_t *stack, sat_frow *out);
+/* This frame's cluster moments from dP (3 per source vertex), into tree->moment. */
+void sat_ftree_moments(const sat_ftree *tree, const double *dP);
+/* d += the far entries' contributions (node[e], coef[4 e ..]) with the current moments. */
+void sat_ftree_apply(const sat_ftree *tree, const int32_t *node, const double *coef, size_t count, double d[3]);
+
+/* A weight matrix: exact CSR, plus (when far-field compression is on) far entries per row. */
 typedef struct sat_csr {
   size_t rows;
   size_t cols;
   size_t *ptr;    /* rows + 1 */
   int32_t *col;   /* ptr[rows] */
   double *val;    /* ptr[rows] */
+  /* far-field compression (NULL when off): row r's far entries are far_ptr[r] .. far_ptr[r + 1] */
+  size_t *far_ptr;
+  int32_t *far_node;
+  double *far_coef; /* 4 per far entry */
+  sat_ftree *tree;
 } sat_csr;
 void sat_csr_free(sat_csr *m);    /* frees the arrays and zeroes the struct */
 
@@ -335,6 +390,10 @@ typedef struct sat_weights_input {
   size_t window_bins;              /* 0: exact per-vertex windows (DEFAULT); b > 0: OPTION "cage cache
                                       per l-bin" (SPEC §3.3), every window centred at the centre of its
                                       l-bin of width window / b (16 = the SPEC's r/16) */
+  const double *fit_positions;     /* far-field compression: source rest positions by source vertex
+                                      (NULL: the cage positions) */
+  double far_theta;                /* > 0: far-field compression with this opening ratio (farfield.c);
+                                      0: the exact matrix */
 } sat_weights_input;
 
 typedef struct sat_weights_stats {
@@ -347,7 +406,8 @@ typedef struct sat_weights_stats {
 } sat_weights_stats;
 
 /* Builds W (query_count x cage_count, rows normalized to sum 1, keep-centroid weights folded into
- * the loop vertices, columns ascending within a row, exact zeros left out) and r_flags (query_count
+ * the loop vertices, columns ascending within a row, exact zeros left out; with far_theta > 0 the near entries come in cluster-tree
+ * order instead, and W also holds the far entries and owns the tree) and r_flags (query_count
  * bytes, SAT_ROW_*; may be NULL). r_stats may be NULL. r_W is overwritten; free it with
  * sat_csr_free. On failure r_W is zeroed and r_flags, r_stats are not written. The extrapolation
  * guard is off when extrapolation_limit <= 0. Returns SAT_ERROR_CANCELLED when the progress
@@ -371,6 +431,9 @@ void sat_m3_sym_eigen(const double s[9], double r_values[3], double r_vectors[9]
  * the nearest rotation; S symmetric positive semi-definite (may be NULL). Returns the iterations
  * used (0 when the SVD path was taken). */
 int sat_polar(const double m[9], int force_rotation, double r_q[9], double r_s[9]);
+/* The same Q in closed form (no iteration) where M is well conditioned, else sat_polar's: the
+ * smoother's per-frame path. Agrees with sat_polar to about 1e-13 (test_linalg). */
+void sat_polar_fast(const double m[9], int force_rotation, double r_q[9]);
 
 /* ------------------------------------------------------------------------------------------------
  * solver.c (SPEC §5.6): a symmetric sparse system factored once, solved many times
@@ -461,9 +524,11 @@ void sat_cover_free(sat_cover *cover);
 
 /* deform.c: V^(k) = X + kappa * (W dP~) (DEFAULT, SPEC T5) or the literal (5.1); dP~ is indexed by
  * source vertex (3 per vertex). X: target rest positions. kappa: per row. literal_factor: L_s / L_t
- * (literal rule only). Writes part->V. */
+ * (literal rule only). threads: rows are split over this many threads when the matrix is large
+ * enough to pay for them (the result does not depend on it). Writes part->V, and W's cluster
+ * moments when it is compressed (so one W is not used by two frames at once). */
 void sat_deform_part(sat_part *part, const sat_csr *W, const double *dP, const double *X,
-                     const double *kappa, sat_eq51_rule rule, double literal_factor);
+                     const double *kappa, sat_eq51_rule rule, double literal_factor, int threads);
 /* (5.2) "prevent shrinking" over the rows of part->V (SPEC §3.6). */
 void sat_eq52_apply(sat_part *part, sat_eq52_rule rule);
 /* Rest centroid and mean radius of the part's vertices, for (5.2). */

@@ -928,7 +928,7 @@ static void frame_rotations(void *user, size_t begin, size_t end, int thread) {
           any = 1;
         }
         if (!rigid) continue;
-        sat_polar(mk, sm->force_rotation, q, NULL);
+        sat_polar_fast(mk, sm->force_rotation, q);
         double *g = sm->g + 9 * t;
         for (int r = 0; r < 3; r++)
           for (int cc = 0; cc < 3; cc++) {

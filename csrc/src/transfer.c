@@ -76,6 +76,8 @@ struct sat_transfer {
   double *result;         /* scratch: output before it is copied out */
   size_t covered;
   size_t weight_nnz;
+  size_t weight_far;
+  int threads;            /* resolved worker count for the per-frame stages */
   sat_transfer_info info;
 };
 
@@ -93,6 +95,7 @@ void sat_options_defaults(sat_options *o) {
    * better than the paper's constant weights and smallest-first order (worst seam 1.40 vs 1.94). */
   o->align = SAT_ALIGN_ANCHOR_FIRST;
   o->falloff = 1;
+  o->far_field = 0.25;
   o->rho_min = 0.1;
   o->extrapolation_limit = 5.0;
   o->roi_connected = 0;
@@ -271,6 +274,9 @@ static sat_status check_options(const sat_options *o, sat_error *err) {
                     o->extrapolation_limit);
   if (!isfinite(o->neighbourhood_radius))
     return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: the neighbourhood radius is not finite");
+  if (!(o->far_field >= 0.0 && o->far_field <= 1.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: far_field must lie in [0, 1] (0: exact), got %g",
+                    o->far_field);
   const double *sw = &o->smoothing.smooth;
   for (int i = 0; i < 4; i++)
     if (!isfinite(sw[i]))
@@ -551,6 +557,8 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
     in.rho_min = t->options.rho_min;
     in.extrapolation_limit = t->options.extrapolation_limit;
     in.threads = sat_thread_count(t->options.threads);
+    in.far_theta = t->options.far_field;
+    in.fit_positions = src->rest_positions;
     pair_progress pp = {&t->options, k, t->pair_count};
     in.progress = t->options.progress ? pair_progress_fn : NULL;
     in.progress_user = &pp;
@@ -836,6 +844,7 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   double t0 = sat_now();
 
   t->options = opt;
+  t->threads = sat_thread_count(opt.threads);
   t->n = target->vertex_count;
   t->tri_count = target->triangles ? target->triangle_count : 0;
   t->source_count = source_count;
@@ -943,6 +952,7 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
                    have_tadj ? &tadj : NULL, l_all, foot_all, err);
     if (st != SAT_OK) goto fail;
     t->weight_nnz += t->pairs[k].W.ptr[t->pairs[k].W.rows];
+    if (t->pairs[k].W.far_ptr) t->weight_far += t->pairs[k].W.far_ptr[t->pairs[k].W.rows];
     t->info.fallback_rows += t->pairs[k].fallback_rows;
     t->info.rejected_rows += t->pairs[k].rejected_rows;
     if (progress(&opt, "weights", (double)(k + 1) / (double)pair_count)) goto cancelled;
@@ -971,6 +981,7 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   t->info.pair_count = pair_count;
   t->info.covered_vertex_count = t->covered;
   t->info.weight_nonzeros = t->weight_nnz;
+  t->info.weight_far_entries = t->weight_far;
   goto done;
 
 cancelled:
@@ -1061,7 +1072,8 @@ sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_posit
       dP = p->dP;
       R = NULL;
     }
-    sat_deform_part(&t->parts[k], &p->W, dP, t->X, p->kappa, t->options.eq51, p->length[0] / p->length[1]);
+    sat_deform_part(&t->parts[k], &p->W, dP, t->X, p->kappa, t->options.eq51, p->length[0] / p->length[1],
+                    t->threads);
     if (R && !(R[0] == 1.0 && R[4] == 1.0 && R[8] == 1.0 && R[1] == 0.0 && R[2] == 0.0 && R[3] == 0.0 && R[5] == 0.0 &&
                R[6] == 0.0 && R[7] == 0.0)) {
       /* W (R dP) = R (W dP): rotate the displacement part of each row (V - X for the displacement

@@ -61,6 +61,13 @@ void sat_csr_free(sat_csr *m) {
   sat_free(m->ptr);
   sat_free(m->col);
   sat_free(m->val);
+  sat_free(m->far_ptr);
+  sat_free(m->far_node);
+  sat_free(m->far_coef);
+  if (m->tree) {
+    sat_ftree_free(m->tree);
+    sat_free(m->tree);
+  }
   memset(m, 0, sizeof *m);
 }
 
@@ -191,6 +198,15 @@ typedef struct worker {
   int32_t *out_col;
   double *out_val;
   size_t out_len, out_cap;
+  /* far-field compression (jb->tree): the row by ROI rank, the traversal stack, one compressed row,
+   * and the arena of far entries */
+  double *lam_rank;       /* roi_count, all zero between rows */
+  int32_t *stack;
+  sat_frow frow;
+  int32_t *far_node;
+  double *far_coef;
+  size_t far_len, far_cap;
+  double win_lo, win_hi;  /* l-range of the cage's real vertices */
   int failed;
 } worker;
 
@@ -211,11 +227,15 @@ typedef struct job {
   size_t chunk_begin;
   size_t *row_off;            /* query_count: offset in its worker's arena */
   size_t *row_len;            /* query_count */
+  size_t *far_off;            /* query_count (compression only) */
+  size_t *far_len;            /* query_count (compression only) */
   uint8_t *row_worker;        /* query_count */
   uint8_t *row_info;          /* query_count: SAT_ROW_* | ROW_NONMANIFOLD */
   worker *workers;
   size_t real_cap, vert_cap, tri_cap;
   sat_csr *gather;            /* the output, once the row lengths are known */
+  const sat_ftree *tree;      /* far-field compression: the cluster tree (NULL: exact rows) */
+  double theta;
 } job;
 
 static void worker_free(worker *wk) {
@@ -239,6 +259,14 @@ static void worker_free(worker *wk) {
   sat_free(wk->lambda);
   sat_free(wk->out_col);
   sat_free(wk->out_val);
+  sat_free(wk->lam_rank);
+  sat_free(wk->stack);
+  sat_free(wk->frow.near_col);
+  sat_free(wk->frow.near_val);
+  sat_free(wk->frow.far_node);
+  sat_free(wk->frow.far_coef);
+  sat_free(wk->far_node);
+  sat_free(wk->far_coef);
   memset(wk, 0, sizeof *wk);
 }
 
@@ -275,6 +303,23 @@ static int worker_init(worker *wk, const job *jb) {
     return -1;
   }
   for (size_t r = 0; r < jb->roi_count; r++) wk->local[r] = -1;
+  if (jb->tree) {
+    const size_t nodes = sat_ftree_stack_size(jb->tree);
+    wk->lam_rank = sat_calloc(jb->roi_count ? jb->roi_count : 1, sizeof(double));
+    wk->stack = sat_malloc(nodes * sizeof(int32_t));
+    wk->frow.near_col = sat_malloc((jb->roi_count ? jb->roi_count : 1) * sizeof(int32_t));
+    wk->frow.near_val = sat_malloc((jb->roi_count ? jb->roi_count : 1) * sizeof(double));
+    wk->frow.far_node = sat_malloc(nodes * sizeof(int32_t));
+    wk->frow.far_coef = sat_malloc(4 * nodes * sizeof(double));
+    wk->far_cap = 1024;
+    wk->far_node = sat_malloc(wk->far_cap * sizeof(int32_t));
+    wk->far_coef = sat_malloc(4 * wk->far_cap * sizeof(double));
+    if (!wk->lam_rank || !wk->stack || !wk->frow.near_col || !wk->frow.near_val || !wk->frow.far_node ||
+        !wk->frow.far_coef || !wk->far_node || !wk->far_coef) {
+      worker_free(wk);
+      return -1;
+    }
+  }
   return 0;
 }
 
@@ -402,6 +447,13 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
   }
   wk->loop_ptr[loops] = lv;
 
+  wk->win_lo = HUGE_VAL;
+  wk->win_hi = -HUGE_VAL;
+  for (size_t j = 0; j < real; j++) {
+    const double l = jb->in->cage_l[wk->src[j]];
+    if (l < wk->win_lo) wk->win_lo = l;
+    if (l > wk->win_hi) wk->win_hi = l;
+  }
   wk->real_count = real;
   wk->vert_count = real + loops;
   wk->tri_count = tri;
@@ -521,6 +573,38 @@ static void row_compute(worker *wk, const sat_weights_input *in, const double x[
   *r_info = flags;
 }
 
+static int arena_reserve(worker *wk, size_t extra);
+
+static int far_reserve(worker *wk, size_t extra) {
+  if (wk->far_len + extra <= wk->far_cap) return 0;
+  size_t cap = wk->far_cap;
+  while (cap < wk->far_len + extra) cap *= 2;
+  int32_t *node = sat_realloc(wk->far_node, cap * sizeof(int32_t));
+  if (!node) return -1;
+  wk->far_node = node;
+  double *coef = sat_realloc(wk->far_coef, 4 * cap * sizeof(double));
+  if (!coef) return -1;
+  wk->far_coef = coef;
+  wk->far_cap = cap;
+  return 0;
+}
+
+/* Far-field compression of the row in wk->lambda (farfield.c) into the worker's arenas. */
+static int emit_compressed(worker *wk, const job *jb, const double x[3]) {
+  for (size_t j = 0; j < wk->real_count; j++) wk->lam_rank[wk->rank[j]] = wk->lambda[j];
+  sat_ftree_compress_row(jb->tree, x, jb->theta, wk->lam_rank, wk->win_lo, wk->win_hi, wk->stack, &wk->frow);
+  for (size_t j = 0; j < wk->real_count; j++) wk->lam_rank[wk->rank[j]] = 0.0;
+  const sat_frow *fr = &wk->frow;
+  if (arena_reserve(wk, fr->near_count) != 0 || far_reserve(wk, fr->far_count) != 0) return -1;
+  memcpy(wk->out_col + wk->out_len, fr->near_col, fr->near_count * sizeof(int32_t));
+  memcpy(wk->out_val + wk->out_len, fr->near_val, fr->near_count * sizeof(double));
+  wk->out_len += fr->near_count;
+  memcpy(wk->far_node + wk->far_len, fr->far_node, fr->far_count * sizeof(int32_t));
+  memcpy(wk->far_coef + 4 * wk->far_len, fr->far_coef, 4 * fr->far_count * sizeof(double));
+  wk->far_len += fr->far_count;
+  return 0;
+}
+
 static int arena_reserve(worker *wk, size_t extra) {
   if (wk->out_len + extra <= wk->out_cap) return 0;
   size_t cap = wk->out_cap;
@@ -598,16 +682,25 @@ static void run_range(void *user, size_t begin, size_t end, int thread) {
     uint8_t info = window_select(wk, jb, lc) ? SAT_ROW_GROWN : SAT_ROW_NORMAL;
     if (wk->nonmanifold) info |= ROW_NONMANIFOLD;
     row_compute(wk, in, in->query_positions + 3 * q, &info);
-    if (arena_reserve(wk, wk->real_count) != 0) {
-      wk->failed = 1;
-      return;
-    }
-    const size_t off = wk->out_len;
-    for (size_t j = 0; j < wk->real_count; j++) {
-      if (wk->lambda[j] != 0.0) {
-        wk->out_col[wk->out_len] = wk->src[j];
-        wk->out_val[wk->out_len] = wk->lambda[j];
-        wk->out_len++;
+    const size_t off = wk->out_len, far_off = wk->far_len;
+    if (jb->tree) {
+      if (emit_compressed(wk, jb, in->query_positions + 3 * q) != 0) {
+        wk->failed = 1;
+        return;
+      }
+      jb->far_off[q] = far_off;
+      jb->far_len[q] = wk->far_len - far_off;
+    } else {
+      if (arena_reserve(wk, wk->real_count) != 0) {
+        wk->failed = 1;
+        return;
+      }
+      for (size_t j = 0; j < wk->real_count; j++) {
+        if (wk->lambda[j] != 0.0) {
+          wk->out_col[wk->out_len] = wk->src[j];
+          wk->out_val[wk->out_len] = wk->lambda[j];
+          wk->out_len++;
+        }
       }
     }
     jb->row_off[q] = off;
@@ -626,6 +719,11 @@ static void gather_range(void *user, size_t begin, size_t end, int thread) {
     const size_t at = W->ptr[q], n = jb->row_len[q];
     memcpy(W->col + at, wk->out_col + jb->row_off[q], n * sizeof(int32_t));
     memcpy(W->val + at, wk->out_val + jb->row_off[q], n * sizeof(double));
+    if (jb->tree) {
+      const size_t fat = W->far_ptr[q], fn = jb->far_len[q];
+      memcpy(W->far_node + fat, wk->far_node + jb->far_off[q], fn * sizeof(int32_t));
+      memcpy(W->far_coef + 4 * fat, wk->far_coef + 4 * jb->far_off[q], 4 * fn * sizeof(double));
+    }
   }
 }
 
@@ -714,7 +812,11 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
   uint8_t *row_worker = NULL, *row_info = NULL;
   worker *workers = NULL;
   int worker_count = 0;
-  sat_csr W = {0, 0, NULL, NULL, NULL};
+  sat_csr W;
+  memset(&W, 0, sizeof W);
+  sat_ftree *tree = NULL;
+  double *roi_l = NULL, *fit = NULL;
+  size_t *far_off = NULL, *far_len = NULL;
 
   keys = sat_malloc(T * sizeof(tri_key));
   lmin = sat_malloc(T * sizeof(double));
@@ -826,6 +928,28 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
   jb.vert_cap = jb.real_cap + 3 * T;
   jb.tri_cap = 4 * T;
 
+  /* far-field compression: one cluster tree over the ROI, owned by the matrix */
+  if (in->far_theta > 0.0 && R > 0) {
+    tree = sat_calloc(1, sizeof *tree);
+    roi_l = sat_malloc(R * sizeof(double));
+    far_off = sat_malloc((Q ? Q : 1) * sizeof(size_t));
+    far_len = sat_malloc((Q ? Q : 1) * sizeof(size_t));
+    if (!tree || !roi_l || !far_off || !far_len) goto oom;
+    fit = sat_malloc(3 * R * sizeof(double));
+    if (!fit) goto oom;
+    const double *fp = in->fit_positions ? in->fit_positions : in->cage_positions;
+    for (size_t r = 0; r < R; r++) {
+      roi_l[r] = in->cage_l[roi_vertex[r]];
+      memcpy(fit + 3 * r, fp + 3 * (size_t)roi_vertex[r], 3 * sizeof(double));
+    }
+    st = sat_ftree_build(tree, roi_pos, fit, roi_vertex, roi_l, R, err);
+    if (st != SAT_OK) goto cleanup;
+    jb.tree = tree;
+    jb.theta = in->far_theta;
+    jb.far_off = far_off;
+    jb.far_len = far_len;
+  }
+
   int threads = sat_thread_count(in->threads);
   if ((size_t)threads > Q) threads = Q > 0 ? (int)Q : 1;
   workers = sat_calloc((size_t)threads, sizeof(worker));
@@ -863,8 +987,20 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
   W.col = sat_malloc((nnz ? nnz : 1) * sizeof(int32_t));
   W.val = sat_malloc((nnz ? nnz : 1) * sizeof(double));
   if (!W.col || !W.val) goto oom;
+  if (tree) {
+    W.far_ptr = sat_malloc((Q + 1) * sizeof(size_t));
+    if (!W.far_ptr) goto oom;
+    W.far_ptr[0] = 0;
+    for (size_t q = 0; q < Q; q++) W.far_ptr[q + 1] = W.far_ptr[q] + far_len[q];
+    const size_t nf = W.far_ptr[Q];
+    W.far_node = sat_malloc((nf ? nf : 1) * sizeof(int32_t));
+    W.far_coef = sat_malloc(4 * (nf ? nf : 1) * sizeof(double));
+    if (!W.far_node || !W.far_coef) goto oom;
+  }
   jb.gather = &W;
   sat_parallel_for(Q, threads, gather_range, &jb);
+  W.tree = tree;
+  tree = NULL;
 
   sat_weights_stats stats;
   memset(&stats, 0, sizeof stats);
@@ -909,5 +1045,13 @@ cleanup:
   sat_free(row_len);
   sat_free(row_worker);
   sat_free(row_info);
+  sat_free(far_off);
+  sat_free(far_len);
+  sat_free(roi_l);
+  sat_free(fit);
+  if (tree) {
+    sat_ftree_free(tree);
+    sat_free(tree);
+  }
   return st;
 }

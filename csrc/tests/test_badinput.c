@@ -388,6 +388,27 @@ static void test_zero_data_weight(sat_solver solver) {
   free_mesh(&t);
 }
 
+/* far_field outside [0, 1] or not a number: refused, naming the value; 0 and 1 are legal. */
+static void test_far_field_option(void) {
+  mesh t = tube(6, 8, 0, 0);
+  sat_mesh target = {t.pos, t.nv, t.tri, t.nt};
+  sat_source src = {t.pos, t.nv, t.tri, t.nt};
+  sat_pair p = axis_pair(axis, 3, axis, 3);
+  sat_options opt;
+  sat_options_defaults(&opt);
+  opt.far_field = -0.1;
+  expect_fail("far_field -0.1", &target, &src, &p, 1, &opt, SAT_ERROR_ARGUMENT, "-0.1");
+  opt.far_field = 2.0;
+  expect_fail("far_field 2", &target, &src, &p, 1, &opt, SAT_ERROR_ARGUMENT, "2");
+  opt.far_field = NAN;
+  expect_fail("far_field NaN", &target, &src, &p, 1, &opt, SAT_ERROR_ARGUMENT, "nan");
+  opt.far_field = 0.0;
+  expect_ok("far_field 0 (exact)", &target, &src, &p, 1, &opt, SAT_OK);
+  opt.far_field = 1.0;
+  expect_ok("far_field 1", &target, &src, &p, 1, &opt, SAT_OK);
+  free_mesh(&t);
+}
+
 /* A failing frame (NaN in the source positions, vertex 13) leaves the output as it was. */
 static void test_frame_failure_keeps_output(void) {
   mesh t = tube(6, 8, 0, 0);
@@ -452,6 +473,7 @@ int main(void) {
   test_zero_data_weight(SAT_SOLVER_CHOLMOD);
   test_zero_data_weight(SAT_SOLVER_UMFPACK);
   test_frame_failure_keeps_output();
+  test_far_field_option();
   test_null_arguments();
   return check_report("test_badinput");
 }

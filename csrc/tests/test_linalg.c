@@ -297,6 +297,54 @@ static void test_force_rotation(void) {
   }
 }
 
+/* sat_polar_fast (the smoother's closed form) against sat_polar: near rotations with stretches up to
+ * 30% and random matrices (incl. reflections) agree to 1e-13; ill-conditioned ones, reflections
+ * under force_rotation, singular and non-finite M take sat_polar's path and agree exactly. */
+static void test_polar_fast(void) {
+  double worst_near = 0.0, worst_random = 0.0;
+  for (int trial = 0; trial < 20000; trial++) {
+    double r[9], e[9], m[9], q0[9], q1[9];
+    random_rotation(r);
+    const double eps = trial % 3 == 0 ? 0.01 : trial % 3 == 1 ? 0.1 : 0.3;
+    for (int k = 0; k < 9; k++) e[k] = (k % 4 == 0 ? 1.0 : 0.0) + eps * urand();
+    sat_m3_mul(r, e, m);
+    sat_polar(m, 0, q0, NULL);
+    sat_polar_fast(m, 0, q1);
+    worst_near = fmax(worst_near, max_abs_diff(q0, q1, 9));
+    for (int k = 0; k < 9; k++) m[k] = urand();
+    sat_polar(m, 0, q0, NULL);
+    sat_polar_fast(m, 0, q1);
+    worst_random = fmax(worst_random, max_abs_diff(q0, q1, 9));
+    CHECK((sat_m3_det(m) > 0) == (sat_m3_det(q1) > 0)); /* a reflection stays one, as in sat_polar */
+  }
+  CHECK(worst_near <= 1e-13);
+  CHECK(worst_random <= 1e-10);
+  /* the cases handed to sat_polar come back bit-identical */
+  const double sv[][3] = {{1.0, 1e-3, 1e-3}, {1.0, 1.0, 1e-9}, {1.0, 0.0, 0.0}, {0.0, 0.0, 0.0}};
+  for (size_t i = 0; i < sizeof sv / sizeof sv[0]; i++) {
+    double m[9], q0[9], q1[9];
+    with_singular_values(sv[i], m);
+    sat_polar(m, 0, q0, NULL);
+    sat_polar_fast(m, 0, q1);
+    CHECK(memcmp(q0, q1, sizeof q0) == 0);
+  }
+  {
+    double m[9], q0[9], q1[9];
+    const double s[3] = {1.0, 0.9, 0.8};
+    with_singular_values(s, m);
+    for (int k = 0; k < 3; k++) m[k] = -m[k]; /* a reflection */
+    sat_polar(m, 1, q0, NULL);
+    sat_polar_fast(m, 1, q1);
+    CHECK(memcmp(q0, q1, sizeof q0) == 0);
+    CHECK(sat_m3_det(q1) > 0.0);
+    m[4] = NAN;
+    sat_polar_fast(m, 0, q1);
+    CHECK(isnan(q1[0]));
+  }
+  printf("polar_fast: worst difference from sat_polar %.1e (near rotations), %.1e (random)\n", worst_near,
+         worst_random);
+}
+
 int main(void) {
   test_basic();
   test_eigen();
@@ -305,5 +353,6 @@ int main(void) {
   test_polar_conditioning();
   test_polar_singular();
   test_force_rotation();
+  test_polar_fast();
   return check_report("test_linalg");
 }

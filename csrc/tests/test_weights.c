@@ -3,7 +3,8 @@
  * reproduction of closed and keep-centroid cages, the paper rule's rows against coordinates computed
  * here on an explicitly built window cage (which checks the window selection, the boundary loops and
  * the fan caps), the safeguard, the window growth, the extrapolation guard, bit-identical results for
- * any thread count, progress and cancellation, input validation, allocation failures, real data
+ * any thread count, far-field compression (affine motions exact, convergence in theta, fit
+ * positions, thread independence), progress and cancellation, input validation, allocation failures, real data
  * (rows of points on the horse reproduce the horse's animation exactly), and the build time on a
  * realistic size (printed, not asserted).
  */
@@ -824,6 +825,153 @@ static void test_threads(void) {
   cage_free(&c);
 }
 
+/* ------------------------------------------------------------------------------------------------
+ * Far-field compression (farfield.c)
+ * --------------------------------------------------------------------------------------------- */
+
+/* y = W dP, far entries included (the deform stage's own two steps) */
+static void product(const sat_csr *W, const double *dP, double *y) {
+  if (W->tree) sat_ftree_moments(W->tree, dP);
+  for (size_t r = 0; r < W->rows; r++) {
+    double d[3] = {0.0, 0.0, 0.0};
+    for (size_t e = W->ptr[r]; e < W->ptr[r + 1]; e++)
+      for (int c = 0; c < 3; c++) d[c] += W->val[e] * dP[3 * (size_t)W->col[e] + (size_t)c];
+    if (W->tree) {
+      const size_t b = W->far_ptr[r];
+      sat_ftree_apply(W->tree, W->far_node + b, W->far_coef + 4 * b, W->far_ptr[r + 1] - b, d);
+    }
+    memcpy(y + 3 * r, d, sizeof d);
+  }
+}
+
+static double max_diff(const double *a, const double *b, size_t n) {
+  double m = 0.0;
+  for (size_t i = 0; i < n; i++) m = fmax(m, fabs(a[i] - b[i]));
+  return m;
+}
+
+static int same_far(const sat_csr *a, const sat_csr *b) {
+  if (!same_csr(a, b) || !a->far_ptr || !b->far_ptr) return 0;
+  const size_t nf = a->far_ptr[a->rows];
+  return memcmp(a->far_ptr, b->far_ptr, (a->rows + 1) * sizeof(size_t)) == 0 &&
+         memcmp(a->far_node, b->far_node, nf * sizeof(int32_t)) == 0 &&
+         memcmp(a->far_coef, b->far_coef, 4 * nf * sizeof(double)) == 0;
+}
+
+/* Affine motions are reproduced to rounding, whatever theta; a bending motion converges as theta
+ * falls; rows, flags and the result do not depend on the thread count; the far entries fit the
+ * motion in fit_positions when given. */
+static void test_far_field(void) {
+  cage c = make_tube(16, 60, 10.0);
+  const size_t nq = 800;
+  double *q = malloc(3 * nq * sizeof(double)), *ql = malloc(nq * sizeof(double));
+  tube_queries(&c, nq, q, ql);
+  for (size_t i = 0; i < nq; i += 10) q[3 * i] += 1.5; /* some outside the cage */
+  double *dP = malloc(3 * c.nv * sizeof(double)), *y0 = malloc(3 * nq * sizeof(double)),
+         *y1 = malloc(3 * nq * sizeof(double));
+  uint8_t *f0 = malloc(nq), *f1 = malloc(nq);
+  sat_error err;
+  sat_weights_input in = base_input(&c, q, ql, nq);
+  sat_csr W0;
+  CHECK(sat_weights_build(&in, &W0, f0, NULL, &err) == SAT_OK);
+  CHECK(W0.tree == NULL && W0.far_ptr == NULL);
+
+  /* an affine motion: exact for every theta */
+  double A[9], t[3] = {0.3, -0.2, 0.5};
+  for (int k = 0; k < 9; k++) A[k] = (k % 4 == 0 ? 1.0 : 0.0) + rnd_range(-0.5, 0.5);
+  for (size_t v = 0; v < c.nv; v++)
+    for (int r = 0; r < 3; r++)
+      dP[3 * v + r] = A[3 * r] * c.p[3 * v] + A[3 * r + 1] * c.p[3 * v + 1] + A[3 * r + 2] * c.p[3 * v + 2] + t[r];
+  product(&W0, dP, y0);
+  const double thetas[3] = {0.5, 0.25, 0.1};
+  double err_bend[3];
+  for (int i = 0; i < 3; i++) {
+    in.far_theta = thetas[i];
+    sat_csr W1;
+    CHECK(sat_weights_build(&in, &W1, f1, NULL, &err) == SAT_OK);
+    CHECK(W1.tree != NULL && W1.rows == nq && memcmp(f0, f1, nq) == 0);
+    CHECK(W1.far_ptr[nq] > 0);                   /* far entries exist */
+    CHECK(W1.ptr[nq] < W0.ptr[nq]);             /* and replace near ones */
+    product(&W1, dP, y1);
+    CHECK(max_diff(y0, y1, 3 * nq) <= 1e-12);
+    if (i == 0) printf("  far field theta 0.5: %zu near + %zu far entries for %zu exact\n", W1.ptr[nq],
+                       W1.far_ptr[nq], W0.ptr[nq]);
+    sat_csr_free(&W1);
+  }
+  /* a bend (rotation growing along the tube): the error falls with theta */
+  for (size_t v = 0; v < c.nv; v++) {
+    const double z = c.p[3 * v + 2], a = 0.02 * z * z;
+    dP[3 * v + 0] = 0.0;
+    dP[3 * v + 1] = c.p[3 * v + 1] * (cos(a) - 1.0) - z * sin(a);
+    dP[3 * v + 2] = c.p[3 * v + 1] * sin(a) + z * (cos(a) - 1.0);
+  }
+  double scale = 0.0;
+  for (size_t i = 0; i < 3 * c.nv; i++) scale = fmax(scale, fabs(dP[i]));
+  product(&W0, dP, y0);
+  for (int i = 0; i < 3; i++) {
+    in.far_theta = thetas[i];
+    sat_csr W1;
+    CHECK(sat_weights_build(&in, &W1, f1, NULL, &err) == SAT_OK);
+    product(&W1, dP, y1);
+    err_bend[i] = max_diff(y0, y1, 3 * nq) / scale;
+    sat_csr_free(&W1);
+  }
+  printf("  far field, bend: worst error / largest displacement %.1e, %.1e, %.1e at theta 0.5, 0.25, 0.1\n",
+         err_bend[0], err_bend[1], err_bend[2]);
+  CHECK(err_bend[0] > err_bend[1] && err_bend[1] > err_bend[2]);
+  CHECK(err_bend[0] < 0.05 && err_bend[2] < 1e-3);
+
+  /* threads: bit-identical compressed matrices */
+  in.far_theta = 0.5;
+  {
+    sat_csr W1, W2;
+    in.threads = 1;
+    CHECK(sat_weights_build(&in, &W1, f0, NULL, &err) == SAT_OK);
+    in.threads = 2;
+    CHECK(sat_weights_build(&in, &W2, f1, NULL, &err) == SAT_OK);
+    CHECK(same_far(&W1, &W2) && memcmp(f0, f1, nq) == 0);
+    sat_csr_free(&W1);
+    sat_csr_free(&W2);
+    in.threads = 1;
+  }
+  /* fit positions: a motion affine in them (not in the cage) is reproduced exactly */
+  {
+    double *fit = malloc(3 * c.nv * sizeof(double));
+    for (size_t v = 0; v < c.nv; v++) {
+      const double *p = c.p + 3 * v, a = 0.1 * p[2]; /* a twist: not affine in the cage positions */
+      fit[3 * v + 0] = cos(a) * p[0] - sin(a) * p[1];
+      fit[3 * v + 1] = sin(a) * p[0] + cos(a) * p[1];
+      fit[3 * v + 2] = 2.0 * p[2];
+    }
+    for (size_t v = 0; v < c.nv; v++)
+      for (int r = 0; r < 3; r++)
+        dP[3 * v + r] = A[3 * r] * fit[3 * v] + A[3 * r + 1] * fit[3 * v + 1] + A[3 * r + 2] * fit[3 * v + 2] + t[r];
+    product(&W0, dP, y0);
+    sat_csr W1;
+    in.fit_positions = fit;
+    CHECK(sat_weights_build(&in, &W1, f1, NULL, &err) == SAT_OK);
+    product(&W1, dP, y1);
+    CHECK(max_diff(y0, y1, 3 * nq) <= 1e-9);
+    sat_csr_free(&W1);
+    /* without them the same motion is only approximated: the option matters */
+    in.fit_positions = NULL;
+    CHECK(sat_weights_build(&in, &W1, f1, NULL, &err) == SAT_OK);
+    product(&W1, dP, y1);
+    CHECK(max_diff(y0, y1, 3 * nq) > 1e-6);
+    sat_csr_free(&W1);
+    free(fit);
+  }
+  sat_csr_free(&W0);
+  free(dP);
+  free(y0);
+  free(y1);
+  free(f0);
+  free(f1);
+  free(q);
+  free(ql);
+  cage_free(&c);
+}
+
 typedef struct progress_log {
   pthread_t caller;
   int calls, wrong_thread, not_increasing, cancel_at;
@@ -946,13 +1094,15 @@ static void test_out_of_memory(void) {
   const size_t nq = 600; /* enough rows to make the output arenas grow */
   double *q = malloc(3 * nq * sizeof(double)), *ql = malloc(nq * sizeof(double));
   tube_queries(&c, nq, q, ql);
+  for (int far = 0; far < 2; far++) {
   sat_weights_input in = base_input(&c, q, ql, nq);
   in.threads = 2;
+  in.far_theta = far ? 0.5 : 0.0;
   const sat_allocator hook = {failing_malloc, failing_realloc, plain_free, NULL};
   sat_set_allocator(&hook);
   int failures = 0, clean = 1;
   sat_status st = SAT_ERROR_OUT_OF_MEMORY;
-  for (fail_after = 0; fail_after < 200 && st != SAT_OK; fail_after++) {
+  for (fail_after = 0; fail_after < 400 && st != SAT_OK; fail_after++) {
     atomic_store(&alloc_count, 0);
     sat_csr W;
     sat_error err;
@@ -967,10 +1117,12 @@ static void test_out_of_memory(void) {
   }
   fail_after = -1;
   sat_set_allocator(NULL);
-  printf("  allocation failures injected: %d, all reported as out of memory\n", failures);
+  printf("  allocation failures injected%s: %d, all reported as out of memory\n", far ? " (far field)" : "",
+         failures);
   CHECK(failures > 10);
   CHECK(clean);
   CHECK(st == SAT_OK);
+  }
   free(q);
   free(ql);
   cage_free(&c);
@@ -1182,6 +1334,7 @@ int main(void) {
   test_nonmanifold();
   test_guard();
   test_threads();
+  test_far_field();
   test_progress();
   test_validation();
   test_out_of_memory();

@@ -111,6 +111,9 @@ CATALOGUE = [
     ("step zero", [("sources.0.step", 0)], "sources[0].step: expected a number > 0, got 0"),
     ("step tiny", [("sources.0.step", 1e-6)], "sources[0].step: expected timeline frames per source frame"),
     ("loop a number", [("sources.0.loop", 1)], "sources[0].loop: expected true or false, got 1"),
+    # found by fuzz/fuzz_jobfile.py: refused before the frame list is built (it used to allocate first)
+    ("timeline too long", [("sources.0.offset", 995000), ("sources.0.step", 10000)],
+     "keyframes: the timeline has 1015000 frames, more than this version accepts (1000000)"),
     ("keyframe past the timeline", [("sources.0.offset", 1), ("keyframes", [0, 3])],
      "keyframes[1]: frame 3 is out of range: the timeline has 3 frames (0..2)"),
     ("missing target file", [("target.mesh", "nope.obj")], "target.mesh: file not found"),
@@ -452,6 +455,12 @@ class EngineValidation(unittest.TestCase):
         with self.assertRaises(engine.EngineError) as ctx:
             engine.normalize_options({"roi_connected": 1})
         self.assertEqual(str(ctx.exception), "options.roi_connected: expected true or false, got 1")
+        self.assertEqual(engine.normalize_options({"far_field": 0}), {"far_field": 0.0})
+        for bad, message in ((1.5, "expected a number <= 1, got 1.5"), (-0.1, "expected a number >= 0, got -0.1"),
+                             ("auto", "expected a number, got 'auto'")):
+            with self.assertRaises(engine.EngineError) as ctx:
+                engine.normalize_options({"far_field": bad})
+            self.assertEqual(str(ctx.exception), "options.far_field: " + message)
 
     def test_mesh(self):
         m = engine.Mesh.from_tuples(*support.octahedron())

@@ -297,6 +297,82 @@ class PreviewTest(_TubeTest):
         self.assertEqual(len(self.st_keys()), support.TUBE_FRAMES)
 
 
+class FaultTest(_TubeTest):
+    """Faults of docs/reliability.md: a file saved and reopened (settings persist, the bind cache is
+    rebuilt), a file saved in the middle of a bake, and undo/redo after each operator."""
+
+    def key(self, name, ob_name="Tube"):
+        return support.key_co(bpy.data.objects[ob_name].data.shape_keys.key_blocks[name])
+
+    def test_settings_survive_a_save_and_the_bind_is_rebuilt(self):
+        self.s.window = 0.3
+        self.s.far_field = 0.1
+        self.pair.weight = 1.5
+        self.assertEqual(bpy.ops.sketch_transfer.bake(), {"FINISHED"})
+        baked = self.key("ST_0006")
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "saved.blend")
+            bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+            bpy.ops.wm.open_mainfile(filepath=path)
+            s = bpy.context.scene.sketch_transfer
+            self.assertAlmostEqual(s.window, 0.3, places=6)
+            self.assertAlmostEqual(s.far_field, 0.1, places=6)
+            self.assertEqual((len(s.pairs), s.pairs[0].name), (1, "axis"))
+            self.assertAlmostEqual(s.pairs[0].weight, 1.5, places=6)
+            self.assertEqual(s.target.name, "Tube")
+            self.assertEqual(len(self.st_keys()), support.TUBE_FRAMES)  # the bake is in the file
+            self.assertEqual(api.stale_reason(), "Not bound yet.")      # the bind cache is not
+            self.assertTrue(api.bake()["rebound"])
+            self.assertClose(self.key("ST_0006"), baked, 1e-6)
+            self.assertEqual(len(self.st_keys()), support.TUBE_FRAMES)
+
+    def test_a_file_saved_during_a_bake_holds_the_state_before_it(self):
+        job = api.bake_job()
+        steps = job.steps()
+        seen = 0
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "mid.blend")
+            for fraction, text in steps:
+                if text.startswith("Key frame"):
+                    seen += 1
+                    if seen == 3:
+                        bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+            self.assertEqual(len(self.st_keys()), support.TUBE_FRAMES)  # the bake went on and finished
+            bpy.ops.wm.open_mainfile(filepath=path)
+            self.assertEqual(self.st_keys(), [])
+            self.assertIsNone(bridge.bake_record(bpy.data.objects["Tube"]))
+            self.assertUserDataUntouched()
+
+    def test_undo_and_redo_after_bind_bake_and_clear(self):
+        expected, _ = support.expected_tube_results(self.scene, self.src, self.tgt, self.pair, frames=[6])
+        bpy.ops.ed.undo_push(message="start")
+        self.assertEqual(bpy.ops.sketch_transfer.bind(), {"FINISHED"})
+        bpy.ops.ed.undo_push(message="Bind")
+        bpy.ops.ed.undo()
+        self.assertUserDataUntouched()
+        self.assertEqual(self.st_keys(), [])
+        bpy.ops.ed.redo()
+        self.assertEqual(bpy.ops.sketch_transfer.bake(), {"FINISHED"})  # after undo/redo of a bind
+        bpy.ops.ed.undo_push(message="Bake")
+        self.assertClose(self.key("ST_0006"), expected[0])
+        bpy.ops.ed.undo()
+        self.assertEqual(self.st_keys(), [])
+        self.assertUserDataUntouched()
+        bpy.ops.ed.redo()
+        self.assertClose(self.key("ST_0006"), expected[0])
+        self.assertEqual(bpy.ops.sketch_transfer.clear(), {"FINISHED"})
+        bpy.ops.ed.undo_push(message="Clear Bake")
+        self.assertEqual(self.st_keys(), [])
+        self.assertUserDataUntouched()
+        bpy.ops.ed.undo()
+        self.assertClose(self.key("ST_0006"), expected[0])
+        bpy.ops.ed.redo()
+        self.assertEqual(self.st_keys(), [])
+        self.assertUserDataUntouched()
+        self.assertEqual(bpy.ops.sketch_transfer.bake(), {"FINISHED"})  # and a bake after all of it
+        self.assertClose(self.key("ST_0006"), expected[0])
+
+
 class BadInputTest(_TubeTest):
     def assertReports(self, op, words, **kw):
         before = (self.st_keys(), bridge.bake_record(self.tgt))

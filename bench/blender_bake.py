@@ -1,7 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Bind, bake and live-preview speed of the horse gallop -> camel job inside Blender (issue 5).
 
-  blender -b --factory-startup --python-exit-code 1 --python bench/blender_bake.py -- [--frames N]
+  blender -b --factory-startup --python-exit-code 1 --python bench/blender_bake.py -- [--frames N] [--profile]
 
 Builds the scene the add-on user would have: the horse gallop as an animated mesh (24 OBJ frames as
 shape keys keyed over time), the camel as target, and the 8 stroke pairs of examples/horse-camel/job.json
@@ -93,6 +93,14 @@ def main():
     api.preview(True)
     scene.frame_set(1)
     preview = frame_changes()
+    if "--profile" in argv:  # where a preview frame goes: cProfile over 24 more frame changes
+        import cProfile
+        import pstats
+        prof = cProfile.Profile()
+        prof.enable()
+        frame_changes()
+        prof.disable()
+        pstats.Stats(prof).sort_stats("tottime").print_stats(12)
     api.preview(False)
     print(f"blender_bake: Blender {bpy.app.version_string}, camel {len(camel.data.vertices)} vertices, "
           f"{len(job['pairs'])} pairs, {frames} frames")

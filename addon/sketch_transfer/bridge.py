@@ -66,18 +66,12 @@ def _is_identity(m):
     return all(abs(m[i][j] - (1.0 if i == j else 0.0)) < 1e-12 for i in range(4) for j in range(4))
 
 
-def transform_flat(buf, m):
-    """array('d') of ``m @ p`` for the flat xyz points in ``buf`` (any numeric array), in double."""
+def transform_flat(buf, m, typecode="d"):
+    """array(typecode) of ``m @ p`` for the flat xyz points in ``buf`` (array('f') or array('d')),
+    computed in double (in the compiled module: engine.transform_points)."""
     if _is_identity(m):
-        return array.array("d", buf)
-    (a, b, c, d), (e, f, g, h), (i, j, k, l) = (tuple(m[r]) for r in range(3))
-    out = array.array("d", bytes(8 * len(buf)))
-    for n in range(0, len(buf), 3):
-        x, y, z = buf[n], buf[n + 1], buf[n + 2]
-        out[n] = a * x + b * y + c * z + d
-        out[n + 1] = e * x + f * y + g * z + h
-        out[n + 2] = i * x + j * y + k * z + l
-    return out
+        return array.array(typecode, buf)
+    return engine.transform_points(buf, [tuple(m[r]) for r in range(3)], typecode)
 
 
 def _co(collection, count):
@@ -779,7 +773,7 @@ class BakeJob:
                         world = bound.binding.inbetween(key_results[a], key_results[b], t)
                     except engine.EngineError as e:
                         raise _engine_error(e) from None
-                results.append(array.array("f", transform_flat(world, inverse)))
+                results.append(transform_flat(world, inverse, "f"))
             self._check_cancel()
         yield 0.95, "Writing the bake"
         self._check_cancel()
@@ -1145,7 +1139,7 @@ def _preview_write(scene, depsgraph=None):
         objects = [bpy.data.objects[name] for name in bound.source_names]
         sources = _source_frame(bound, depsgraph, objects, scene.frame_current)
         world = bound.binding.frame(sources)
-        local = array.array("f", transform_flat(world, bound.target_matrix.inverted()))
+        local = transform_flat(world, bound.target_matrix.inverted(), "f")
         kb = _preview_key(ob, create=True)
         kb.data.foreach_set("co", local)
         kb.value = 1.0

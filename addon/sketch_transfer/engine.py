@@ -696,6 +696,18 @@ def bind(target, sources, pairs, options=None, progress=None, names=None):
 # 2D contours (SPEC §7)
 # ------------------------------------------------------------------------------------------------
 
+def transform_points(points, rows, typecode="d"):
+    """A new array(typecode) ('d' or 'f') of ``M p`` for the flat xyz ``points`` (array('f') or
+    array('d')), M given by its top three rows (``rows``: three sequences of four numbers). Done in
+    the compiled module: in Python this costs more per preview frame than the engine's frame."""
+    if typecode not in ("d", "f"):
+        raise EngineError(f"typecode: expected 'd' or 'f', got {typecode!r}", field="typecode")
+    flat = [float(rows[r][c]) for r in range(3) for c in range(4)]
+    out = array(typecode, bytes((8 if typecode == "d" else 4) * len(points)))
+    _core_call(_core().transform_points, points, flat, out)
+    return out
+
+
 def contour_trace(pixels, width, height, threshold=128):
     """Outer contour of the largest foreground region of a width x height 8-bit image (row-major,
     y down; foreground = value >= threshold) as a list of (x, y) pixel positions."""

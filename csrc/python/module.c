@@ -164,7 +164,7 @@ static void raise_type(const char *what, const char *expected, PyObject *got) {
   }
 }
 
-typedef enum buffer_kind { KIND_DOUBLE, KIND_INT32, KIND_BYTE } buffer_kind;
+typedef enum buffer_kind { KIND_DOUBLE, KIND_INT32, KIND_BYTE, KIND_FLOAT } buffer_kind;
 
 static int host_is_little_endian(void) {
   const uint16_t one = 1;
@@ -183,6 +183,7 @@ static int format_matches(const char *format, Py_ssize_t itemsize, buffer_kind k
     case KIND_DOUBLE: return format[0] == 'd' && itemsize == 8;
     case KIND_INT32: return (format[0] == 'i' || format[0] == 'l') && itemsize == 4;
     case KIND_BYTE: return (format[0] == 'B' || format[0] == 'b' || format[0] == 'c') && itemsize == 1;
+    case KIND_FLOAT: return format[0] == 'f' && itemsize == 4;
   }
   return 0;
 }
@@ -192,6 +193,7 @@ static const char *kind_description(buffer_kind kind) {
     case KIND_DOUBLE: return "a C-contiguous buffer of float64 (format 'd', e.g. array('d'))";
     case KIND_INT32: return "a C-contiguous buffer of int32 (format 'i', e.g. array('i'))";
     case KIND_BYTE: return "a C-contiguous bytes-like object";
+    case KIND_FLOAT: return "a C-contiguous buffer of float32 (format 'f', e.g. array('f'))";
   }
   return "a buffer";
 }
@@ -1276,6 +1278,71 @@ static PyType_Spec transfer_spec = {"_sat.Transfer", sizeof(TransferObject), 0,
  * Module functions: 2D contours (SPEC §7) and defaults
  * --------------------------------------------------------------------------------------------- */
 
+/* The format of a float buffer: KIND_DOUBLE, KIND_FLOAT, or -1 (not a float buffer). */
+static int float_kind(PyObject *obj) {
+  Py_buffer view;
+  if (PyObject_GetBuffer(obj, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) {
+    PyErr_Clear();
+    return -1;
+  }
+  const int kind = format_matches(view.format, view.itemsize, KIND_DOUBLE)  ? KIND_DOUBLE
+                   : format_matches(view.format, view.itemsize, KIND_FLOAT) ? KIND_FLOAT
+                                                                            : -1;
+  PyBuffer_Release(&view);
+  return kind;
+}
+
+/* transform_points(points, matrix, out): out[i] = M p_i for flat xyz points, M given as the 12
+ * numbers of its top three rows (row-major 3 x 4). points and out are float32 or float64 buffers
+ * of the same length (out writable; it may be points itself). The bridge's world <-> local
+ * conversions, which cost more in Python than the engine's frame. */
+static PyObject *module_transform_points(PyObject *module, PyObject *args) {
+  (void)module;
+  PyObject *points, *matrix, *out;
+  if (!PyArg_ParseTuple(args, "OOO:transform_points", &points, &matrix, &out)) return NULL;
+  double m[12];
+  const Py_ssize_t count = PySequence_Check(matrix) ? PySequence_Size(matrix) : -1;
+  if (count != 12) {
+    PyErr_Clear();
+    PyErr_Format(PyExc_ValueError, "matrix: expected a sequence of 12 numbers, got %R", matrix);
+    return NULL;
+  }
+  for (Py_ssize_t i = 0; i < 12; i++) {
+    PyObject *item = PySequence_GetItem(matrix, i);
+    if (!item) return NULL;
+    const int bad = get_double(item, "matrix", &m[i]) < 0;
+    Py_DECREF(item);
+    if (bad) return NULL;
+  }
+  const int kin = float_kind(points), kout = float_kind(out);
+  if (kin < 0 || kout < 0) {
+    raise_type(kin < 0 ? "points" : "out", "a float32 or float64 buffer", kin < 0 ? points : out);
+    return NULL;
+  }
+  buffer_set buffers;
+  if (buffer_set_init(&buffers, 2) < 0) return NULL;
+  PyObject *result = NULL;
+  void *src, *dst;
+  Py_ssize_t n_src, n_dst;
+  if (buffer_get(&buffers, points, (buffer_kind)kin, 0, "points", 3, -1, &src, &n_src) < 0) goto done;
+  if (buffer_get(&buffers, out, (buffer_kind)kout, 1, "out", 3, n_src, &dst, &n_dst) < 0) goto done;
+  Py_BEGIN_ALLOW_THREADS
+  for (Py_ssize_t i = 0; i < n_src; i += 3) {
+    double p[3];
+    for (int c = 0; c < 3; c++) p[c] = kin == KIND_DOUBLE ? ((const double *)src)[i + c] : ((const float *)src)[i + c];
+    for (int r = 0; r < 3; r++) {
+      const double v = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+      if (kout == KIND_DOUBLE) ((double *)dst)[i + r] = v;
+      else ((float *)dst)[i + r] = (float)v;
+    }
+  }
+  Py_END_ALLOW_THREADS
+  result = Py_NewRef(Py_None);
+done:
+  buffer_set_release(&buffers);
+  return result;
+}
+
 static PyObject *module_contour_trace(PyObject *module, PyObject *args, PyObject *kwds) {
   static char *kwlist[] = {"pixels", "width", "height", "threshold", NULL};
   PyObject *pixels;
@@ -1493,6 +1560,9 @@ static PyObject *module_options_defaults(PyObject *module, PyObject *unused) {
 }
 
 static PyMethodDef module_methods[] = {
+    {"transform_points", (PyCFunction)module_transform_points, METH_VARARGS,
+     "transform_points(points, matrix, out)\n--\n\nout = M p for flat xyz points (float32 or float64 buffers "
+     "of equal length; out may be points), M the 12 numbers of a 3 x 4 row-major matrix."},
     {"contour_trace", (PyCFunction)(void (*)(void))module_contour_trace, METH_VARARGS | METH_KEYWORDS,
      "contour_trace(pixels, width, height, threshold=128)\n--\n\nOuter contour of the largest foreground "
      "region of a width x height byte image (row-major, y down), as a list of (x, y) pixel positions."},

@@ -236,6 +236,27 @@ class ModuleBuffers(unittest.TestCase):
         else:
             self.fail("a zero-length target sketch was accepted")
 
+    def test_transform_points(self):
+        rows = [(0.0, -2.0, 0.0, 1.0), (1.5, 0.0, 0.0, -2.0), (0.0, 0.0, 3.0, 0.25)]
+        pts = array("d", [1.0, 2.0, 3.0, -0.5, 0.25, 1e3])
+        want = [r[0] * pts[i] + r[1] * pts[i + 1] + r[2] * pts[i + 2] + r[3]
+                for i in range(0, len(pts), 3) for r in rows]
+        got = engine.transform_points(pts, rows)
+        self.assertEqual((got.typecode, list(got)), ("d", want))
+        got_f = engine.transform_points(array("f", pts), rows, "f")
+        self.assertEqual(got_f.typecode, "f")
+        self.assertLess(max(abs(a - b) for a, b in zip(got_f, want)), 1e-3)
+        self.core.transform_points(pts, [v for r in rows for v in r], pts)  # in place
+        self.assertEqual(list(pts), want)
+        with self.assertRaises(ValueError):
+            self.core.transform_points(pts, [1.0] * 11, pts)
+        with self.assertRaises(ValueError):
+            self.core.transform_points(pts, [1.0] * 12, array("d", [0.0] * 3))
+        with self.assertRaises(TypeError):
+            self.core.transform_points(array("i", [1, 2, 3]), [1.0] * 12, array("d", [0.0] * 3))
+        with self.assertRaises(engine.EngineError):
+            engine.transform_points(pts, rows, "q")
+
     def test_defaults_and_contours(self):
         d = self.core.options_defaults()
         self.assertEqual(d["window"], 0.18)

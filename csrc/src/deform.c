@@ -11,20 +11,12 @@
 
 #include <math.h>
 
-typedef struct deform_job {
-  sat_part *part;
-  const sat_csr *W;
-  const double *dP, *X, *kappa;
-  sat_eq51_rule rule;
-  double literal_factor;
-} deform_job;
+void sat_deform_moments(const sat_csr *W, const double *dP) {
+  if (W->tree) sat_ftree_moments(W->tree, dP);
+}
 
-static void deform_rows(void *user, size_t begin, size_t end, int thread) {
-  (void)thread;
-  const deform_job *jb = user;
-  sat_part *part = jb->part;
-  const sat_csr *W = jb->W;
-  const double *dP = jb->dP;
+void sat_deform_rows(sat_part *part, const sat_csr *W, const double *dP, const double *X, const double *kappa,
+                     sat_eq51_rule rule, double literal_factor, size_t begin, size_t end) {
   for (size_t r = begin; r < end; r++) {
     double d[3] = {0.0, 0.0, 0.0};
     for (size_t e = W->ptr[r]; e < W->ptr[r + 1]; e++) {
@@ -39,30 +31,23 @@ static void deform_rows(void *user, size_t begin, size_t end, int thread) {
       const size_t b = W->far_ptr[r];
       sat_ftree_apply(W->tree, W->far_node + b, W->far_coef + 4 * b, W->far_ptr[r + 1] - b, d);
     }
-    const double *x = jb->X + 3 * (size_t)part->vertex[r];
+    const double *x = X + 3 * (size_t)part->vertex[r];
     double *v = part->V + 3 * r;
-    if (jb->rule == SAT_EQ51_LITERAL) {
+    if (rule == SAT_EQ51_LITERAL) {
       /* V <- C + (L_s/L_t) s (X + dV - C), SPEC §3.6 OPTION */
-      const double k = jb->literal_factor * jb->kappa[r];
+      const double k = literal_factor * kappa[r];
       for (int c = 0; c < 3; c++) v[c] = part->rest_center[c] + k * (x[c] + d[c] - part->rest_center[c]);
     } else {
       /* eq. (5.1), displacement reading: V = X + kappa dV */
-      for (int c = 0; c < 3; c++) v[c] = x[c] + jb->kappa[r] * d[c];
+      for (int c = 0; c < 3; c++) v[c] = x[c] + kappa[r] * d[c];
     }
   }
 }
 
-/* Rows per thread below which a second thread costs more than it saves (thread start ~50 us). */
-#define DEFORM_MIN_WORK 200000
-
 void sat_deform_part(sat_part *part, const sat_csr *W, const double *dP, const double *X,
-                     const double *kappa, sat_eq51_rule rule, double literal_factor, int threads) {
-  if (W->tree) sat_ftree_moments(W->tree, dP);
-  deform_job jb = {part, W, dP, X, kappa, rule, literal_factor};
-  /* work ~ entries touched; a far entry costs about as much as four near ones */
-  const size_t work = W->ptr[W->rows] + (W->far_ptr ? 4 * W->far_ptr[W->rows] : 0);
-  if (threads > 1 && work < DEFORM_MIN_WORK) threads = 1;
-  sat_parallel_for(part->count, threads, deform_rows, &jb);
+                     const double *kappa, sat_eq51_rule rule, double literal_factor) {
+  sat_deform_moments(W, dP);
+  sat_deform_rows(part, W, dP, X, kappa, rule, literal_factor, 0, part->count);
 }
 
 void sat_part_rest_stats(sat_part *part, const double *X) {

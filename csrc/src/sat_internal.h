@@ -524,11 +524,16 @@ void sat_cover_free(sat_cover *cover);
 
 /* deform.c: V^(k) = X + kappa * (W dP~) (DEFAULT, SPEC T5) or the literal (5.1); dP~ is indexed by
  * source vertex (3 per vertex). X: target rest positions. kappa: per row. literal_factor: L_s / L_t
- * (literal rule only). threads: rows are split over this many threads when the matrix is large
- * enough to pay for them (the result does not depend on it). Writes part->V, and W's cluster
- * moments when it is compressed (so one W is not used by two frames at once). */
+ * (literal rule only). Writes part->V, and W's cluster moments when it is compressed (so one W is
+ * not used by two frames at once). */
 void sat_deform_part(sat_part *part, const sat_csr *W, const double *dP, const double *X,
-                     const double *kappa, sat_eq51_rule rule, double literal_factor, int threads);
+                     const double *kappa, sat_eq51_rule rule, double literal_factor);
+/* The same in two steps, so that the rows of all pairs can share one parallel loop: this frame's
+ * cluster moments of W (a no-op for an exact W), then rows [begin, end) (independent of each other
+ * and of how they are split). */
+void sat_deform_moments(const sat_csr *W, const double *dP);
+void sat_deform_rows(sat_part *part, const sat_csr *W, const double *dP, const double *X, const double *kappa,
+                     sat_eq51_rule rule, double literal_factor, size_t begin, size_t end);
 /* (5.2) "prevent shrinking" over the rows of part->V (SPEC §3.6). */
 void sat_eq52_apply(sat_part *part, sat_eq52_rule rule);
 /* Rest centroid and mean radius of the part's vertices, for (5.2). */

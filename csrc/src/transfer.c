@@ -53,6 +53,7 @@ typedef struct pair_state {
   size_t order;
   int32_t *boundary;
   double *dP;         /* rmf scratch: rotated displacements per source vertex */
+  const double *frame_dP; /* this frame's displacements the pair reads (source's, or dP above) */
 } pair_state;
 
 struct sat_transfer {
@@ -1036,6 +1037,26 @@ static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *e
   return SAT_OK;
 }
 
+/* Entries (weights, or 4 per far term) below which a second thread costs more than it saves. */
+#define DEFORM_MIN_WORK 200000
+
+/* Rows [begin, end) of the concatenation of all pairs' target ROIs. */
+static void deform_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  sat_transfer *t = user;
+  size_t base = 0;
+  for (size_t k = 0; k < t->pair_count && base < end; k++) {
+    const size_t count = t->parts[k].count;
+    const size_t lo = begin > base ? begin - base : 0, hi = end - base < count ? end - base : count;
+    if (lo < hi) {
+      const pair_state *p = &t->pairs[k];
+      sat_deform_rows(&t->parts[k], &p->W, p->frame_dP, t->X, p->kappa, t->options.eq51,
+                      p->length[0] / p->length[1], lo, hi);
+    }
+    base += count;
+  }
+}
+
 sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_positions, double *r_positions,
                               sat_error *err) {
   sat_error_clear(err);
@@ -1056,11 +1077,12 @@ sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_posit
       d[i] = P[i] - P0[i];
     }
   }
-  /* B2: per pair dV = W (R dP), (5.1), (5.2) */
+  /* B2: per pair dV = W (R dP), (5.1), (5.2): the displacements each pair reads and its cluster
+   * moments, then the rows of all pairs in one parallel loop, then the rotation R and (5.2) */
+  size_t total_rows = 0;
   for (size_t k = 0; k < t->pair_count; k++) {
     pair_state *p = &t->pairs[k];
     const double *dP = t->source_dP[p->source];
-    const double *R = p->rotation;
     if (p->rot_vertex) {
       /* rmf: per-vertex rotation F_t F_s^T R of the displacement (SPEC §2.5) */
       for (size_t r = 0; r < p->sroi_count; r++) {
@@ -1070,10 +1092,20 @@ sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_posit
         for (int i = 0; i < 3; i++) y[i] = Rv[3 * i] * x[0] + Rv[3 * i + 1] * x[1] + Rv[3 * i + 2] * x[2];
       }
       dP = p->dP;
-      R = NULL;
     }
-    sat_deform_part(&t->parts[k], &p->W, dP, t->X, p->kappa, t->options.eq51, p->length[0] / p->length[1],
-                    t->threads);
+    p->frame_dP = dP;
+    sat_deform_moments(&p->W, dP);
+    total_rows += t->parts[k].count;
+  }
+  {
+    size_t work = 0;
+    for (size_t k = 0; k < t->pair_count; k++)
+      work += t->pairs[k].W.ptr[t->pairs[k].W.rows] + (t->pairs[k].W.far_ptr ? 4 * t->pairs[k].W.far_ptr[t->pairs[k].W.rows] : 0);
+    sat_parallel_for(total_rows, work >= DEFORM_MIN_WORK ? t->threads : 1, deform_range, t);
+  }
+  for (size_t k = 0; k < t->pair_count; k++) {
+    pair_state *p = &t->pairs[k];
+    const double *R = p->rot_vertex ? NULL : p->rotation;
     if (R && !(R[0] == 1.0 && R[4] == 1.0 && R[8] == 1.0 && R[1] == 0.0 && R[2] == 0.0 && R[3] == 0.0 && R[5] == 0.0 &&
                R[6] == 0.0 && R[7] == 0.0)) {
       /* W (R dP) = R (W dP): rotate the displacement part of each row (V - X for the displacement

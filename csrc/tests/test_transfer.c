@@ -135,6 +135,47 @@ static void test_self_transfer(void) {
   free_tube(&t);
 }
 
+/* The per-frame work is split over threads for large matrices: 1 and 2 threads give identical frames
+ * (with the far-field compression on, its default, and off). The source is a finer tube than the
+ * target, so rows are genuine MVC rows with far terms. */
+static void test_threads_identical(void) {
+  tube s = make_tube(32, 120, 0.2, 1.0), t = make_tube(24, 90, 0.25, 1.0);
+  sat_mesh target = {t.pos, t.nv, t.tri, t.nt};
+  sat_source src = {s.pos, s.nv, s.tri, s.nt};
+  sat_pair pair = axis_pair();
+  double *frame = malloc(3 * s.nv * sizeof(double));
+  bend(&s, 0.7, frame);
+  const double *srcs[1] = {frame};
+  double *out[2] = {malloc(3 * t.nv * sizeof(double)), malloc(3 * t.nv * sizeof(double))};
+  for (int far = 0; far < 2; far++) {
+    size_t far_entries = 0;
+    for (int threads = 1; threads <= 2; threads++) {
+      sat_options opt;
+      sat_options_defaults(&opt);
+      opt.threads = threads;
+      if (!far) opt.far_field = 0.0;
+      sat_transfer *tr = NULL;
+      sat_error err;
+      CHECK(sat_transfer_create(&target, &src, 1, &pair, 1, &opt, &tr, &err) == SAT_OK);
+      if (!tr) continue;
+      CHECK(sat_transfer_frame(tr, srcs, out[threads - 1], &err) == SAT_OK);
+      sat_transfer_info info;
+      CHECK(sat_transfer_get_info(tr, &info) == SAT_OK);
+      far_entries = info.weight_far_entries;
+      /* the matrix is large enough to be split (deform's DEFORM_MIN_WORK is 200000 entries) */
+      CHECK(info.weight_nonzeros + 4 * info.weight_far_entries >= 200000);
+      sat_transfer_free(tr);
+    }
+    CHECK(same_values(out[0], out[1], t.nv));
+    CHECK(far ? far_entries > 0 : far_entries == 0);
+  }
+  free(out[0]);
+  free(out[1]);
+  free(frame);
+  free_tube(&s);
+  free_tube(&t);
+}
+
 /* SPEC §10.8: a static source gives back the rest pose, exactly without smoothing and to solver
  * precision with it; frame 0 always reproduces the rest pose. Different tessellations. */
 static void test_static_source(sat_solver solver) {
@@ -413,6 +454,7 @@ int main(void) {
   test_translation(SAT_SOLVER_NONE);
   test_translation(SAT_SOLVER_CHOLMOD);
   test_inbetween();
+  test_threads_identical();
   test_bad_input();
   test_cancel();
   test_allocation_failures();

@@ -58,9 +58,36 @@ static double det3(const double *a, const double *b, const double *c) {
   return sat_v3_dot(a, bc);
 }
 
+/* The arc between two unit directions, everything a triangle needs of one of its edges:
+ * half-chords sm = |a - b|/2 = sin(theta/2) and cp = |a + b|/2 = cos(theta/2); theta = 2 asin of the
+ * smaller one is accurate to rounding both near 0 and near pi (where acos of a.b, or asin of
+ * |a - b|/2 alone, loses half the digits and misses x on an edge). Symmetric in a and b, bit for
+ * bit, so an edge shared by two triangles gives both the same values. */
+enum { ARC_SM, ARC_CP, ARC_THETA, ARC_SIN, ARC_COS, ARC_INV_SIN, ARC_SIZE };
+
+static void edge_arc(const double *a, const double *b, double *arc) {
+  const double dm[3] = {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+  const double dp[3] = {a[0] + b[0], a[1] + b[1], a[2] + b[2]};
+  const double sm = 0.5 * sqrt(sat_v3_dot(dm, dm)), cp = 0.5 * sqrt(sat_v3_dot(dp, dp));
+  arc[ARC_SM] = sm;
+  arc[ARC_CP] = cp;
+  arc[ARC_THETA] = sm <= cp ? 2.0 * asin(sm) : MVC_PI - 2.0 * asin(cp < 1.0 ? cp : 1.0);
+  arc[ARC_SIN] = 2.0 * sm * cp;
+  arc[ARC_COS] = (cp - sm) * (cp + sm);
+  arc[ARC_INV_SIN] = 1.0 / arc[ARC_SIN];
+}
+
 sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
                              const int32_t *triangles, size_t triangle_count, double *r_weights,
                              double *scratch, double *r_sum_all) {
+  return sat_mvc_weights_edges(x, cage, cage_count, mu, triangles, triangle_count, NULL, NULL, 0, r_weights, scratch,
+                               NULL, r_sum_all);
+}
+
+sat_mvc_kind sat_mvc_weights_edges(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
+                                   const int32_t *triangles, size_t triangle_count, const int32_t *tri_edges,
+                                   const int32_t *edges, size_t edge_count, double *r_weights, double *scratch,
+                                   double *edge_scratch, double *r_sum_all) {
   double *inv_dist = scratch;
   double *dir = scratch + cage_count;
   double sum_all = 0.0;
@@ -91,24 +118,28 @@ sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_
     dir[3 * j + 2] = e[2] * inv;
   }
 
+  /* with an edge table, each edge's arc once (an interior edge serves two triangles) */
+  if (tri_edges)
+    for (size_t e = 0; e < edge_count; e++)
+      edge_arc(dir + 3 * (size_t)edges[2 * e], dir + 3 * (size_t)edges[2 * e + 1], edge_scratch + ARC_SIZE * e);
+
   for (size_t t = 0; t < triangle_count; t++) {
     const int32_t *tri = triangles + 3 * t;
     const double *u[3] = {dir + 3 * (size_t)tri[0], dir + 3 * (size_t)tri[1], dir + 3 * (size_t)tri[2]};
-    double theta[3], sin_theta[3], cos_theta[3], sin_half[3], cos_half[3];
+    double theta[3], sin_theta[3], cos_theta[3], sin_half[3], cos_half[3], inv_sin[3];
     int flat = 0;
     for (int k = 0; k < 3; k++) {
-      const double *a = u[(k + 1) % 3], *b = u[(k + 2) % 3];
-      const double dm[3] = {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
-      const double dp[3] = {a[0] + b[0], a[1] + b[1], a[2] + b[2]};
-      /* arc opposite vertex k from the half-chords |a - b|/2 = sin(theta/2), |a + b|/2 = cos(theta/2):
-       * theta = 2 asin of the smaller one is accurate to rounding both near 0 and near pi (where acos
-       * of a.b, or asin of |a - b|/2 alone, loses half the digits and misses x on an edge) */
-      const double sm = 0.5 * sqrt(sat_v3_dot(dm, dm)), cp = 0.5 * sqrt(sat_v3_dot(dp, dp));
-      theta[k] = sm <= cp ? 2.0 * asin(sm) : MVC_PI - 2.0 * asin(cp < 1.0 ? cp : 1.0);
-      sin_half[k] = sm;
-      cos_half[k] = cp;
-      sin_theta[k] = 2.0 * sm * cp;
-      cos_theta[k] = (cp - sm) * (cp + sm);
+      /* the arc opposite vertex k */
+      double own[ARC_SIZE];
+      const double *arc = own;
+      if (tri_edges) arc = edge_scratch + ARC_SIZE * (size_t)tri_edges[3 * t + (size_t)k];
+      else edge_arc(u[(k + 1) % 3], u[(k + 2) % 3], own);
+      theta[k] = arc[ARC_THETA];
+      sin_half[k] = arc[ARC_SM];
+      cos_half[k] = arc[ARC_CP];
+      sin_theta[k] = arc[ARC_SIN];
+      cos_theta[k] = arc[ARC_COS];
+      inv_sin[k] = arc[ARC_INV_SIN];
       if (theta[k] < MVC_EPS) flat = 1;
     }
     if (flat) continue; /* two directions coincide: zero solid angle */
@@ -149,7 +180,6 @@ sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_
     const double c0 = cos_half[0], c1 = cos_half[1], c2 = cos_half[2];
     const double sin_h = s0 * c1 * c2 + c0 * s1 * c2 + c0 * c1 * s2 - s0 * s1 * s2;
     const double cos_h = c0 * c1 * c2 - s0 * s1 * c2 - s0 * c1 * s2 - c0 * s1 * s2;
-    const double inv_sin[3] = {1.0 / sin_theta[0], 1.0 / sin_theta[1], 1.0 / sin_theta[2]};
     double c[3];
     for (int k = 0; k < 3; k++) {
       const double sin_h_k = sin_h * cos_theta[k] - cos_h * sin_theta[k];

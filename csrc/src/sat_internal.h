@@ -288,6 +288,14 @@ typedef enum sat_mvc_kind {
 sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
                              const int32_t *triangles, size_t triangle_count, double *r_weights,
                              double *scratch, double *r_sum_all);
+/* The same with an edge table, bit-identical: tri_edges (3 per triangle) names the edge opposite
+ * each corner, edges (2 per edge) its two cage vertices; the arc of each edge is computed once per
+ * call into edge_scratch (6 x edge_count doubles) instead of once per triangle side. tri_edges NULL:
+ * sat_mvc_weights. */
+sat_mvc_kind sat_mvc_weights_edges(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
+                                   const int32_t *triangles, size_t triangle_count, const int32_t *tri_edges,
+                                   const int32_t *edges, size_t edge_count, double *r_weights, double *scratch,
+                                   double *edge_scratch, double *r_sum_all);
 
 /* ------------------------------------------------------------------------------------------------
  * weights.c (SPEC §3.2–3.4): CSR weight matrices

@@ -177,6 +177,13 @@ typedef struct worker {
   int32_t *tris;          /* tri_count x 3, local ids */
   size_t *loop_ptr;       /* loop_count + 1 */
   int32_t *loop_vert;     /* loop vertices (local ids), loop after loop */
+  /* the cage's edge table (sat_mvc_weights_edges): window edges, then the caps' spokes */
+  size_t edge_count;
+  int32_t *tri_edge;      /* tri_count x 3: the edge opposite each corner */
+  int32_t *edge_vert;     /* edge_count x 2, local ids */
+  int32_t *edge_local;    /* per ROI edge: its cage edge id, valid where edge_stamp matches */
+  uint32_t *edge_stamp;   /* per ROI edge */
+  double *edge_scratch;   /* 6 per cage edge */
 
   /* cage building */
   int32_t *win;           /* window triangles (positions in the sorted triangle order) */
@@ -187,6 +194,7 @@ typedef struct worker {
   size_t *out_ptr;        /* real cap + 1: boundary half-edges by origin */
   size_t *cursor;         /* real cap */
   int32_t *he_from, *he_to;
+  int32_t *he_edge;       /* cage edge id of each boundary half-edge */
   uint8_t *he_state;      /* 1 boundary unused, 2 boundary chained */
 
   /* coordinates */
@@ -220,6 +228,8 @@ typedef struct job {
   const int32_t *he_sorted;   /* 3T half-edges h = 3t + k (u = tv[h] -> v = tv[3t + (k+1)%3]) by (u, v) */
   const int32_t *rev_lo;      /* 3T: the reverses v -> u of h are he_sorted[rev_lo[h] .. rev_hi[h]) */
   const int32_t *rev_hi;
+  const int32_t *edge_of_he;  /* 3T: undirected ROI edge id of half-edge h (sorted triangle order) */
+  size_t edge_total;          /* ROI edges */
   const int32_t *roi_vertex;  /* roi_count: source index of each ROI rank, ascending */
   const double *roi_pos;      /* roi_count x 3: cage positions by rank */
   size_t roi_count;
@@ -253,6 +263,12 @@ static void worker_free(worker *wk) {
   sat_free(wk->cursor);
   sat_free(wk->he_from);
   sat_free(wk->he_to);
+  sat_free(wk->he_edge);
+  sat_free(wk->tri_edge);
+  sat_free(wk->edge_vert);
+  sat_free(wk->edge_local);
+  sat_free(wk->edge_stamp);
+  sat_free(wk->edge_scratch);
   sat_free(wk->he_state);
   sat_free(wk->w);
   sat_free(wk->scratch);
@@ -289,6 +305,14 @@ static int worker_init(worker *wk, const job *jb) {
   wk->cursor = sat_malloc(jb->real_cap * sizeof(size_t));
   wk->he_from = sat_malloc(he * sizeof(int32_t));
   wk->he_to = sat_malloc(he * sizeof(int32_t));
+  wk->he_edge = sat_malloc(he * sizeof(int32_t));
+  /* cage edges: at most 3T window edges plus one spoke per boundary half-edge and per loop */
+  const size_t edge_cap = 9 * T + 1;
+  wk->tri_edge = sat_malloc(3 * jb->tri_cap * sizeof(int32_t));
+  wk->edge_vert = sat_malloc(2 * edge_cap * sizeof(int32_t));
+  wk->edge_local = sat_malloc((jb->edge_total ? jb->edge_total : 1) * sizeof(int32_t));
+  wk->edge_stamp = sat_calloc(jb->edge_total ? jb->edge_total : 1, sizeof(uint32_t));
+  wk->edge_scratch = sat_malloc(6 * edge_cap * sizeof(double));
   wk->he_state = sat_malloc(he);
   wk->w = sat_malloc(jb->vert_cap * sizeof(double));
   wk->scratch = sat_malloc(4 * jb->vert_cap * sizeof(double));
@@ -298,7 +322,8 @@ static int worker_init(worker *wk, const job *jb) {
   wk->out_val = sat_malloc(wk->out_cap * sizeof(double));
   if (!wk->src || !wk->pos || !wk->mu || !wk->tris || !wk->loop_ptr || !wk->loop_vert || !wk->win ||
       !wk->in_window || !wk->local || !wk->rank || !wk->out_ptr || !wk->cursor || !wk->he_from || !wk->he_to ||
-      !wk->he_state || !wk->w || !wk->scratch || !wk->lambda || !wk->out_col || !wk->out_val) {
+      !wk->he_state || !wk->w || !wk->scratch || !wk->lambda || !wk->out_col || !wk->out_val || !wk->he_edge ||
+      !wk->tri_edge || !wk->edge_vert || !wk->edge_local || !wk->edge_stamp || !wk->edge_scratch) {
     worker_free(wk);
     return -1;
   }
@@ -358,9 +383,27 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
    * reverses were found once for the whole ROI, so this is O(1) per half-edge */
   if (++wk->stamp == 0) {
     memset(wk->in_window, 0, jb->T * sizeof(uint32_t));
+    memset(wk->edge_stamp, 0, (jb->edge_total ? jb->edge_total : 1) * sizeof(uint32_t));
     wk->stamp = 1;
   }
   for (size_t i = 0; i < n; i++) wk->in_window[wk->win[i]] = wk->stamp;
+  /* the window's edges, each once: the edge opposite corner k of a triangle is its half-edge from
+   * corner k + 1 to corner k + 2 */
+  size_t ne = 0;
+  for (size_t i = 0; i < n; i++) {
+    for (int k = 0; k < 3; k++) {
+      const int k1 = (k + 1) % 3, k2 = (k + 2) % 3;
+      const int32_t e = jb->edge_of_he[3 * (size_t)wk->win[i] + (size_t)k1];
+      if (wk->edge_stamp[e] != wk->stamp) {
+        wk->edge_stamp[e] = wk->stamp;
+        wk->edge_local[e] = (int32_t)ne;
+        wk->edge_vert[2 * ne] = wk->tris[3 * i + (size_t)k1];
+        wk->edge_vert[2 * ne + 1] = wk->tris[3 * i + (size_t)k2];
+        ne++;
+      }
+      wk->tri_edge[3 * i + (size_t)k] = wk->edge_local[e];
+    }
+  }
   memset(wk->out_ptr, 0, (real + 1) * sizeof(size_t));
   size_t nb = 0;
   for (size_t i = 0; i < n; i++) {
@@ -389,6 +432,7 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
     const size_t e = wk->cursor[a]++;
     wk->he_from[e] = a;
     wk->he_to[e] = b;
+    wk->he_edge[e] = wk->tri_edge[3 * (i / 3) + (i + 2) % 3]; /* a -> b is opposite the third corner */
   }
   for (size_t e = 0; e < nb; e++) wk->he_state[e] = 1;
 
@@ -402,6 +446,12 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
     const int32_t centroid = (int32_t)(real + loops);
     wk->loop_ptr[loops] = lv;
     size_t e = e0;
+    /* spokes u -> C_h: one edge per loop vertex, shared by the two caps on either side of it */
+    const int32_t first_spoke = (int32_t)ne;
+    wk->edge_vert[2 * ne] = start;
+    wk->edge_vert[2 * ne + 1] = centroid;
+    ne++;
+    int32_t spoke_u = first_spoke;
     for (;;) {
       const int32_t u = wk->he_from[e], v = wk->he_to[e];
       wk->he_state[e] = 2;
@@ -409,6 +459,17 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
       wk->tris[3 * tri + 0] = v;
       wk->tris[3 * tri + 1] = u;
       wk->tris[3 * tri + 2] = centroid;
+      int32_t spoke_v = first_spoke;
+      if (v != start) {
+        spoke_v = (int32_t)ne;
+        wk->edge_vert[2 * ne] = v;
+        wk->edge_vert[2 * ne + 1] = centroid;
+        ne++;
+      }
+      wk->tri_edge[3 * tri + 0] = spoke_u;   /* opposite v: u - C_h */
+      wk->tri_edge[3 * tri + 1] = spoke_v;   /* opposite u: C_h - v */
+      wk->tri_edge[3 * tri + 2] = wk->he_edge[e]; /* opposite C_h: the boundary edge */
+      spoke_u = spoke_v;
       tri++;
       if (v == start) break;
       /* several unused boundary half-edges leave v only at a non-manifold vertex: take the one
@@ -454,6 +515,7 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
     if (l < wk->win_lo) wk->win_lo = l;
     if (l > wk->win_hi) wk->win_hi = l;
   }
+  wk->edge_count = ne;
   wk->real_count = real;
   wk->vert_count = real + loops;
   wk->tri_count = tri;
@@ -477,8 +539,9 @@ static int row_paper(worker *wk, const double x[3], double rho_min) {
     if (sat_v3_dist(x, wk->pos + 3 * (real + h)) <= wk->eps_d) return 0;
   }
   double sum_all = 0.0;
-  const sat_mvc_kind kind = sat_mvc_weights(x, wk->pos, wk->vert_count, wk->mu, wk->tris, wk->tri_count, wk->w,
-                                            wk->scratch, &sum_all);
+  const sat_mvc_kind kind =
+      sat_mvc_weights_edges(x, wk->pos, wk->vert_count, wk->mu, wk->tris, wk->tri_count, wk->tri_edge, wk->edge_vert,
+                            wk->edge_count, wk->w, wk->scratch, wk->edge_scratch, &sum_all);
   if (kind == SAT_MVC_DEGENERATE) return 0;
   double sum_real = 0.0, sum_abs = 0.0;
   for (size_t j = 0; j < real; j++) {
@@ -500,8 +563,9 @@ static int row_paper(worker *wk, const double x[3], double rho_min) {
  * loop vertex and affine motions are reproduced exactly. Returns 0 when the sum cancels. */
 static int row_keep_centroid(worker *wk, const double x[3]) {
   const size_t real = wk->real_count;
-  const sat_mvc_kind kind = sat_mvc_weights(x, wk->pos, wk->vert_count, NULL, wk->tris, wk->tri_count, wk->w,
-                                            wk->scratch, NULL);
+  const sat_mvc_kind kind =
+      sat_mvc_weights_edges(x, wk->pos, wk->vert_count, NULL, wk->tris, wk->tri_count, wk->tri_edge, wk->edge_vert,
+                            wk->edge_count, wk->w, wk->scratch, wk->edge_scratch, NULL);
   if (kind == SAT_MVC_DEGENERATE) return 0;
   double sum = 0.0, sum_abs = 0.0;
   for (size_t j = 0; j < wk->vert_count; j++) {
@@ -805,7 +869,7 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
   query_key *qkeys = NULL;
   double *lmin = NULL, *lmax = NULL, *lmax_sorted = NULL;
   int32_t *tv = NULL, *order = NULL, *rank_of = NULL, *roi_vertex = NULL;
-  int32_t *he_sorted = NULL, *rev_lo = NULL, *rev_hi = NULL;
+  int32_t *he_sorted = NULL, *rev_lo = NULL, *rev_hi = NULL, *edge_of_he = NULL;
   edge_key *edges = NULL;
   double *roi_pos = NULL;
   size_t *row_off = NULL, *row_len = NULL;
@@ -897,6 +961,23 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
     rev_hi[h] = (int32_t)hi;
   }
 
+  /* undirected edge ids of the half-edges (u, v) and (v, u), once for the whole ROI: the cages
+   * number their edges through them */
+  edge_of_he = sat_malloc(3 * T * sizeof(int32_t));
+  if (!edge_of_he) goto oom;
+  for (size_t h = 0; h < 3 * T; h++) {
+    const uint64_t u = (uint32_t)tv[h], v = (uint32_t)tv[3 * (h / 3) + (h + 1) % 3];
+    edges[h].key = u < v ? (u << 32 | v) : (v << 32 | u);
+    edges[h].half_edge = (int32_t)h;
+  }
+  qsort(edges, 3 * T, sizeof(edge_key), edge_key_compare);
+  size_t edge_total = 0;
+  for (size_t i = 0; i < 3 * T; i++) {
+    if (i > 0 && edges[i].key != edges[i - 1].key) edge_total++;
+    edge_of_he[edges[i].half_edge] = (int32_t)edge_total;
+  }
+  if (T > 0) edge_total++;
+
   /* queries in order of l, so that neighbouring queries share their window's cage */
   for (size_t q = 0; q < Q; q++) {
     qkeys[q].l = in->query_l[q];
@@ -916,6 +997,8 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
   jb.he_sorted = he_sorted;
   jb.rev_lo = rev_lo;
   jb.rev_hi = rev_hi;
+  jb.edge_of_he = edge_of_he;
+  jb.edge_total = edge_total;
   jb.roi_vertex = roi_vertex;
   jb.roi_pos = roi_pos;
   jb.roi_count = R;
@@ -1037,6 +1120,7 @@ cleanup:
   sat_free(he_sorted);
   sat_free(rev_lo);
   sat_free(rev_hi);
+  sat_free(edge_of_he);
   sat_free(rank_of);
   sat_free(roi_vertex);
   sat_free(roi_pos);

@@ -93,6 +93,7 @@ def run(case, perf=None, region=None):
         perf.disable()
     info = binding.info()
     counts = {k: info[k] for k in ("target_vertex_count", "pair_count", "covered_vertex_count", "weight_nonzeros",
+                                   "weight_far_entries",
                                    "fallback_rows", "rejected_rows", "matrix_nonzeros", "invalid_tetrahedra")}
 
     def one_frame(f):

@@ -45,7 +45,18 @@ import plot  # noqa: E402
 
 PYTHON = sys.executable or "/usr/bin/python3"
 SOLVERS = ("umfpack", "cholmod", "none")
-DEFAULT_SOLVER = "umfpack"
+DEFAULT_SOLVER = "cholmod"  # the core's default (sat_options_defaults), chosen by measurement in docs/smoothing.md
+
+
+def weight_bytes(counts):
+    """Bytes the deform stage reads per frame: a double and an int32 per weight, four doubles and an
+    int32 per far-field term (counts from results before far-field compression have no such key)."""
+    return 12 * counts["weight_nonzeros"] + 36 * counts.get("weight_far_entries", 0)
+
+
+def weight_text(counts):
+    far = counts.get("weight_far_entries", 0)
+    return (f"{counts['weight_nonzeros'] / 1e6:.1f} M weights" + (f" + {far / 1e6:.1f} M far terms" if far else ""))
 
 # The paper's Table 2 (per key frame, 2.4 GHz CPU, 2008): sketch, mapping, deformation, smoothing.
 PAPER = [
@@ -422,14 +433,15 @@ def paper_table(results):
 def surface_deform_table(results):
     headers = ["vertices", "ours bind umfpack", "ours bind cholmod", "ours bind none", "SD bind",
                "ours frame umfpack", "ours frame cholmod", "ours frame none", "SD frame", "SD modifier only",
-               "ratio umfpack/SD modifier", "SD peak MB"]
+               f"ratio {DEFAULT_SOLVER}/SD modifier", "SD peak MB"]
     rows = []
     levels = sorted({r["level"] for r in results})
     for lv in levels:
         sd = find_sd(results, lv)
         ours = {s: find(results, lv, 8, s) for s in SOLVERS}
         verts = next((o["vertices"] for o in ours.values() if o), sd["vertices"] if sd else "?")
-        ratio = (ours["umfpack"]["frame"] / sd["modifier"]) if ours["umfpack"] and sd and sd["modifier"] > 0 else None
+        d = ours[DEFAULT_SOLVER]
+        ratio = (d["frame"] / sd["modifier"]) if d and sd and sd["modifier"] > 0 else None
         rows.append([verts] + [fmt(ours[s]["bind"]) if ours[s] else "-" for s in SOLVERS]
                     + [fmt(sd["bind"]) if sd else "-"]
                     + [fmt(ours[s]["frame"]) if ours[s] else "-" for s in SOLVERS]
@@ -478,8 +490,7 @@ def goals(results):
              f"smooth {_ms(fs['smooth'])}){'; ' + alt if alt else ''}",
              "" if f <= GOALS["frame_24k_30"] else
              f"{top} is {top_v / f:.0%} of the frame ({_ms(top_v)}); deform reads "
-             f"{s30['counts']['weight_nonzeros'] / 1e6:.0f} M weights "
-             f"({s30['counts']['weight_nonzeros'] * 12 / 2 ** 30:.2f} GB) every frame"
+             f"{weight_text(s30['counts'])} ({weight_bytes(s30['counts']) / 2 ** 20:.0f} MB) every frame"
              + (f"; even without smoothing the deform stage alone is {_ms(others['none']['frame_stages']['deform'])}"
                 if "none" in others and others["none"]["frame"] > GOALS["frame_24k_30"] else ""))
         b, st = s30["bind"], s30["bind_stages"]
@@ -554,11 +565,10 @@ def goals(results):
             st = d["summary"]["bind_stages"]
             top, top_v = _top_stage(st)
             reason_t = "" if ok_t else f"{top} {top_v:.0f} s of the bind's {sum(st.values()):.0f} stage seconds"
-            nnz = d["summary"]["counts"]["weight_nonzeros"]
+            counts = d["summary"]["counts"]
             none = big.get("none", {}).get("summary")
             reason_m = "" if ok_m else (
-                f"the weights alone: {nnz / 1e6:.0f} M nonzeros x 12 bytes (double + int32) = "
-                f"{nnz * 12 / 2 ** 30:.1f} GB"
+                f"the weights alone: {weight_text(counts)} = {weight_bytes(counts) / 2 ** 30:.1f} GB"
                 + (f"; without smoothing (none) the peak is {none['peak_mb'] / 1024:.1f} GB" if none else ""))
         elif d:
             reason_t = reason_m = "the default solver's bind did not finish (see its log)"
@@ -586,7 +596,7 @@ def goals(results):
              "; ".join(text),
              "" if worst <= GOALS["vs_surface_deform"] else
              "Surface Deform applies precomputed weights of a few target faces per vertex; our deform stage "
-             f"multiplies {ratios[0][1][DEFAULT_SOLVER]['counts']['weight_nonzeros'] / ratios[0][0]:.0f} weights per "
+             f"reads {weight_bytes(ratios[0][1][DEFAULT_SOLVER]['counts']) / ratios[0][0]:.0f} bytes of weights per "
              "target vertex (the no-smoothing column), and the smoothing adds the polar decompositions and the "
              "back-solves")
     else:

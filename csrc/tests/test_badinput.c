@@ -383,7 +383,8 @@ static void test_zero_data_weight(sat_solver solver) {
   sat_options_defaults(&opt);
   opt.solver = solver;
   p.smoothing.data = 0.0;
-  /* Observed: a pair-level w^d = 0 is accepted (SAT_OK, finite result); see docs/reliability.md. */
+  /* A pair-level w^d = 0 is accepted: the pair's value reaches its 48 ROI vertices, but the two cap
+   * centres are outside the ROI and keep the global w^d, which anchors the system (docs/reliability.md). */
   expect_ok("all data weights zero (pair)", &target, &src, &p, 1, &opt, SAT_ERROR_SOLVER);
   free_mesh(&t);
 }

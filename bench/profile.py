@@ -28,15 +28,15 @@ REPO = os.path.dirname(HERE)
 PYTHON = sys.executable or "/usr/bin/python3"
 
 PROFILES = [
-    # name, region, case
-    ("bind-L0-p8-umfpack", "bind", {"level": 0, "pairs": 8, "solver": "umfpack", "binds": 1, "frames": []}),
-    ("frames-L0-p8-umfpack", "frames", {"level": 0, "pairs": 8, "solver": "umfpack", "binds": 1,
-                                        "frames": list(range(1, 13)), "warmup": 0}),
+    # name, region, case (the default solver, CHOLMOD, first; the goals are judged on it)
+    ("bind-L0-p8-cholmod", "bind", {"level": 0, "pairs": 8, "solver": "cholmod", "binds": 1, "frames": []}),
     ("frames-L0-p8-cholmod", "frames", {"level": 0, "pairs": 8, "solver": "cholmod", "binds": 1,
                                         "frames": list(range(1, 13)), "warmup": 0}),
-    ("bind-L0-p30-none", "bind", {"level": 0, "pairs": 30, "solver": "none", "binds": 1, "frames": []}),
-    ("frames-L0-p30-none", "frames", {"level": 0, "pairs": 30, "solver": "none", "binds": 1,
-                                      "frames": list(range(1, 13)), "warmup": 0}),
+    ("bind-L0-p30-cholmod", "bind", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1, "frames": []}),
+    ("frames-L0-p30-cholmod", "frames", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1,
+                                         "frames": list(range(1, 13)), "warmup": 0}),
+    ("frames-L0-p8-umfpack", "frames", {"level": 0, "pairs": 8, "solver": "umfpack", "binds": 1,
+                                        "frames": list(range(1, 13)), "warmup": 0}),
 ]
 
 

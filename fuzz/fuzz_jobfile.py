@@ -221,9 +221,15 @@ def main():
         raw, base = rng.choice(corpus)
         if rng.random() < 0.7:
             try:
-                data = json.loads(raw)
-                new = json.dumps(mutate_tree(rng, data, keys), indent=rng.choice([None, 1])).encode()
-            except (ValueError, RecursionError):
+                tree = mutate_tree(rng, json.loads(raw), keys)
+                # compact first: a list of 100 references to a 1500-deep node is 100 x 1500^2
+                # characters once indented (the first version of this loop built such a string for
+                # ten minutes and 10 GB); indent only what is small and shallow
+                new = json.dumps(tree)
+                if len(new) <= MAX_INPUT // 4 and new.count("[") < 200 and rng.random() < 0.5:
+                    new = json.dumps(tree, indent=1)
+                new = new.encode()
+            except (ValueError, RecursionError, OverflowError):  # OverflowError: a huge int times 1e300
                 new = mutate_bytes(rng, raw)
         else:
             new = mutate_bytes(rng, raw)

@@ -540,8 +540,8 @@ def parse_job(data, base_dir):
     spec = data.get("keyframes", "all")
     job.keyframes_spec = spec
     if spec == "all":
-        # checked before the list is made: an offset of 1e15 would otherwise ask for petabytes (found by
-        # fuzz/fuzz_jobfile.py, which then sat at 10 GB)
+        # checked before the list is made: 100,000 frames at step 10,000 would otherwise ask for a list
+        # of 10^9 frame numbers (8 GB) before being refused
         if length > LIMITS["output_frames"]:
             _fail("keyframes", f"the timeline has {length} frames, more than this version accepts "
                                f"({LIMITS['output_frames']}); check the sources' offset and step")

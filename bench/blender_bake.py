@@ -92,7 +92,10 @@ def main():
     plain = frame_changes()
     api.preview(True)
     scene.frame_set(1)
+    before = dict(api.binding().info()["seconds"])
     preview = frame_changes()
+    after = api.binding().info()["seconds"]
+    engine_stages = {k: 1000 * (after[k] - before[k]) / frames for k in ("deform", "align", "smooth")}
     if "--profile" in argv:  # where a preview frame goes: cProfile over 24 more frame changes
         import cProfile
         import pstats
@@ -108,7 +111,8 @@ def main():
     print(f"blender_bake: bake {bake:.2f} s = {1000 * bake / frames:.1f} ms per frame "
           f"(the bake re-binds only if an input changed: rebound={summary.get('rebound')})")
     print(f"blender_bake: frame change without preview {1000 * plain:.1f} ms, with live preview "
-          f"{1000 * preview:.1f} ms (median over {frames} frames)")
+          f"{1000 * preview:.1f} ms (median over {frames} frames); engine stages per preview frame (ms): "
+          + ", ".join(f"{k} {v:.1f}" for k, v in engine_stages.items()))
 
 
 main()

@@ -54,6 +54,14 @@ def weight_bytes(counts):
     return 12 * counts["weight_nonzeros"] + 36 * counts.get("weight_far_entries", 0)
 
 
+def growth_reason(small, large, factor):
+    """Which bind stages grew faster than the vertex count, with their factors."""
+    grown = sorted(((large[s] / small[s], s) for s in small if small[s] > 0.05 * sum(small.values())), reverse=True)
+    parts = [f"{s} x{g:.1f} ({small[s]:.2f} -> {large[s]:.1f} s)" for g, s in grown if g > 1.15 * factor]
+    return ("grew faster than the vertices (x%.0f): " % factor + ", ".join(parts)) if parts else \
+        "no single stage: the sum of the stages' overheads"
+
+
 def weight_text(counts):
     far = counts.get("weight_far_entries", 0)
     return (f"{counts['weight_nonzeros'] / 1e6:.1f} M weights" + (f" + {far / 1e6:.1f} M far terms" if far else ""))
@@ -532,7 +540,7 @@ def goals(results):
         goal("bind grows at most like n log n", "MET" if ok else "MISSED",
              f"x{ratio:.1f} wall, x{cpu_ratio:.1f} CPU for x{n2 / n1:.1f} vertices ({DEFAULT_SOLVER}; n log n "
              f"predicts x{nlogn:.1f}; exponent {eb:.2f})" + (f"; {alt}" if alt else ""),
-             "" if ok else "the sparse factorization's fill grows faster than n log n")
+             "" if ok else growth_reason(series[0][1]["bind_stages"], series[-1][1]["bind_stages"], n2 / n1))
     else:
         goal("per-frame time grows linearly with vertices", "NOT MEASURED", "-", "fewer than 2 levels")
         goal("bind grows at most like n log n", "NOT MEASURED", "-", "fewer than 2 levels")

@@ -75,7 +75,7 @@ def transform_flat(buf, m, typecode="d"):
 
 
 def _co(collection, count):
-    buf = array.array("f", bytes(12 * count))
+    buf = array.array("f", [0.0]) * (3 * count)
     if count:
         collection.foreach_get("co", buf)
     return buf
@@ -84,7 +84,7 @@ def _co(collection, count):
 def _triangles(mesh):
     mesh.calc_loop_triangles()
     n = len(mesh.loop_triangles)
-    tris = array.array("i", bytes(12 * n))
+    tris = array.array("i", [0]) * (3 * n)
     if n:
         mesh.loop_triangles.foreach_get("vertices", tris)
     return tris
@@ -1035,9 +1035,9 @@ def export_obj_sequence(scene, ob, directory, start=None, end=None):
             mesh = ob_eval.to_mesh()
             try:
                 positions = transform_flat(_co(mesh.vertices, len(mesh.vertices)), ob_eval.matrix_world)
-                sizes = array.array("i", bytes(4 * len(mesh.polygons)))
+                sizes = array.array("i", [0]) * len(mesh.polygons)
                 mesh.polygons.foreach_get("loop_total", sizes)
-                indices = array.array("i", bytes(4 * len(mesh.loops)))
+                indices = array.array("i", [0]) * len(mesh.loops)
                 mesh.loops.foreach_get("vertex_index", indices)
             finally:
                 ob_eval.to_mesh_clear()

@@ -584,7 +584,7 @@ class Binding:
         return len(self.pair_names)
 
     def _new_output(self):
-        return array("d", bytes(24 * self.target_vertex_count))
+        return array("d", [0.0]) * (3 * self.target_vertex_count)  # C-level repeat: no bytes() copy
 
     def frame(self, source_positions):
         """Target positions (array('d'), 3 x target vertices) for one key frame.
@@ -703,7 +703,7 @@ def transform_points(points, rows, typecode="d"):
     if typecode not in ("d", "f"):
         raise EngineError(f"typecode: expected 'd' or 'f', got {typecode!r}", field="typecode")
     flat = [float(rows[r][c]) for r in range(3) for c in range(4)]
-    out = array(typecode, bytes((8 if typecode == "d" else 4) * len(points)))
+    out = array(typecode, [0.0]) * len(points)
     _core_call(_core().transform_points, points, flat, out)
     return out
 

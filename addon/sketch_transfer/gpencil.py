@@ -214,7 +214,7 @@ def _legacy_frame_strokes(frame):
     out = []
     for stroke in frame.strokes:
         n = len(stroke.points)
-        buf = array.array("f", bytes(12 * n))
+        buf = array.array("f", [0.0]) * (3 * n)
         if n:
             stroke.points.foreach_get("co", buf)
         out.append(_flat_to_points(buf))
@@ -229,7 +229,7 @@ def _v3_frame_strokes(frame):
         total_points = offsets[-1]
     if total_points == 0:
         return []
-    buf = array.array("f", bytes(12 * total_points))
+    buf = array.array("f", [0.0]) * (3 * total_points)
     drawing.attributes["position"].data.foreach_get("vector", buf)
     points = _flat_to_points(buf)
     return [points[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
@@ -352,7 +352,7 @@ def add_stroke(ob, layer, points_world, frame_number, material_index=0, radius=0
         drawing.add_strokes([len(local)])
         offsets = [o.value for o in drawing.curve_offsets]
         total = offsets[-1]
-        buf = array.array("f", bytes(12 * total))
+        buf = array.array("f", [0.0]) * (3 * total)
         positions = drawing.attributes["position"].data
         positions.foreach_get("vector", buf)
         buf[3 * offsets[start]:3 * total] = flat

@@ -857,7 +857,7 @@ def build_bipyramids(contours, marker=0, plane=None, apex_height=None, points=No
         elif cage.triangles != triangles:
             raise SourceError(f"source {name!r}, frame {f}: the bipyramid triangles differ from "
                               "frame 0's")
-        out = array("d", bytes(8 * len(positions)))
+        out = array("d", [0.0]) * len(positions)
         for i in range(len(positions) // 3):
             p = plane.point(positions[3 * i], positions[3 * i + 1], positions[3 * i + 2])
             out[3 * i], out[3 * i + 1], out[3 * i + 2] = p

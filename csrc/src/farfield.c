@@ -26,7 +26,7 @@
  * collinear cluster), where m_n has no component either. Constant motions are exact to rounding. A vertex that sits on a source vertex (self
  * transfer) has one weight, on a near leaf, and no far entry. Otherwise the error is the cluster's
  * deviation from its affine fit, weighted by lambda: second order in R_n / (size of the motion's
- * features), and it falls with theta (test_farfield measures it, docs/benchmarks.md on real data).
+ * features), and it falls with theta (test_weights.c test_far_field measures it; docs/benchmarks.md on real data).
  */
 #include "sat_internal.h"
 

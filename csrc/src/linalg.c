@@ -339,8 +339,8 @@ int sat_polar(const double m[9], int force_rotation, double r_q[9], double r_s[9
  *   f(x) = (x^2 - I_C)^2 / 4 - 2 III x - II_C = 0,
  * whose roots are the sums +-s1 +-s2 +-s3 with an even number of minus signs, I the largest. f is
  * convex from sqrt(I_C) on and sqrt(3 I_C) >= I (Cauchy-Schwarz), so Newton's method from there
- * descends monotonically onto I: in one step for an isotropic stretch, a few otherwise (measured:
- * about 80 ns a call against 150 ns for scaled Newton on the polar itself, for stretches of 10%). Then
+ * descends monotonically onto I: in one step for an isotropic stretch, a few otherwise
+ * (bench/polar_speed.c: 83 ns a call against 158 ns for sat_polar, at stretches of 10%). Then
  * II = (I^2 - I_C) / 2, and Cayley-Hamilton for U (U^3 - I U^2 + II U - III = 0, U^2 = C) gives
  * U (C + II) = I C + III, so Q = M U^-1 = M (C + II) (I C + III)^-1: no trigonometry, no
  * eigenvectors, one square root. II loses digits when M is far from well conditioned, so such M

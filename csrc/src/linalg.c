@@ -387,6 +387,8 @@ void sat_polar_fast(const double m[9], int force_rotation, double r_q[9]) {
   }
   a[0] += ii, a[4] += ii, a[8] += ii;
   b[0] += iii, b[4] += iii, b[8] += iii;
+  /* B's adjugate written out rather than through sat_m3_inverse: calling it measured 20% slower
+   * here (bench/polar_speed.c, 100 vs 83 ns), and this runs for every tetrahedron every frame */
   double bi[9];
   bi[0] = b[4] * b[8] - b[5] * b[7];
   bi[1] = b[2] * b[7] - b[1] * b[8];

@@ -36,7 +36,8 @@ def main():
         print("blender_bake: ../shared/data not found")
         return
     support.register()
-    job = json.load(open(os.path.join(REPO, "examples", "horse-camel", "job.json")))
+    with open(os.path.join(REPO, "examples", "horse-camel", "job.json"), encoding="utf-8") as f:
+        job = json.load(f)
     scene = support.empty_scene()
     paths = [os.path.join(data, "horse-gallop", "%04d.obj" % i) for i in range(1, 25)]
     horse = support.animated_source("Horse", paths)

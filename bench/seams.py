@@ -24,7 +24,8 @@ DATA = os.path.join(HERE, "..", "..", "shared", "data")
 def main(argv):
     variants = json.loads(argv[1]) if len(argv) > 1 else {"default": {}}
     save = argv[argv.index("--save") + 1] if "--save" in argv else None
-    job = json.load(open(os.path.join(HERE, "..", "examples", "horse-camel", "job.json")))
+    with open(os.path.join(HERE, "..", "examples", "horse-camel", "job.json"), encoding="utf-8") as f:
+        job = json.load(f)
     target = objio.read_obj(os.path.join(DATA, "static", "camel-reference.obj"))
     frames = [objio.read_obj(os.path.join(DATA, "horse-gallop", f"{i:04d}.obj")) for i in (1, 5, 9, 13)]
     pairs = [dict(p, source=0) for p in job["pairs"]]

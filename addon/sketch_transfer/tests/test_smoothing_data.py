@@ -21,7 +21,8 @@ class SeamsOnRealData(unittest.TestCase):
     def setUpClass(cls):
         data = support.skip_without_data()
         support.skip_without_core()
-        job = json.load(open(JOB))
+        with open(JOB, encoding="utf-8") as f:
+            job = json.load(f)
         cls.target = objio.read_obj(os.path.join(data, "static", "camel-reference.obj"))
         cls.frames = [objio.read_obj(os.path.join(data, "horse-gallop", f"{i:04d}.obj")) for i in (1, 5, 9)]
         cls.pairs = [dict(p, source=0) for p in job["pairs"]]

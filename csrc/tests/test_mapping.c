@@ -5,6 +5,7 @@
  * rotations equal to I; a vertical sketch onto a horizontal one turns offsets by the minimal rotation
  * under rmf and keeps them under the paper rule; the horse. */
 #include "check.h"
+#include "test_data.h"
 #include "sat_internal.h"
 
 #include <stdint.h>
@@ -18,36 +19,16 @@ static double urand(void) {
   return (double)(rng_state >> 11) * (1.0 / 9007199254740992.0);
 }
 
-/* ---- tiny OBJ reader (v lines only are needed here) ---- */
+/* the vertices of an OBJ file (test_data.h) */
 static int obj_read_vertices(const char *path, double **r_v, size_t *r_nv) {
-  FILE *fp = fopen(path, "r");
-  if (!fp) return -1;
-  size_t cap = 1024, n = 0;
-  double *v = malloc(cap * 3 * sizeof(double));
-  char line[1024];
-  while (fgets(line, sizeof line, fp)) {
-    if (line[0] == 'v' && line[1] == ' ') {
-      if (n == cap) v = realloc(v, (cap *= 2) * 3 * sizeof(double));
-      sscanf(line + 2, "%lf %lf %lf", &v[3 * n], &v[3 * n + 1], &v[3 * n + 2]);
-      n++;
-    }
-  }
-  fclose(fp);
-  *r_v = v;
-  *r_nv = n;
+  test_obj o;
+  if (test_obj_read(path, &o) != 0) return -1;
+  free(o.f);
+  *r_v = o.v;
+  *r_nv = o.nv;
   return 0;
 }
 
-static const char *data_dir(void) {
-  const char *e = getenv("SAT_SHARED_DATA");
-  if (e && *e) return e;
-  FILE *fp = fopen("/work/shared/data/DATA.md", "r");
-  if (fp) {
-    fclose(fp);
-    return "/work/shared/data";
-  }
-  return "../shared/data";
-}
 
 /* rotation matrix from axis-angle (row-major) */
 static void axis_angle(const double axis[3], double angle, double R[9]) {
@@ -403,7 +384,7 @@ static void test_map_leg_to_tail(void) {
 
 static void test_horse(void) {
   char path[1024];
-  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", data_dir());
+  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   double *v;
   size_t n;
   if (obj_read_vertices(path, &v, &n) != 0) {

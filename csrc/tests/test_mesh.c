@@ -2,6 +2,7 @@
  * adjacency, vertex areas (barycentric; pi d_8^2 / 8 for clouds), checked against brute force and
  * against the horse of ../shared/data. */
 #include "check.h"
+#include "test_data.h"
 #include "sat_internal.h"
 
 #include <stdint.h>
@@ -12,58 +13,9 @@ static const int32_t cube_f[12 * 3] = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1,
                                        1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
 
 /* ---- tiny OBJ reader (v and f lines; polygons fanned) ---- */
-typedef struct obj_mesh {
-  double *v;
-  size_t nv;
-  int32_t *f;
-  size_t nf;
-} obj_mesh;
+typedef test_obj obj_mesh; /* test_data.h */
 
-static int obj_read(const char *path, obj_mesh *m) {
-  memset(m, 0, sizeof *m);
-  FILE *fp = fopen(path, "r");
-  if (!fp) return -1;
-  size_t cv = 1024, cf = 1024;
-  m->v = malloc(cv * 3 * sizeof(double));
-  m->f = malloc(cf * 3 * sizeof(int32_t));
-  char line[1024];
-  while (fgets(line, sizeof line, fp)) {
-    if (line[0] == 'v' && line[1] == ' ') {
-      if (m->nv == cv) m->v = realloc(m->v, (cv *= 2) * 3 * sizeof(double));
-      sscanf(line + 2, "%lf %lf %lf", &m->v[3 * m->nv], &m->v[3 * m->nv + 1], &m->v[3 * m->nv + 2]);
-      m->nv++;
-    } else if (line[0] == 'f' && line[1] == ' ') {
-      long idx[64];
-      int n = 0;
-      char *s = line + 2;
-      while (*s && n < 64) {
-        while (*s == ' ' || *s == '\t') s++;
-        if (!*s || *s == '\n' || *s == '\r') break;
-        idx[n++] = strtol(s, &s, 10);
-        while (*s && *s != ' ' && *s != '\t') s++;
-      }
-      for (int k = 1; k + 1 < n; k++) {
-        if (m->nf == cf) m->f = realloc(m->f, (cf *= 2) * 3 * sizeof(int32_t));
-        long tri[3] = {idx[0], idx[k], idx[k + 1]};
-        for (int c = 0; c < 3; c++) m->f[3 * m->nf + c] = (int32_t)(tri[c] > 0 ? tri[c] - 1 : (long)m->nv + tri[c]);
-        m->nf++;
-      }
-    }
-  }
-  fclose(fp);
-  return 0;
-}
 
-static const char *data_dir(void) {
-  const char *e = getenv("SAT_SHARED_DATA");
-  if (e && *e) return e;
-  FILE *fp = fopen("/work/shared/data/DATA.md", "r");
-  if (fp) {
-    fclose(fp);
-    return "/work/shared/data";
-  }
-  return "../shared/data";
-}
 
 static double dist3(const double *a, const double *b) {
   double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
@@ -215,9 +167,9 @@ static void test_cloud(void) {
 
 static void test_horse(void) {
   char path[1024];
-  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", data_dir());
+  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   obj_mesh h;
-  if (obj_read(path, &h) != 0) {
+  if (test_obj_read(path, &h) != 0) {
     printf("test_mesh: %s not found, skipping the real-data check\n", path);
     return;
   }

@@ -3,6 +3,7 @@
  * of its own foot); connected components through edges inside the ROI; non-members untouched; keys
  * interpolation; speed on a 22k-vertex ROI with a 400-point sketch; the horse. */
 #include "check.h"
+#include "test_data.h"
 #include "sat_internal.h"
 
 #include <stdint.h>
@@ -23,59 +24,9 @@ static double urand(void) {
   return (double)(rng_state >> 11) * (1.0 / 9007199254740992.0);
 }
 
-/* ---- tiny OBJ reader (v and f lines; polygons fanned) ---- */
-typedef struct obj_mesh {
-  double *v;
-  size_t nv;
-  int32_t *f;
-  size_t nf;
-} obj_mesh;
+typedef test_obj obj_mesh; /* test_data.h */
 
-static int obj_read(const char *path, obj_mesh *m) {
-  memset(m, 0, sizeof *m);
-  FILE *fp = fopen(path, "r");
-  if (!fp) return -1;
-  size_t cv = 1024, cf = 1024;
-  m->v = malloc(cv * 3 * sizeof(double));
-  m->f = malloc(cf * 3 * sizeof(int32_t));
-  char line[1024];
-  while (fgets(line, sizeof line, fp)) {
-    if (line[0] == 'v' && line[1] == ' ') {
-      if (m->nv == cv) m->v = realloc(m->v, (cv *= 2) * 3 * sizeof(double));
-      sscanf(line + 2, "%lf %lf %lf", &m->v[3 * m->nv], &m->v[3 * m->nv + 1], &m->v[3 * m->nv + 2]);
-      m->nv++;
-    } else if (line[0] == 'f' && line[1] == ' ') {
-      long idx[64];
-      int n = 0;
-      char *s = line + 2;
-      while (*s && n < 64) {
-        while (*s == ' ' || *s == '\t') s++;
-        if (!*s || *s == '\n' || *s == '\r') break;
-        idx[n++] = strtol(s, &s, 10);
-        while (*s && *s != ' ' && *s != '\t') s++;
-      }
-      for (int k = 1; k + 1 < n; k++) {
-        if (m->nf == cf) m->f = realloc(m->f, (cf *= 2) * 3 * sizeof(int32_t));
-        long tri[3] = {idx[0], idx[k], idx[k + 1]};
-        for (int c = 0; c < 3; c++) m->f[3 * m->nf + c] = (int32_t)(tri[c] > 0 ? tri[c] - 1 : (long)m->nv + tri[c]);
-        m->nf++;
-      }
-    }
-  }
-  fclose(fp);
-  return 0;
-}
 
-static const char *data_dir(void) {
-  const char *e = getenv("SAT_SHARED_DATA");
-  if (e && *e) return e;
-  FILE *fp = fopen("/work/shared/data/DATA.md", "r");
-  if (fp) {
-    fclose(fp);
-    return "/work/shared/data";
-  }
-  return "../shared/data";
-}
 
 /* SPEC §2.3 literally */
 static double brute_distance(const sat_polyline *line, const double x[3]) {
@@ -381,9 +332,9 @@ static void test_keys(void) {
 
 static void test_horse(void) {
   char path[1024];
-  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", data_dir());
+  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   obj_mesh h;
-  if (obj_read(path, &h) != 0) {
+  if (test_obj_read(path, &h) != 0) {
     printf("test_roi: %s not found, skipping the real-data check\n", path);
     return;
   }

@@ -14,6 +14,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include "check.h"
+#include "test_data.h"
 #include "sat_internal.h"
 
 #include <math.h>
@@ -131,57 +132,18 @@ static test_mesh grid(size_t nx, size_t ny, double amp, double jitter) {
   return m;
 }
 
-/* Reads v and f lines (polygons fanned, "i/j/k" and negative indices accepted). */
+/* test_data.h's reader, into this file's mesh struct. */
 static int read_obj(const char *path, test_mesh *m) {
-  FILE *fp = fopen(path, "r");
-  if (!fp) return -1;
-  size_t cap_v = 1024, cap_t = 1024;
+  test_obj o;
+  if (test_obj_read(path, &o) != 0) return -1;
   memset(m, 0, sizeof *m);
-  m->p = malloc(3 * cap_v * sizeof(double));
-  m->t = malloc(3 * cap_t * sizeof(int32_t));
-  char line[1024];
-  while (fgets(line, sizeof line, fp)) {
-    if (line[0] == 'v' && line[1] == ' ') {
-      if (m->n == cap_v) cap_v *= 2, m->p = realloc(m->p, 3 * cap_v * sizeof(double));
-      double *q = m->p + 3 * m->n;
-      if (sscanf(line + 2, "%lf %lf %lf", &q[0], &q[1], &q[2]) == 3) m->n++;
-    } else if (line[0] == 'f' && line[1] == ' ') {
-      long idx[64];
-      int count = 0;
-      char *s = line + 2;
-      while (*s && count < 64) {
-        while (*s == ' ' || *s == '\t') s++;
-        if (!*s || *s == '\n' || *s == '\r') break;
-        char *end;
-        long v = strtol(s, &end, 10);
-        if (end == s) break;
-        idx[count++] = v < 0 ? (long)m->n + v : v - 1;
-        s = end;
-        while (*s && *s != ' ' && *s != '\t' && *s != '\n') s++;
-      }
-      for (int k = 1; k + 1 < count; k++) {
-        if (m->nt == cap_t) cap_t *= 2, m->t = realloc(m->t, 3 * cap_t * sizeof(int32_t));
-        m->t[3 * m->nt] = (int32_t)idx[0];
-        m->t[3 * m->nt + 1] = (int32_t)idx[k];
-        m->t[3 * m->nt + 2] = (int32_t)idx[k + 1];
-        m->nt++;
-      }
-    }
-  }
-  fclose(fp);
-  return m->n > 0 ? 0 : -1;
+  m->p = o.v;
+  m->n = o.nv;
+  m->t = o.f;
+  m->nt = o.nf;
+  return 0;
 }
 
-static const char *data_dir(void) {
-  const char *env = getenv("SAT_SHARED_DATA");
-  if (env && *env) return env;
-  FILE *fp = fopen("/work/shared/data/DATA.md", "r");
-  if (fp) {
-    fclose(fp);
-    return "/work/shared/data";
-  }
-  return "../shared/data";
-}
 
 static double mean_edge(const test_mesh *m) {
   double s = 0.0;
@@ -1096,12 +1058,12 @@ static void test_scale_and_threads(void) {
 static void test_horse(void) {
   char path[1024];
   test_mesh rest, frame;
-  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", data_dir());
+  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   if (read_obj(path, &rest) != 0) {
     printf("horse: %s not found, real-data part skipped\n", path);
     return;
   }
-  snprintf(path, sizeof path, "%s/horse-gallop/0007.obj", data_dir());
+  snprintf(path, sizeof path, "%s/horse-gallop/0007.obj", test_data_dir());
   if (read_obj(path, &frame) != 0 || frame.n != rest.n) {
     printf("horse: frame 7 not found, real-data part skipped\n");
     mesh_free(&rest);
@@ -1169,7 +1131,7 @@ static void bench_camel(void) {
   if (!env || !*env || *env == '0') return;
   char path[1024];
   test_mesh rest;
-  snprintf(path, sizeof path, "%s/static/camel-reference.obj", data_dir());
+  snprintf(path, sizeof path, "%s/static/camel-reference.obj", test_data_dir());
   if (read_obj(path, &rest) != 0) {
     printf("camel: %s not found\n", path);
     return;

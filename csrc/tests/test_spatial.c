@@ -4,6 +4,7 @@
  * centre of a closed sphere hits exactly twice, also through a vertex or an edge), and splat picking
  * on a point-cloud sphere (SPEC §2.1, §8). */
 #include "check.h"
+#include "test_data.h"
 #include "sat_internal.h"
 
 #include <stdint.h>
@@ -26,12 +27,7 @@ static double urand(void) {
 }
 
 /* ---- icosphere (unit radius, outward counter-clockwise faces) ---- */
-typedef struct tri_mesh {
-  double *v;
-  size_t nv;
-  int32_t *f;
-  size_t nf;
-} tri_mesh;
+typedef test_obj tri_mesh; /* test_data.h: v, nv, f, nf */
 
 static int32_t midpoint(tri_mesh *m, int64_t *keys, int32_t *vals, size_t cap, int32_t a, int32_t b) {
   int64_t key = a < b ? ((int64_t)a << 32) | b : ((int64_t)b << 32) | a;
@@ -93,52 +89,7 @@ static tri_mesh icosphere(int levels) {
   return m;
 }
 
-/* ---- tiny OBJ reader (v and f lines; polygons fanned) ---- */
-static int obj_read(const char *path, tri_mesh *m) {
-  memset(m, 0, sizeof *m);
-  FILE *fp = fopen(path, "r");
-  if (!fp) return -1;
-  size_t cv = 1024, cf = 1024;
-  m->v = malloc(cv * 3 * sizeof(double));
-  m->f = malloc(cf * 3 * sizeof(int32_t));
-  char line[1024];
-  while (fgets(line, sizeof line, fp)) {
-    if (line[0] == 'v' && line[1] == ' ') {
-      if (m->nv == cv) m->v = realloc(m->v, (cv *= 2) * 3 * sizeof(double));
-      sscanf(line + 2, "%lf %lf %lf", &m->v[3 * m->nv], &m->v[3 * m->nv + 1], &m->v[3 * m->nv + 2]);
-      m->nv++;
-    } else if (line[0] == 'f' && line[1] == ' ') {
-      long idx[64];
-      int n = 0;
-      char *s = line + 2;
-      while (*s && n < 64) {
-        while (*s == ' ' || *s == '\t') s++;
-        if (!*s || *s == '\n' || *s == '\r') break;
-        idx[n++] = strtol(s, &s, 10);
-        while (*s && *s != ' ' && *s != '\t') s++;
-      }
-      for (int k = 1; k + 1 < n; k++) {
-        if (m->nf == cf) m->f = realloc(m->f, (cf *= 2) * 3 * sizeof(int32_t));
-        long tri[3] = {idx[0], idx[k], idx[k + 1]};
-        for (int c = 0; c < 3; c++) m->f[3 * m->nf + c] = (int32_t)(tri[c] > 0 ? tri[c] - 1 : (long)m->nv + tri[c]);
-        m->nf++;
-      }
-    }
-  }
-  fclose(fp);
-  return 0;
-}
 
-static const char *data_dir(void) {
-  const char *e = getenv("SAT_SHARED_DATA");
-  if (e && *e) return e;
-  FILE *fp = fopen("/work/shared/data/DATA.md", "r");
-  if (fp) {
-    fclose(fp);
-    return "/work/shared/data";
-  }
-  return "../shared/data";
-}
 
 /* ---- brute force references ---- */
 typedef struct cand {
@@ -551,9 +502,9 @@ static void test_cloud_picking(void) {
 
 static void test_horse_rays(void) {
   char path[1024];
-  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", data_dir());
+  snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   tri_mesh h;
-  if (obj_read(path, &h) != 0) {
+  if (test_obj_read(path, &h) != 0) {
     printf("test_spatial: %s not found, skipping the real-data check\n", path);
     return;
   }

@@ -10,6 +10,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include "check.h"
+#include "test_data.h"
 #include "sat_internal.h"
 
 #include <math.h>
@@ -1133,42 +1134,12 @@ static void test_out_of_memory(void) {
  * --------------------------------------------------------------------------------------------- */
 
 static int load_obj(const char *path, double **r_p, size_t *r_nv, int32_t **r_t, size_t *r_nt) {
-  FILE *fp = fopen(path, "r");
-  if (!fp) return -1;
-  size_t cv = 1024, ct = 1024, nv = 0, nt = 0;
-  double *p = malloc(3 * cv * sizeof(double));
-  int32_t *t = malloc(3 * ct * sizeof(int32_t));
-  char line[1024];
-  while (fgets(line, sizeof line, fp)) {
-    if (line[0] == 'v' && line[1] == ' ') {
-      if (nv == cv) p = realloc(p, 3 * (cv *= 2) * sizeof(double));
-      if (sscanf(line + 2, "%lf %lf %lf", p + 3 * nv, p + 3 * nv + 1, p + 3 * nv + 2) == 3) nv++;
-    } else if (line[0] == 'f' && line[1] == ' ') {
-      long idx[64];
-      int k = 0;
-      char *s = line + 2;
-      while (k < 64) {
-        char *end;
-        const long v = strtol(s, &end, 10);
-        if (end == s) break;
-        idx[k++] = v < 0 ? (long)nv + v : v - 1;
-        s = end;
-        while (*s && *s != ' ' && *s != '\t' && *s != '\n') s++;
-      }
-      for (int j = 1; j + 1 < k; j++) {
-        if (nt == ct) t = realloc(t, 3 * (ct *= 2) * sizeof(int32_t));
-        t[3 * nt] = (int32_t)idx[0];
-        t[3 * nt + 1] = (int32_t)idx[j];
-        t[3 * nt + 2] = (int32_t)idx[j + 1];
-        nt++;
-      }
-    }
-  }
-  fclose(fp);
-  *r_p = p;
-  *r_nv = nv;
-  *r_t = t;
-  *r_nt = nt;
+  test_obj o;
+  if (test_obj_read(path, &o) != 0) return -1;
+  *r_p = o.v;
+  *r_nv = o.nv;
+  *r_t = o.f;
+  *r_nt = o.nf;
   return 0;
 }
 

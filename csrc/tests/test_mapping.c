@@ -5,6 +5,7 @@
  * rotations equal to I; a vertical sketch onto a horizontal one turns offsets by the minimal rotation
  * under rmf and keeps them under the paper rule; the horse. */
 #include "check.h"
+#include "test_alloc.h"
 #include "test_data.h"
 #include "sat_internal.h"
 
@@ -420,31 +421,7 @@ static void test_horse(void) {
 }
 
 /* ---- fault injection: the n-th allocation fails ---- */
-static long fail_countdown = -1, alloc_calls = 0;
-static void *fi_malloc(void *u, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return malloc(n);
-}
-static void *fi_realloc(void *u, void *p, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return realloc(p, n);
-}
-static void fi_free(void *u, void *p) {
-  (void)u;
-  free(p);
-}
+/* fail_countdown, alloc_calls, fi_malloc, fi_realloc, fi_free: test_alloc.h */
 
 static void test_out_of_memory(void) {
   const double S[3 * 3] = {0, 0, 0, 0, 0, 1, 0, 0.2, 2}, T[3 * 3] = {1, 0, 0, 2, 0, 0, 3, 0.5, 0};

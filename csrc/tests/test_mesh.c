@@ -2,6 +2,7 @@
  * adjacency, vertex areas (barycentric; pi d_8^2 / 8 for clouds), checked against brute force and
  * against the horse of ../shared/data. */
 #include "check.h"
+#include "test_alloc.h"
 #include "test_data.h"
 #include "sat_internal.h"
 
@@ -229,31 +230,7 @@ static void test_horse(void) {
 }
 
 /* ---- fault injection: the n-th allocation fails ---- */
-static long fail_countdown = -1, alloc_calls = 0;
-static void *fi_malloc(void *u, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return malloc(n);
-}
-static void *fi_realloc(void *u, void *p, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return realloc(p, n);
-}
-static void fi_free(void *u, void *p) {
-  (void)u;
-  free(p);
-}
+/* fail_countdown, alloc_calls, fi_malloc, fi_realloc, fi_free: test_alloc.h */
 
 static void test_out_of_memory(void) {
   sat_allocator a = {fi_malloc, fi_realloc, fi_free, NULL};

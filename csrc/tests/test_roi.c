@@ -3,6 +3,7 @@
  * of its own foot); connected components through edges inside the ROI; non-members untouched; keys
  * interpolation; speed on a 22k-vertex ROI with a 400-point sketch; the horse. */
 #include "check.h"
+#include "test_alloc.h"
 #include "test_data.h"
 #include "sat_internal.h"
 
@@ -382,31 +383,7 @@ static void test_horse(void) {
 }
 
 /* ---- fault injection: the n-th allocation fails ---- */
-static long fail_countdown = -1, alloc_calls = 0;
-static void *fi_malloc(void *u, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return malloc(n);
-}
-static void *fi_realloc(void *u, void *p, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return realloc(p, n);
-}
-static void fi_free(void *u, void *p) {
-  (void)u;
-  free(p);
-}
+/* fail_countdown, alloc_calls, fi_malloc, fi_realloc, fi_free: test_alloc.h */
 
 /* every allocation failure is reported as such and leaves the outputs untouched */
 static void test_out_of_memory(void) {

@@ -5,6 +5,7 @@
  * into an icosphere (surface: first hit; inside: near the centre), with eye positions, and onto a
  * point cloud. */
 #include "check.h"
+#include "test_alloc.h"
 #include "sat_internal.h"
 
 #include <stdint.h>
@@ -455,31 +456,7 @@ static void test_project(void) {
 }
 
 /* ---- fault injection: the n-th allocation fails ---- */
-static long fail_countdown = -1, alloc_calls = 0;
-static void *fi_malloc(void *u, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return malloc(n);
-}
-static void *fi_realloc(void *u, void *p, size_t n) {
-  (void)u;
-  alloc_calls++;
-  if (fail_countdown == 0) {
-    fail_countdown = -1;
-    return NULL;
-  }
-  if (fail_countdown > 0) fail_countdown--;
-  return realloc(p, n);
-}
-static void fi_free(void *u, void *p) {
-  (void)u;
-  free(p);
-}
+/* fail_countdown, alloc_calls, fi_malloc, fi_realloc, fi_free: test_alloc.h */
 
 static void test_out_of_memory(void) {
   tri_mesh s = icosphere(1);

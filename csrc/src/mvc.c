@@ -38,20 +38,6 @@
 #define MVC_EPS_DIST 1e-12
 #define MVC_PI 3.14159265358979323846
 
-static double bbox_diagonal(const double *p, size_t count) {
-  if (count < 2) return 0.0;
-  double lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
-  for (size_t j = 1; j < count; j++) {
-    for (int c = 0; c < 3; c++) {
-      const double v = p[3 * j + c];
-      if (v < lo[c]) lo[c] = v;
-      if (v > hi[c]) hi[c] = v;
-    }
-  }
-  const double d[3] = {hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
-  return sqrt(sat_v3_dot(d, d));
-}
-
 static double det3(const double *a, const double *b, const double *c) {
   double bc[3];
   sat_v3_cross(bc, b, c);
@@ -96,7 +82,7 @@ sat_mvc_kind sat_mvc_weights_edges(const double x[3], const double *cage, size_t
   memset(r_weights, 0, cage_count * sizeof(double));
   if (r_sum_all) *r_sum_all = 0.0;
 
-  const double eps_d = MVC_EPS_DIST * bbox_diagonal(cage, cage_count);
+  const double eps_d = MVC_EPS_DIST * sat_bbox_diagonal(cage, cage_count);
   for (size_t j = 0; j < cage_count; j++) {
     double e[3];
     sat_v3_sub(e, cage + 3 * j, x);

@@ -143,20 +143,6 @@ static size_t upper_bound(const double *v, size_t n, double x) {
   return lo;
 }
 
-static double bbox_diagonal(const double *p, size_t count) {
-  if (count < 2) return 0.0;
-  double lo[3] = {p[0], p[1], p[2]}, hi[3] = {p[0], p[1], p[2]};
-  for (size_t j = 1; j < count; j++) {
-    for (int c = 0; c < 3; c++) {
-      const double v = p[3 * j + c];
-      if (v < lo[c]) lo[c] = v;
-      if (v > hi[c]) hi[c] = v;
-    }
-  }
-  const double d[3] = {hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
-  return sqrt(sat_v3_dot(d, d));
-}
-
 /* ------------------------------------------------------------------------------------------------
  * Per-thread state: the cached cage and every scratch buffer, sized once for the whole ROI.
  * --------------------------------------------------------------------------------------------- */
@@ -521,7 +507,7 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
   wk->tri_count = tri;
   wk->loop_count = loops;
   wk->nonmanifold = nonmanifold;
-  wk->eps_d = EPS_DIST * bbox_diagonal(wk->pos, wk->vert_count);
+  wk->eps_d = EPS_DIST * sat_bbox_diagonal(wk->pos, wk->vert_count);
   wk->key_a = key_a;
   wk->key_b = key_b;
   wk->cage_valid = 1;

@@ -3,7 +3,7 @@ cmake_minimum_required(VERSION 3.20)
 project(sketch_transfer VERSION 0.1.0 LANGUAGES C)
 
 option(SAT_BUILD_TESTS "Build the C tests" ON)
-option(SAT_BUILD_MODULE "Build the CPython extension (limited API 3.11, abi3)" ON)
+option(SAT_BUILD_MODULE "Build the CPython extension (limited API 3.10, abi3)" ON)
 option(SAT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SAT_WERROR "Treat compiler warnings as errors" OFF)
 option(SAT_STATIC_SUITESPARSE "Link SuiteSparse (and BLAS/LAPACK) statically: one module for every Blender" ON)
@@ -104,11 +104,11 @@ if(SAT_BUILD_TESTS)
   endforeach()
 endif()
 
-# --- CPython extension (limited API 3.11 -> one binary for Python 3.11+) ------------------------------
+# --- CPython extension (limited API 3.10 -> one binary for Python 3.10+) ------------------------------
 if(SAT_BUILD_MODULE)
-  find_package(Python3 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(Python3 3.10 REQUIRED COMPONENTS Interpreter Development.Module)
   add_library(_sat MODULE ${CMAKE_CURRENT_SOURCE_DIR}/csrc/python/module.c)
-  target_compile_definitions(_sat PRIVATE Py_LIMITED_API=0x030B0000)
+  target_compile_definitions(_sat PRIVATE Py_LIMITED_API=0x030A0000)
   target_include_directories(_sat PRIVATE ${Python3_INCLUDE_DIRS} ${CMAKE_CURRENT_SOURCE_DIR}/csrc/src)
   target_compile_options(_sat PRIVATE ${SAT_WARNINGS})
   target_link_libraries(_sat PRIVATE sat_core)

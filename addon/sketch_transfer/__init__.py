@@ -4,7 +4,7 @@
 The package has two halves:
 
 * a bpy-free half — ``engine`` (the only importer of the compiled ``_sat`` module), ``jobfile``,
-  ``objio``, ``cli`` — that runs in any Python >= 3.11 (``python3 -m sketch_transfer run JOB``);
+  ``objio``, ``cli`` — that runs in any Python >= 3.10 (``python3 -m sketch_transfer run JOB``);
 * a Blender half — ``bridge`` (the only module that reads and writes bpy data), ``properties``,
   ``operators``, ``ui`` — registered by :func:`register` when Blender loads the add-on.
 

@@ -3,16 +3,17 @@
  *
  * Wraps the public C API of csrc/include/sat.h (sat_transfer_*, sat_contour_*) for the bpy-free
  * Python layer (addon/sketch_transfer/engine.py is its only importer). Built against the limited
- * API of Python 3.11 (Py_LIMITED_API=0x030B0000), so one `_sat.abi3.so` serves every CPython >= 3.11,
- * Blender's included.
+ * API of Python 3.10 (Py_LIMITED_API=0x030A0000), so one `_sat.abi3.so` serves every CPython >= 3.10,
+ * Blender's included (official builds of Blender 3.1-4.0 bundle 3.10).
  *
  * Design, after CPython's own Modules/xxlimited.c and Modules/_bz2module.c:
  *  - multi-phase initialization; the exception and the Transfer type live in the module state, no
  *    globals;
  *  - one exception type, `_sat.Error` (a ValueError), with attributes `status`, `stage`, `index`;
  *    `raise_status` is the ONE place that turns a sat_status into a Python exception;
- *  - arrays cross the boundary through the buffer protocol (format 'd' for positions, 'i' for int32
- *    indices, C-contiguous), checked for format, item size and length with the argument named;
+ *  - arrays cross the boundary as array.array / memoryview / bytes objects (typecode 'd' for
+ *    positions, 'i' for int32 indices), checked for type, item size and length with the argument
+ *    named; not through the buffer protocol, which the 3.10 limited API lacks (see buffer_get);
  *  - the GIL is released only around calls into the C core, which touch no Python object; every
  *    buffer, pointer array and scratch block they use is acquired before and released after. The
  *    progress callback takes the GIL back with PyGILState_Ensure to call the Python callable.
@@ -154,7 +155,10 @@ static void name_format(char *dst, size_t size, const char *fmt, ...) {
   va_end(ap);
 }
 
-static PyObject *type_name_of(PyObject *obj) { return PyType_GetName(Py_TYPE(obj)); }
+/* The type's __name__: PyType_GetName is not in the 3.10 limited API. */
+static PyObject *type_name_of(PyObject *obj) {
+  return PyObject_GetAttrString((PyObject *)Py_TYPE(obj), "__name__");
+}
 
 static void raise_type(const char *what, const char *expected, PyObject *got) {
   PyObject *name = type_name_of(got);
@@ -188,20 +192,50 @@ static int format_matches(const char *format, Py_ssize_t itemsize, buffer_kind k
   return 0;
 }
 
-static const char *kind_description(buffer_kind kind) {
-  switch (kind) {
-    case KIND_DOUBLE: return "a C-contiguous buffer of float64 (format 'd', e.g. array('d'))";
-    case KIND_INT32: return "a C-contiguous buffer of int32 (format 'i', e.g. array('i'))";
-    case KIND_BYTE: return "a C-contiguous bytes-like object";
-    case KIND_FLOAT: return "a C-contiguous buffer of float32 (format 'f', e.g. array('f'))";
-  }
-  return "a buffer";
+static Py_ssize_t kind_itemsize(buffer_kind kind) {
+  return kind == KIND_DOUBLE ? 8 : kind == KIND_BYTE ? 1 : 4;
 }
 
-/* The buffers one call holds: a fixed capacity computed up front, so the Py_buffer structs never
- * move between PyObject_GetBuffer and PyBuffer_Release. */
+static const char *kind_description(buffer_kind kind) {
+  switch (kind) {
+    case KIND_DOUBLE: return "an array('d') or a memoryview of format 'd' (float64)";
+    case KIND_INT32: return "an array('i') or a memoryview of format 'i' (int32)";
+    case KIND_BYTE: return "bytes, bytearray, array('B') or a memoryview of bytes";
+    case KIND_FLOAT: return "an array('f') or a memoryview of format 'f' (float32)";
+  }
+  return "an array";
+}
+
+static const char *writable_description(buffer_kind kind) {
+  switch (kind) {
+    case KIND_DOUBLE: return "a writable array('d') (float64)";
+    case KIND_FLOAT: return "a writable array('f') (float32)";
+    default: return "a writable array";
+  }
+}
+
+/* Arrays cross the boundary WITHOUT the buffer protocol, which the 3.10 limited API lacks
+ * (PyObject_GetBuffer joined it in 3.11); see docs/packaging.md, "One binary for Python 3.10+".
+ *  - An input is read as a bytes object: a bytes argument as it is (immutable, so safe to read
+ *    with the GIL released), anything else through its own tobytes() — one copy, after its
+ *    typecode (array.array) or format (memoryview) and itemsize were checked. The copy is what
+ *    the buffer protocol's export lock gave for free: nothing a progress callback does to the
+ *    caller's array while the GIL is released can move or free what the core reads.
+ *  - An output must be an array.array: the core writes into a private block, and
+ *    buffer_set_commit copies it into the array with the GIL held, at the address its
+ *    buffer_info() reports right then (documented as valid while the array's length does not
+ *    change — and nothing runs between that call and the copy). */
+typedef struct held_array {
+  PyObject *bytes;    /* input: the bytes object read (a new or borrowed-and-increfed reference) */
+  PyObject *target;   /* output: the array written at commit (new reference), else NULL */
+  void *block;        /* output: the private block the core writes */
+  Py_ssize_t items;   /* output: item count checked at acquisition */
+  Py_ssize_t itemsize;
+} held_array;
+
+/* The arrays one call holds: a fixed capacity computed up front. */
 typedef struct buffer_set {
-  Py_buffer *views;
+  held_array *views;
   Py_ssize_t count;
   Py_ssize_t capacity;
 } buffer_set;
@@ -209,7 +243,7 @@ typedef struct buffer_set {
 static int buffer_set_init(buffer_set *set, Py_ssize_t capacity) {
   set->count = 0;
   set->capacity = capacity;
-  set->views = (Py_buffer *)PyMem_Calloc((size_t)(capacity > 0 ? capacity : 1), sizeof(Py_buffer));
+  set->views = (held_array *)PyMem_Calloc((size_t)(capacity > 0 ? capacity : 1), sizeof(held_array));
   if (!set->views) {
     PyErr_NoMemory();
     return -1;
@@ -218,38 +252,38 @@ static int buffer_set_init(buffer_set *set, Py_ssize_t capacity) {
 }
 
 static void buffer_set_release(buffer_set *set) {
-  for (Py_ssize_t i = 0; i < set->count; i++) PyBuffer_Release(&set->views[i]);
+  for (Py_ssize_t i = 0; i < set->count; i++) {
+    Py_XDECREF(set->views[i].bytes);
+    Py_XDECREF(set->views[i].target);
+    PyMem_Free(set->views[i].block);
+  }
   PyMem_Free(set->views);
   set->views = NULL;
   set->count = set->capacity = 0;
 }
 
-/* Acquires `obj` as a buffer of `kind`; *r_data / *r_items receive its data and item count. With
- * `multiple` > 0 the item count must be a multiple of it; with `exact` >= 0 it must equal it. */
-static int buffer_get(buffer_set *set, PyObject *obj, buffer_kind kind, int writable, const char *what,
-                      Py_ssize_t multiple, Py_ssize_t exact, void **r_data, Py_ssize_t *r_items) {
-  if (set->count >= set->capacity) {
-    PyErr_Format(PyExc_SystemError, "%s: internal buffer capacity %zd exceeded", what, set->capacity);
-    return -1;
+/* The element code of an array.array (typecode) or a memoryview (format), and its item size.
+ * Returns 1 if found, 0 if `obj` has neither attribute (no error set), -1 on error. */
+static int element_code(PyObject *obj, char *code, size_t code_size, Py_ssize_t *r_itemsize) {
+  PyObject *c = PyObject_HasAttrString(obj, "typecode") ? PyObject_GetAttrString(obj, "typecode")
+                : PyObject_HasAttrString(obj, "format") ? PyObject_GetAttrString(obj, "format")
+                                                         : NULL;
+  if (!c) return PyErr_Occurred() ? -1 : 0;
+  PyObject *size = PyObject_GetAttrString(obj, "itemsize");
+  const char *text = PyUnicode_Check(c) ? PyUnicode_AsUTF8AndSize(c, NULL) : NULL;
+  int rc = 0;
+  if (text && size && PyLong_Check(size)) {
+    name_format(code, code_size, "%s", text);
+    *r_itemsize = PyLong_AsSsize_t(size);
+    rc = (*r_itemsize == -1 && PyErr_Occurred()) ? -1 : 1;
   }
-  Py_buffer *view = &set->views[set->count];
-  int flags = PyBUF_FORMAT | PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
-  if (PyObject_GetBuffer(obj, view, flags) < 0) {
-    PyErr_Clear();
-    if (writable && PyObject_CheckBuffer(obj)) {
-      PyErr_Format(PyExc_TypeError, "%s: expected a writable %s", what, kind_description(kind) + 2);
-    } else {
-      raise_type(what, kind_description(kind), obj);
-    }
-    return -1;
-  }
-  set->count++;
-  if (!format_matches(view->format, view->itemsize, kind)) {
-    PyErr_Format(PyExc_TypeError, "%s: expected %s, got format '%s' with %zd-byte items", what,
-                 kind_description(kind), view->format ? view->format : "B", view->itemsize);
-    return -1;
-  }
-  Py_ssize_t items = view->len / view->itemsize;
+  PyErr_Clear();
+  Py_DECREF(c);
+  Py_XDECREF(size);
+  return rc < 0 ? 0 : rc;
+}
+
+static int check_count(const char *what, Py_ssize_t items, Py_ssize_t multiple, Py_ssize_t exact) {
   if (multiple > 0 && items % multiple != 0) {
     PyErr_Format(PyExc_ValueError, "%s: %zd values is not a multiple of %zd", what, items, multiple);
     return -1;
@@ -258,8 +292,113 @@ static int buffer_get(buffer_set *set, PyObject *obj, buffer_kind kind, int writ
     PyErr_Format(PyExc_ValueError, "%s: expected %zd values, got %zd", what, exact, items);
     return -1;
   }
-  *r_data = view->buf;
+  return 0;
+}
+
+/* (address, item count) of an array.array, from its buffer_info(). */
+static int array_address(PyObject *obj, void **r_address, Py_ssize_t *r_items) {
+  PyObject *info = PyObject_CallMethod(obj, "buffer_info", NULL);
+  if (!info) return -1;
+  int rc = -1;
+  if (PyTuple_Check(info) && PyTuple_Size(info) == 2) {
+    *r_address = PyLong_AsVoidPtr(PyTuple_GetItem(info, 0));
+    *r_items = PyLong_AsSsize_t(PyTuple_GetItem(info, 1));
+    rc = PyErr_Occurred() ? -1 : 0;
+  } else {
+    PyErr_SetString(PyExc_TypeError, "buffer_info() did not return (address, length)");
+  }
+  Py_DECREF(info);
+  return rc;
+}
+
+/* Acquires `obj` as an array of `kind`; *r_data / *r_items receive its data and item count. With
+ * `multiple` > 0 the item count must be a multiple of it; with `exact` >= 0 it must equal it.
+ * For `writable`, *r_data is a private block that buffer_set_commit copies into `obj`. */
+static int buffer_get(buffer_set *set, PyObject *obj, buffer_kind kind, int writable, const char *what,
+                      Py_ssize_t multiple, Py_ssize_t exact, void **r_data, Py_ssize_t *r_items) {
+  if (set->count >= set->capacity) {
+    PyErr_Format(PyExc_SystemError, "%s: internal buffer capacity %zd exceeded", what, set->capacity);
+    return -1;
+  }
+  held_array *held = &set->views[set->count];
+  const Py_ssize_t itemsize = kind_itemsize(kind);
+  char code[16] = "";
+  Py_ssize_t got_itemsize = 0;
+  int typed = 0;
+  if (!PyBytes_Check(obj) && !PyByteArray_Check(obj)) {
+    typed = element_code(obj, code, sizeof code, &got_itemsize);
+    if (typed < 0) return -1;
+    if (typed == 0 || (writable && !PyObject_HasAttrString(obj, "buffer_info"))) {
+      raise_type(what, writable ? writable_description(kind) : kind_description(kind), obj);
+      return -1;
+    }
+    if (!format_matches(code, got_itemsize, kind)) {
+      PyErr_Format(PyExc_TypeError, "%s: expected %s, got format '%s' with %zd-byte items", what,
+                   writable ? writable_description(kind) : kind_description(kind), code, got_itemsize);
+      return -1;
+    }
+  } else if (writable || kind != KIND_BYTE) {
+    raise_type(what, writable ? writable_description(kind) : kind_description(kind), obj);
+    return -1;
+  }
+  if (writable) {
+    void *address;
+    Py_ssize_t items;
+    if (array_address(obj, &address, &items) < 0 || check_count(what, items, multiple, exact) < 0) return -1;
+    held->block = PyMem_Calloc((size_t)(items > 0 ? items : 1), (size_t)itemsize);
+    if (!held->block) {
+      PyErr_NoMemory();
+      return -1;
+    }
+    Py_INCREF(obj);
+    held->target = obj;
+    held->items = items;
+    held->itemsize = itemsize;
+    set->count++;
+    *r_data = held->block;
+    *r_items = items;
+    return 0;
+  }
+  PyObject *bytes;
+  if (PyBytes_Check(obj)) {
+    Py_INCREF(obj);
+    bytes = obj;
+  } else if (PyByteArray_Check(obj)) {
+    bytes = PyBytes_FromStringAndSize(PyByteArray_AsString(obj), PyByteArray_Size(obj));
+  } else {
+    bytes = PyObject_CallMethod(obj, "tobytes", NULL);
+    if (bytes && !PyBytes_Check(bytes)) {
+      Py_DECREF(bytes);
+      raise_type(what, kind_description(kind), obj);
+      return -1;
+    }
+  }
+  if (!bytes) return -1;
+  held->bytes = bytes;
+  set->count++;
+  const Py_ssize_t items = PyBytes_Size(bytes) / itemsize;
+  if (check_count(what, items, multiple, exact) < 0) return -1;
+  *r_data = PyBytes_AsString(bytes);
   *r_items = items;
+  return 0;
+}
+
+/* Copies every output block into its array, with the GIL held. An array whose length changed
+ * while the core ran (only a progress callback could do that) is refused, not overrun. */
+static int buffer_set_commit(buffer_set *set, const char *what) {
+  for (Py_ssize_t i = 0; i < set->count; i++) {
+    held_array *held = &set->views[i];
+    if (!held->target) continue;
+    void *address;
+    Py_ssize_t items;
+    if (array_address(held->target, &address, &items) < 0) return -1;
+    if (items != held->items) {
+      PyErr_Format(PyExc_ValueError, "%s: the output array changed length during the call (%zd -> %zd values)",
+                   what, held->items, items);
+      return -1;
+    }
+    if (items > 0) memcpy(address, held->block, (size_t)(items * held->itemsize));
+  }
   return 0;
 }
 
@@ -970,6 +1109,7 @@ static PyObject *transfer_frame(PyObject *self_obj, PyObject *args) {
     raise_status(st, status != SAT_OK ? status : SAT_ERROR_CANCELLED, &err, &self->progress);
     goto cleanup;
   }
+  if (buffer_set_commit(&buffers, "out") < 0) goto cleanup;
   result = Py_NewRef(Py_None);
 cleanup:
   buffer_set_release(&buffers);
@@ -1011,6 +1151,7 @@ static PyObject *transfer_inbetween(PyObject *self_obj, PyObject *args) {
     raise_status(st, status != SAT_OK ? status : SAT_ERROR_CANCELLED, &err, &self->progress);
     goto cleanup;
   }
+  if (buffer_set_commit(&buffers, "out") < 0) goto cleanup;
   result = Py_NewRef(Py_None);
 cleanup:
   buffer_set_release(&buffers);
@@ -1278,18 +1419,15 @@ static PyType_Spec transfer_spec = {"_sat.Transfer", sizeof(TransferObject), 0,
  * Module functions: 2D contours (SPEC §7) and defaults
  * --------------------------------------------------------------------------------------------- */
 
-/* The format of a float buffer: KIND_DOUBLE, KIND_FLOAT, or -1 (not a float buffer). */
+/* The element type of a float array: KIND_DOUBLE, KIND_FLOAT, or -1 (not a float array). */
 static int float_kind(PyObject *obj) {
-  Py_buffer view;
-  if (PyObject_GetBuffer(obj, &view, PyBUF_FORMAT | PyBUF_C_CONTIGUOUS) < 0) {
+  char code[16];
+  Py_ssize_t itemsize;
+  if (PyBytes_Check(obj) || PyByteArray_Check(obj) || element_code(obj, code, sizeof code, &itemsize) <= 0) {
     PyErr_Clear();
     return -1;
   }
-  const int kind = format_matches(view.format, view.itemsize, KIND_DOUBLE)  ? KIND_DOUBLE
-                   : format_matches(view.format, view.itemsize, KIND_FLOAT) ? KIND_FLOAT
-                                                                            : -1;
-  PyBuffer_Release(&view);
-  return kind;
+  return format_matches(code, itemsize, KIND_DOUBLE) ? KIND_DOUBLE : format_matches(code, itemsize, KIND_FLOAT) ? KIND_FLOAT : -1;
 }
 
 /* transform_points(points, matrix, out): out[i] = M p_i for flat xyz points, M given as the 12
@@ -1337,6 +1475,7 @@ static PyObject *module_transform_points(PyObject *module, PyObject *args) {
     }
   }
   Py_END_ALLOW_THREADS
+  if (buffer_set_commit(&buffers, "out") < 0) goto done;
   result = Py_NewRef(Py_None);
 done:
   buffer_set_release(&buffers);

@@ -207,7 +207,13 @@ class ModuleBuffers(unittest.TestCase):
         self.assertIn(f"expected {3 * n} values, got {3 * (n - 1)}", str(ctx.exception))
         with self.assertRaises(TypeError):
             self.t.frame([self.src.positions], bytes(24 * n))  # read-only output
-        self.t.frame([memoryview(self.src.positions)], memoryview(out))  # any C-contiguous 'd' buffer
+        self.t.frame([memoryview(self.src.positions)], out)  # inputs: array('d') or a memoryview of 'd'
+        with self.assertRaises(TypeError) as ctx:
+            self.t.frame([self.src.positions], memoryview(out))  # outputs: array.array only (3.10 limited API)
+        self.assertIn("out: expected a writable array('d')", str(ctx.exception))
+        with self.assertRaises(TypeError) as ctx:
+            self.t.frame([self.src.positions.tobytes()], out)  # untyped bytes are not positions
+        self.assertIn("source_positions[0]: expected an array('d')", str(ctx.exception))
 
     def test_argument_messages(self):
         core = self.core

@@ -12,7 +12,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import support  # noqa: E402
 
 import bpy  # noqa: E402
-from sketch_transfer import bridge, gpencil, objio  # noqa: E402
+from sketch_transfer import blender_versions, bridge, objio  # noqa: E402
 
 TOL = 1e-5
 
@@ -93,7 +93,7 @@ class RelativeKeysTest(_Scene):
             self.assertEqual(kb.relative_key.name, "Basis")
         # the bake's curves went into the user's action, next to the user's own curve
         self.assertEqual(key.animation_data.action, user_action)
-        curves = {fc.data_path: fc for fc in gpencil.fcurves_of(key, user_action)}
+        curves = {fc.data_path: fc for fc in blender_versions.fcurves_of(key, user_action)}
         self.assertIn('key_blocks["Smile"].value', curves)
         for i in range(5):
             fc = curves['key_blocks["ST_%04d"].value' % i]
@@ -117,7 +117,8 @@ class RelativeKeysTest(_Scene):
         key = self.ob.data.shape_keys
         self.assertEqual([kb.name for kb in key.key_blocks], ["Basis", "Smile"])
         self.assertEqual(key.animation_data.action, user_action)
-        self.assertEqual([fc.data_path for fc in gpencil.fcurves_of(key, user_action)], ['key_blocks["Smile"].value'])
+        self.assertEqual([fc.data_path for fc in blender_versions.fcurves_of(key, user_action)],
+                         ['key_blocks["Smile"].value'])
         self.assertEqual(support.key_co(smile), smile_before)
         self.assertIsNone(bridge.bake_record(self.ob))
         self.assertFalse(bridge.clear_bake(self.ob))
@@ -142,10 +143,12 @@ class RelativeKeysTest(_Scene):
         smile.keyframe_insert("value", frame=1)  # lands in the bake's action
         bridge.clear_bake(self.ob)
         self.assertIn(action.name, bpy.data.actions)
-        self.assertEqual([fc.data_path for fc in gpencil.fcurves_of(key, action)], ['key_blocks["Smile"].value'])
+        self.assertEqual([fc.data_path for fc in blender_versions.fcurves_of(key, action)],
+                         ['key_blocks["Smile"].value'])
         bridge.write_bake(self.ob, "RELATIVE", [1.0, 2.0], frames_for(self.rest, 2), 1.0)
         bridge.clear_bake(self.ob)  # the user's action now: only the bake's curves go
-        self.assertEqual([fc.data_path for fc in gpencil.fcurves_of(key, action)], ['key_blocks["Smile"].value'])
+        self.assertEqual([fc.data_path for fc in blender_versions.fcurves_of(key, action)],
+                         ['key_blocks["Smile"].value'])
 
     def test_rebake_replaces(self):
         self.add_user_key()
@@ -154,7 +157,7 @@ class RelativeKeysTest(_Scene):
         names = [kb.name for kb in self.ob.data.shape_keys.key_blocks]
         self.assertEqual(names, ["Basis", "Smile", "ST_0000", "ST_0001"])
         key = self.ob.data.shape_keys
-        paths = sorted(fc.data_path for fc in gpencil.fcurves_of(key, key.animation_data.action))
+        paths = sorted(fc.data_path for fc in blender_versions.fcurves_of(key, key.animation_data.action))
         self.assertEqual(paths, ['key_blocks["ST_0000"].value', 'key_blocks["ST_0001"].value',
                                  'key_blocks["Smile"].value'])
         self.assertClose(self.at(2), lerp(frames_for(self.rest, 2)[0], frames_for(self.rest, 2)[1], 0.5), 1e-4)
@@ -187,7 +190,7 @@ class AbsoluteKeysTest(_Scene):
         bridge.write_bake(self.ob, "ABSOLUTE", times, frames, 2.0)
         key = self.ob.data.shape_keys
         self.assertFalse(key.use_relative)
-        curves = list(gpencil.fcurves_of(key, key.animation_data.action))
+        curves = list(blender_versions.fcurves_of(key, key.animation_data.action))
         self.assertEqual([fc.data_path for fc in curves], ["eval_time"])
         for i, t in enumerate(times):
             self.assertClose(self.at(int(t)), frames[i])

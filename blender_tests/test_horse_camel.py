@@ -16,7 +16,7 @@ import support  # noqa: E402
 
 import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
-from sketch_transfer import api, bridge, engine, gpencil, objio  # noqa: E402
+from sketch_transfer import api, blender_versions, bridge, engine, objio  # noqa: E402
 
 FRAMES = 6  # baked frames 1..FRAMES (the horse has 24)
 HORSE_LINE = [(0.0, 2.0, z / 10.0) for z in range(-10, 6)]    # above the back, horse coordinates
@@ -121,7 +121,7 @@ class HorseCamelTest(unittest.TestCase):
 
     def test_action_and_playback(self):
         key = self.camel.data.shape_keys
-        curves = list(gpencil.fcurves_of(key, key.animation_data.action))
+        curves = list(blender_versions.fcurves_of(key, key.animation_data.action))
         self.assertEqual(len(curves), FRAMES)
         for f in (1, 4):
             self.scene.frame_set(f)

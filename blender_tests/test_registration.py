@@ -10,7 +10,7 @@ import support  # noqa: E402
 
 import bpy  # noqa: E402
 from mathutils import Euler, Vector  # noqa: E402
-from sketch_transfer import blender_registration, gpencil  # noqa: E402
+from sketch_transfer import blender_registration, blender_versions  # noqa: E402
 
 
 class RegistrationTest(unittest.TestCase):
@@ -69,7 +69,7 @@ class RegistrationTest(unittest.TestCase):
         support.require_core(self)
         from sketch_transfer import bridge, engine
         core = engine.options_defaults()
-        ours = bridge._options(support.empty_scene().sketch_transfer)
+        ours = bridge.inputs._options(support.empty_scene().sketch_transfer)
         for key in ("hole", "map", "scale", "eq51", "eq52", "align", "weighting", "solver", "falloff"):
             self.assertEqual(ours[key], core[key], key)
         self.assertAlmostEqual(ours["window"], core["window"])
@@ -152,19 +152,19 @@ class DrawStrokeTest(unittest.TestCase):
     def test_draw_source_enters_draw_mode_on_the_pairs_layer(self):
         self.assertEqual(bpy.ops.sketch_transfer.draw_stroke(which="SOURCE"), {"FINISHED"})
         ob = self.s.sketch_object
-        self.assertTrue(gpencil.is_gp_object(ob))
+        self.assertTrue(blender_versions.is_gp_object(ob))
         self.assertEqual(bpy.context.object, ob)
-        self.assertEqual(ob.mode, gpencil.GP_DRAW_MODE)
+        self.assertEqual(ob.mode, blender_versions.GP_DRAW_MODE)
         pair = self.s.pairs[0]
         ref = pair.source_stroke
         self.assertEqual((ref.kind, ref.object, ref.layer), ("LAYER", ob, "Pair 1: source"))
-        self.assertIsNotNone(gpencil.find_layer(ob.data, "Pair 1: source"))
-        self.assertEqual(gpencil.layer_name(ob.data.layers.active), "Pair 1: source")
+        self.assertIsNotNone(blender_versions.find_layer(ob.data, "Pair 1: source"))
+        self.assertEqual(blender_versions.layer_name(ob.data.layers.active), "Pair 1: source")
         self.assertFalse(ref.has_view)  # no 3D view in `blender -b`
         self.assertEqual(self.scene.tool_settings.gpencil_stroke_placement_view3d, "SURFACE")
         self.assertEqual(ob.data.materials[ob.active_material_index], pair.material)
         self.assertTrue(self.src.select_get())  # the surface to draw on
-        if gpencil.GP_V3:
+        if blender_versions.GP_V3:
             self.assertTrue(self.scene.tool_settings.use_gpencil_project_only_selected)
 
     def test_source_and_target_share_a_colour_pairs_differ(self):
@@ -176,7 +176,7 @@ class DrawStrokeTest(unittest.TestCase):
         bpy.ops.sketch_transfer.pair_add()
         self.s.pairs[1].source = self.src
         bpy.ops.sketch_transfer.draw_stroke(which="TARGET")
-        self.assertEqual(gpencil.layer_name(ob.data.layers.active), "Pair 2: target")
+        self.assertEqual(blender_versions.layer_name(ob.data.layers.active), "Pair 2: target")
         self.assertNotEqual(ob.active_material_index, slot_a)
         self.assertEqual(len({id(m) for m in ob.data.materials}), 2)
 
@@ -185,8 +185,8 @@ class DrawStrokeTest(unittest.TestCase):
         pair = self.s.pairs[0]
         pair.name = "Front leg"
         self.assertEqual(pair.source_stroke.layer, "Front leg: source")
-        self.assertIsNotNone(gpencil.find_layer(self.s.sketch_object.data, "Front leg: source"))
-        self.assertIsNone(gpencil.find_layer(self.s.sketch_object.data, "Pair 1: source"))
+        self.assertIsNotNone(blender_versions.find_layer(self.s.sketch_object.data, "Front leg: source"))
+        self.assertIsNone(blender_versions.find_layer(self.s.sketch_object.data, "Pair 1: source"))
 
     def test_the_view_a_new_stroke_is_drawn_in_is_stored(self):
         win = bpy.context.window_manager.windows[0]
@@ -205,13 +205,13 @@ class DrawStrokeTest(unittest.TestCase):
         r3d.view_rotation = Euler((1.0, 0.2, 0.3)).to_quaternion()  # the user turns the view, then draws
         turned = r3d.view_rotation @ Vector((0.0, 0.0, -1.0))
         self.assertGreater((turned - at_button).length, 0.1)
-        gpencil.add_stroke(ref.object, ref.layer, [(0, 0, 0), (1, 0, 0)], self.s.rest_frame, 0)
+        blender_versions.add_stroke(ref.object, ref.layer, [(0, 0, 0), (1, 0, 0)], self.s.rest_frame, 0)
         ref.object.data.update_tag()
         bpy.context.view_layer.update()  # depsgraph_update_post: the watcher sees the new stroke
         self.assertLess((Vector(ref.view) - turned).length, 1e-6)
         bpy.ops.object.mode_set(mode="OBJECT")  # leaving draw mode ends the watch
         r3d.view_rotation = Euler((0.0, 0.0, 0.0)).to_quaternion()
-        gpencil.add_stroke(ref.object, ref.layer, [(0, 0, 0), (1, 0, 0)], self.s.rest_frame, 0)
+        blender_versions.add_stroke(ref.object, ref.layer, [(0, 0, 0), (1, 0, 0)], self.s.rest_frame, 0)
         ref.object.data.update_tag()
         bpy.context.view_layer.update()
         self.assertLess((Vector(ref.view) - turned).length, 1e-6)

@@ -13,7 +13,7 @@ import support  # noqa: E402
 
 import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
-from sketch_transfer import api, bridge, gpencil  # noqa: E402
+from sketch_transfer import api, blender_versions, bridge  # noqa: E402
 
 TOL = 2e-5
 
@@ -66,7 +66,7 @@ class BakeTest(_TubeTest):
             self.scene.frame_set(f)
             self.assertClose(support.evaluated_co(self.tgt), expected[f - 1], 1e-4, "playback frame %d" % f)
         action = key.animation_data.action
-        paths = sorted(fc.data_path for fc in gpencil.fcurves_of(key, action))
+        paths = sorted(fc.data_path for fc in blender_versions.fcurves_of(key, action))
         self.assertEqual(paths, sorted('key_blocks["ST_%04d"].value' % i for i in range(support.TUBE_FRAMES)))
         self.assertUserDataUntouched()
         self.assertTrue(api.clear())
@@ -396,9 +396,9 @@ class BadInputTest(_TubeTest):
 
     def test_no_stroke(self):
         ref = self.pair.target_stroke
-        layer = gpencil.find_layer(ref.object.data, ref.layer)
+        layer = blender_versions.find_layer(ref.object.data, ref.layer)
         ref.object.data.layers.remove(layer)
-        gpencil.ensure_layer(ref.object.data, ref.layer)
+        blender_versions.ensure_layer(ref.object.data, ref.layer)
         self.assertReports(bpy.ops.sketch_transfer.bake, "Pair 'axis' has no target stroke")
 
     def test_no_source(self):

@@ -56,13 +56,13 @@ class ModalUiTest(unittest.TestCase):
 
     def test_draw_button_and_a_pen_stroke(self):
         result = self.result
-        from sketch_transfer import gpencil
+        from sketch_transfer import blender_versions
         self.assertEqual(result["draw"], ["FINISHED"])
-        self.assertEqual(result["mode_after_draw"], gpencil.GP_DRAW_MODE)
+        self.assertEqual(result["mode_after_draw"], blender_versions.GP_DRAW_MODE)
         if not result["has_brush"]:
             self.skipTest("this Blender has no grease-pencil brush to draw with (Debian's 4.3+ packages ship "
                           "no brush assets)")
-        if gpencil.GP_V3 and result["strokes_on_layer"] == 1:
+        if blender_versions.GP_V3 and result["strokes_on_layer"] == 1:
             self.skipTest("simulated pen events made no grease pencil v3 stroke in this Blender")
         self.assertEqual(result["strokes_on_layer"], 2)
         self.assertGreaterEqual(result["drawn_points"], 3)

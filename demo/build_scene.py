@@ -431,11 +431,11 @@ def animate_walker(rig, size):
         axis = rig.data.bones["neck"].matrix_local.to_3x3().inverted() @ lateral
         neck.rotation_quaternion = Quaternion(axis, math.radians(9.0) * math.sin(2.0 * phi))
         neck.keyframe_insert("rotation_quaternion", frame=f)
-    from sketch_transfer import gpencil  # the add-on's version adapter (layered actions from 4.4)
+    from sketch_transfer import blender_versions  # the add-on's version adapter (layered actions from 4.4)
 
     action = rig.animation_data.action
     action.name = "Walker trot"
-    for fc in gpencil.fcurves_of(rig, action):
+    for fc in blender_versions.fcurves_of(rig, action):
         for kp in fc.keyframe_points:
             kp.interpolation = "LINEAR"
 
@@ -496,11 +496,11 @@ def keyed_shape_frames(ob, frames, first_frame=1):
         kb.data.foreach_set("co", array.array("f", co))
         kb.value = 0.0
         names.append(kb.name)
-    from sketch_transfer import gpencil  # the add-on's version adapter (layered actions from 4.4)
+    from sketch_transfer import blender_versions  # the add-on's version adapter (layered actions from 4.4)
 
     key = ob.data.shape_keys
     action = bpy.data.actions.new(ob.name + " frames")
-    gpencil.assign_action(key, action)
+    blender_versions.assign_action(key, action)
     last = first_frame + len(frames) - 1
     for i, name in enumerate(names, start=1):
         f = first_frame + i
@@ -509,7 +509,7 @@ def keyed_shape_frames(ob, frames, first_frame=1):
             points.insert(0, (f - 1, 0.0))
         if f + 1 <= last:
             points.append((f + 1, 0.0))
-        fc = gpencil.new_fcurve(key, action, 'key_blocks["%s"].value' % name)
+        fc = blender_versions.new_fcurve(key, action, 'key_blocks["%s"].value' % name)
         fc.keyframe_points.add(len(points))
         fc.keyframe_points.foreach_set("co", [c for p in points for c in p])
         for kp in fc.keyframe_points:

@@ -267,7 +267,7 @@ def docs_images(demo, directory, cell=(640, 360)):
     """The tutorial's pictures: demo-strokes.png (the pairs at the rest frame), demo-regions.png
     (the target regions, one colour per pair), demo-contact-sheet.png (four frames, smaller than
     the demo's own sheet). Needs the bound scene."""
-    from sketch_transfer import api, gpencil
+    from sketch_transfer import api, blender_versions
 
     os.makedirs(directory, exist_ok=True)
     scene = demo.scene
@@ -280,7 +280,7 @@ def docs_images(demo, directory, cell=(640, 360)):
         far = _far_side_layers(scene)
         hidden = []
         for layer in sketch.data.layers:
-            if gpencil.layer_name(layer) in far and not layer.hide:
+            if blender_versions.layer_name(layer) in far and not layer.hide:
                 layer.hide = True
                 hidden.append(layer)
         row = [render_cell(scene, "Camera Sources", 1, os.path.join(tmp, "s.png"), cell, "Source strokes"),

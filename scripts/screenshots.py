@@ -285,7 +285,7 @@ def count_draws(ui):
 bpy.context.preferences.view.show_splash = False
 try:
     ADDON = enable_addon()
-    from sketch_transfer import bridge, gpencil, operators, ui  # noqa: E402
+    from sketch_transfer import blender_versions, bridge, operators, ui  # noqa: E402
     count_draws(ui)
 except Exception as e:  # no UI to drive: say why and leave
     report["errors"].append("setup: %s: %s" % (type(e).__name__, e))
@@ -838,7 +838,7 @@ def shot_draw_stroke():
     s.active_pair_index = pair_index("front left leg")
     pair = s.pairs[s.active_pair_index]
     ref = pair.target_stroke
-    points = gpencil.newest_stroke(ref.kind, ref.object, ref.layer, scene, s.rest_frame)
+    points = blender_versions.newest_stroke(ref.kind, ref.object, ref.layer, scene, s.rest_frame)
     if not points:
         raise RuntimeError("the front left leg has no target stroke to follow")
     area, region, ui_region = view3d()
@@ -876,7 +876,7 @@ def shot_draw_stroke():
             pen.append((region.x + xy[0], h - 1 - (region.y + xy[1])))
     if len(pen) < 2:
         raise RuntimeError("the leg's stroke is not in the view")
-    before = gpencil.layer_stroke_count(ref.object, ref.layer, s.rest_frame)
+    before = blender_versions.layer_stroke_count(ref.object, ref.layer, s.rest_frame)
     win = window()
     x, y = event_xy(*pen[0])
     win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
@@ -888,7 +888,7 @@ def shot_draw_stroke():
             win.event_simulate(type="MOUSEMOVE", value="NOTHING", x=x, y=y)
     win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=x, y=y)
     yield from settle(0.6)
-    after = gpencil.layer_stroke_count(ref.object, ref.layer, s.rest_frame)
+    after = blender_versions.layer_stroke_count(ref.object, ref.layer, s.rest_frame)
     if after <= before:
         raise RuntimeError("the pen drew no stroke on layer %r (%d strokes before, %d after)"
                            % (ref.layer, before, after))

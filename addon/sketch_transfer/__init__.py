@@ -5,8 +5,10 @@ The package has two halves:
 
 * a bpy-free half — ``engine`` (the only importer of the compiled ``_sat`` module), ``jobfile``,
   ``objio``, ``cli`` — that runs in any Python >= 3.10 (``python3 -m sketch_transfer run JOB``);
-* a Blender half — ``bridge`` (the only module that reads and writes bpy data), ``properties``,
-  ``operators``, ``ui`` — registered by :func:`register` when Blender loads the add-on.
+* a Blender half — the ``bridge`` package (the one layer that turns Blender data into the engine's
+  inputs and writes the results back; its ``__init__`` lists its modules, one per concern),
+  ``blender_versions`` (the adapter: everything that differs between Blender 3.4 and 5.x),
+  ``properties``, ``operators``, ``ui`` — registered by :func:`register` when Blender loads the add-on.
 
 Importing the package never imports ``bpy``.
 """

@@ -17,7 +17,7 @@ context's scene: frames are evaluated through the context's depsgraph). Failures
 
 import bpy
 
-from . import bridge, gpencil, operators
+from . import blender_versions, bridge, operators
 
 Error = bridge.BridgeError
 Cancelled = bridge.Cancelled
@@ -75,7 +75,7 @@ def set_stroke(pair, which, points, placement="SURFACE", view=None, scene=None, 
     if view is not None:
         ref.view = view
     frame = sc.sketch_transfer.rest_frame if frame is None else frame
-    return gpencil.add_stroke(ob, gpencil.layer_name(layer), points, frame, slot)
+    return blender_versions.add_stroke(ob, blender_versions.layer_name(layer), points, frame, slot)
 
 
 def stale_reason(scene=None):

@@ -14,7 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy.types import Operator
 from mathutils import Vector
 
-from . import bridge, gpencil
+from . import blender_versions, bridge
 from .properties import pair_color, pair_layer_name
 
 SKETCH_OBJECT_NAME = "Sketch Transfer Sketches"
@@ -66,7 +66,7 @@ def add_pair(settings, name=None):
     pair = settings.pairs.add()
     pair.name = name
     pair.serial = serial
-    pair.material = gpencil.new_stroke_material("Sketch Transfer %s" % name, pair_color(serial))
+    pair.material = blender_versions.new_stroke_material("Sketch Transfer %s" % name, pair_color(serial))
     settings.active_pair_index = len(settings.pairs) - 1
     return pair
 
@@ -142,8 +142,8 @@ def ensure_sketch_object(scene):
     """The scene's grease-pencil object for drawn strokes (made, at the origin, when missing)."""
     settings = scene.sketch_transfer
     ob = settings.sketch_object
-    if ob is None or not gpencil.is_gp_object(ob) or ob.name not in scene.objects:
-        ob = gpencil.new_gp_object(SKETCH_OBJECT_NAME, scene.collection)
+    if ob is None or not blender_versions.is_gp_object(ob) or ob.name not in scene.objects:
+        ob = blender_versions.new_gp_object(SKETCH_OBJECT_NAME, scene.collection)
         settings.sketch_object = ob
     return ob
 
@@ -153,10 +153,10 @@ def stroke_layer(scene, pair, which):
     the pair's stroke reference at that layer."""
     ob = ensure_sketch_object(scene)
     name = pair_layer_name(pair.name, which)
-    layer = gpencil.ensure_layer(ob.data, name)
+    layer = blender_versions.ensure_layer(ob.data, name)
     if pair.material is None:
-        pair.material = gpencil.new_stroke_material("Sketch Transfer %s" % pair.name, pair_color(pair.serial))
-    slot = gpencil.material_slot(ob, pair.material)
+        pair.material = blender_versions.new_stroke_material("Sketch Transfer %s" % pair.name, pair_color(pair.serial))
+    slot = blender_versions.material_slot(ob, pair.material)
     ref = getattr(pair, which + "_stroke")
     ref.kind = "LAYER"
     ref.object = ob
@@ -194,15 +194,15 @@ class SKETCH_TRANSFER_OT_draw_stroke(_PairOperator, Operator):
         if in_view:
             ref.view = _view_direction(context.region_data)
         try:
-            gpencil.enter_draw_mode(context, ob, layer, slot, surface_object=mesh_ob)
+            blender_versions.enter_draw_mode(context, ob, layer, slot, surface_object=mesh_ob)
         except RuntimeError as e:
             self.report({"ERROR"}, "Cannot enter grease-pencil draw mode: %s" % str(e).strip())
             return {"CANCELLED"}
         if in_view:  # after entering draw mode: the watcher drops sessions outside it
             _DRAW_SESSIONS[(scene.name, pair.serial, which)] = {
-                "area": area.as_pointer(), "count": gpencil.layer_stroke_count(ob, ref.layer, rest)}
+                "area": area.as_pointer(), "count": blender_versions.layer_stroke_count(ob, ref.layer, rest)}
         self.report({"INFO"}, "Draw the %s stroke of pair '%s' on '%s' (frame %d); the newest stroke on layer "
-                    "'%s' is used." % (which, pair.name, mesh_ob.name, rest, gpencil.layer_name(layer)))
+                    "'%s' is used." % (which, pair.name, mesh_ob.name, rest, blender_versions.layer_name(layer)))
         return {"FINISHED"}
 
 
@@ -236,10 +236,10 @@ def watch_new_strokes(scene, depsgraph=None):
             continue
         pair = next((p for p in settings.pairs if p.serial == serial), None) if settings else None
         ref = getattr(pair, which + "_stroke") if pair is not None else None
-        if ref is None or ref.kind != "LAYER" or not gpencil.in_draw_mode(ref.object):
+        if ref is None or ref.kind != "LAYER" or not blender_versions.in_draw_mode(ref.object):
             del _DRAW_SESSIONS[key]  # the pair is gone or the user left draw mode
             continue
-        count = gpencil.layer_stroke_count(ref.object, ref.layer, settings.rest_frame)
+        count = blender_versions.layer_stroke_count(ref.object, ref.layer, settings.rest_frame)
         if count == session["count"]:
             continue
         session["count"] = count

@@ -21,7 +21,7 @@ from bpy.props import (
 )
 from bpy.types import PropertyGroup
 
-from . import gpencil
+from . import blender_versions
 
 STROKE_KINDS = (
     ("LAYER", "Grease Pencil", "The newest stroke on a layer of a grease-pencil object"),
@@ -45,7 +45,7 @@ def _is_mesh(self, ob):
 def _is_sketch_object(self, ob):
     if self.kind == "CURVE":
         return ob.type == "CURVE"
-    return gpencil.is_gp_object(ob)
+    return blender_versions.is_gp_object(ob)
 
 
 def _is_empty(self, ob):
@@ -95,11 +95,11 @@ class SKETCH_TRANSFER_PG_stroke(PropertyGroup):
 def _pair_renamed(self, context):
     for which in ("source", "target"):
         ref = getattr(self, which + "_stroke")
-        if ref.owned and ref.kind == "LAYER" and gpencil.is_gp_object(ref.object):
+        if ref.owned and ref.kind == "LAYER" and blender_versions.is_gp_object(ref.object):
             new = pair_layer_name(self.name, which)
             if ref.layer != new:
-                gpencil.rename_layer(ref.object.data, ref.layer, new)
-                if gpencil.find_layer(ref.object.data, new) is not None:
+                blender_versions.rename_layer(ref.object.data, ref.layer, new)
+                if blender_versions.find_layer(ref.object.data, new) is not None:
                     ref.layer = new
 
 

@@ -3,7 +3,7 @@
 
 from bpy.types import Panel, UIList
 
-from . import bridge, gpencil
+from . import blender_versions, bridge
 
 
 def _settings(context):
@@ -99,14 +99,14 @@ def _draw_stroke(layout, context, pair, which):
     op.which = which.upper()
     box.prop(ref, "kind", text="From")
     if ref.kind == "ANNOTATION":
-        data = gpencil.annotation_data(context.scene)
+        data = blender_versions.annotation_data(context.scene)
         if data is not None:
             box.prop_search(ref, "layer", data, "layers", text="Layer")
         else:
             box.label(text="The scene has no annotations yet")
     else:
         box.prop(ref, "object")
-        if ref.kind == "LAYER" and gpencil.is_gp_object(ref.object):
+        if ref.kind == "LAYER" and blender_versions.is_gp_object(ref.object):
             box.prop_search(ref, "layer", ref.object.data, "layers", text="Layer")
     box.prop(ref, "placement", expand=True)
     if ref.has_view:

@@ -30,7 +30,7 @@ import sketch_transfer  # noqa: E402
 
 if not hasattr(bpy.types.Scene, "sketch_transfer"):
     sketch_transfer.register()
-from sketch_transfer import bridge, gpencil  # noqa: E402
+from sketch_transfer import blender_versions, bridge  # noqa: E402
 
 OUT = _arg("--out")
 SHOT = _arg("--screenshot") if "--screenshot" in sys.argv else None
@@ -100,7 +100,7 @@ def newest_source_stroke():
     scene = bpy.context.scene
     pair = scene.sketch_transfer.pairs[0]
     ref = pair.source_stroke
-    return gpencil.newest_stroke(ref.kind, ref.object, ref.layer, scene, scene.sketch_transfer.rest_frame)
+    return blender_versions.newest_stroke(ref.kind, ref.object, ref.layer, scene, scene.sketch_transfer.rest_frame)
 
 
 def step():
@@ -183,12 +183,12 @@ def step():
     if phase == "drawn":
         points = newest_source_stroke()
         ref = bpy.context.scene.sketch_transfer.pairs[0].source_stroke
-        result["strokes_on_layer"] = gpencil.layer_stroke_count(ref.object, ref.layer, 1)  # 1 before the pen
+        result["strokes_on_layer"] = blender_versions.layer_stroke_count(ref.object, ref.layer, 1)  # 1 before the pen
         result["drawn_points"] = len(points) if points else 0
         bender = bpy.data.objects["Bender"]
         dg = bpy.context.evaluated_depsgraph_get()
         positions, tris = bridge.evaluated_world(bender, dg, with_triangles=True)
-        bvh = bridge._Surface(positions, tris).bvh
+        bvh = bridge.placement._Surface(positions, tris).bvh
         result["drawn_distances"] = [round(bvh.find_nearest(Vector(p))[3], 4) for p in points] if points else []
         result["drawn_max_distance"] = max(result["drawn_distances"]) if points else None
         ref = bpy.context.scene.sketch_transfer.pairs[0].source_stroke

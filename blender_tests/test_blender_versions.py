@@ -13,7 +13,7 @@ import support  # noqa: E402
 
 import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
-from sketch_transfer import api, bridge, gpencil, operators  # noqa: E402
+from sketch_transfer import api, blender_versions, bridge, operators  # noqa: E402
 
 POINTS = [(0.0, 0.0, 0.0), (1.0, 0.5, 0.0), (2.0, 1.0, 0.25), (3.0, 1.0, 1.0)]
 
@@ -28,7 +28,7 @@ class LegacyRawApiTest(unittest.TestCase):
     """Strokes made with Blender's own legacy API (3.4 - 4.2) read back in world space."""
 
     def setUp(self):
-        if gpencil.GP_V3:
+        if blender_versions.GP_V3:
             self.skipTest("legacy grease pencil objects exist only before Blender 4.3")
         self.scene = support.empty_scene()
 
@@ -45,7 +45,7 @@ class LegacyRawApiTest(unittest.TestCase):
 
     def test_identity(self):
         ob, layer, _ = self.make()
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, 1), POINTS)
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, 1), POINTS)
 
     def test_object_and_layer_transforms(self):
         ob, layer, _ = self.make()
@@ -57,28 +57,28 @@ class LegacyRawApiTest(unittest.TestCase):
         bpy.context.view_layer.update()
         expected = [tuple(ob.matrix_world @ layer.matrix_layer @ Vector(p)) for p in POINTS]
         self.assertGreater((Vector(expected[1]) - Vector(POINTS[1])).length, 0.5)
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, 1), expected)
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, 1), expected)
 
     def test_newest_stroke_on_the_frame_shown(self):
         ob, layer, frame = self.make()
         stroke = frame.strokes.new()
         stroke.points.add(2)
         stroke.points.foreach_set("co", array.array("f", [5, 5, 5, 6, 6, 6]))
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, 1), [(5, 5, 5), (6, 6, 6)])
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, 1), [(5, 5, 5), (6, 6, 6)])
         later = layer.frames.new(10)
         s2 = later.strokes.new()
         s2.points.add(2)
         s2.points.foreach_set("co", array.array("f", [7, 0, 0, 8, 0, 0]))
         # frame 1..9 shows the first key, 10 and later the second; before any key: the first key
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, 5), [(5, 5, 5), (6, 6, 6)])
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, 12), [(7, 0, 0), (8, 0, 0)])
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, -3), [(5, 5, 5), (6, 6, 6)])
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, 5), [(5, 5, 5), (6, 6, 6)])
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, 12), [(7, 0, 0), (8, 0, 0)])
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, -3), [(5, 5, 5), (6, 6, 6)])
 
     def test_adapter_writes_what_blender_reads(self):
         ob, layer, _ = self.make()
         ob.location = (0.0, 3.0, 0.0)
         bpy.context.view_layer.update()
-        gpencil.add_stroke(ob, "sketch", [(1, 1, 1), (2, 2, 2), (3, 3, 4)], 1, 0)
+        blender_versions.add_stroke(ob, "sketch", [(1, 1, 1), (2, 2, 2), (3, 3, 4)], 1, 0)
         raw = layer.frames[0].strokes[-1]
         co = [tuple(p.co) for p in raw.points]
         close(self, co, [(1, -2, 1), (2, -1, 2), (3, 0, 4)])  # layer space = world - location
@@ -88,7 +88,7 @@ class V3RawApiTest(unittest.TestCase):
     """Strokes made with Blender's own grease pencil v3 API (4.3+) read back in world space."""
 
     def setUp(self):
-        if not gpencil.GP_V3:
+        if not blender_versions.GP_V3:
             self.skipTest("grease pencil v3 objects exist from Blender 4.3")
         self.scene = support.empty_scene()
 
@@ -114,14 +114,14 @@ class V3RawApiTest(unittest.TestCase):
         bpy.context.view_layer.update()
         expected = [tuple(ob.matrix_world @ layer.matrix_local @ Vector(p)) for p in POINTS]
         self.assertGreater((Vector(expected[1]) - Vector(POINTS[1])).length, 0.5)
-        close(self, gpencil.newest_stroke("LAYER", ob, "sketch", self.scene, 1), expected)
-        self.assertEqual(gpencil.layer_stroke_count(ob, "sketch", 1), 2)
+        close(self, blender_versions.newest_stroke("LAYER", ob, "sketch", self.scene, 1), expected)
+        self.assertEqual(blender_versions.layer_stroke_count(ob, "sketch", 1), 2)
 
     def test_adapter_writes_what_blender_reads(self):
         ob, layer = self.make()
         ob.location = (0.0, 3.0, 0.0)
         bpy.context.view_layer.update()
-        gpencil.add_stroke(ob, "sketch", [(1, 1, 1), (2, 2, 2), (3, 3, 4)], 1, 0)
+        blender_versions.add_stroke(ob, "sketch", [(1, 1, 1), (2, 2, 2), (3, 3, 4)], 1, 0)
         drawing = layer.frames[0].drawing
         self.assertEqual([o.value for o in drawing.curve_offsets], [0, 2, 2 + len(POINTS), 5 + len(POINTS)])
         last = drawing.strokes[-1]
@@ -137,30 +137,30 @@ class AdapterRoundTripTest(unittest.TestCase):
         self.scene = support.empty_scene()
 
     def test_new_object_layer_stroke_roundtrip(self):
-        ob = gpencil.new_gp_object("Sketches", self.scene.collection)
-        self.assertEqual(ob.type, gpencil.GP_OBJECT_TYPE)
+        ob = blender_versions.new_gp_object("Sketches", self.scene.collection)
+        self.assertEqual(ob.type, blender_versions.GP_OBJECT_TYPE)
         self.assertEqual(len(ob.data.layers), 0)
         ob.location = (0.5, 0.0, -1.0)
         ob.rotation_euler = (0.0, 0.0, math.radians(90))
         bpy.context.view_layer.update()
-        gpencil.ensure_layer(ob.data, "a")
-        gpencil.add_stroke(ob, "a", POINTS, 1, 0)
-        gpencil.add_stroke(ob, "a", list(reversed(POINTS)), 1, 0)
-        close(self, gpencil.newest_stroke("LAYER", ob, "a", self.scene, 1), list(reversed(POINTS)))
-        self.assertEqual(gpencil.layer_stroke_count(ob, "a", 1), 2)
-        self.assertEqual(gpencil.layer_stroke_count(ob, "missing", 1), 0)
+        blender_versions.ensure_layer(ob.data, "a")
+        blender_versions.add_stroke(ob, "a", POINTS, 1, 0)
+        blender_versions.add_stroke(ob, "a", list(reversed(POINTS)), 1, 0)
+        close(self, blender_versions.newest_stroke("LAYER", ob, "a", self.scene, 1), list(reversed(POINTS)))
+        self.assertEqual(blender_versions.layer_stroke_count(ob, "a", 1), 2)
+        self.assertEqual(blender_versions.layer_stroke_count(ob, "missing", 1), 0)
 
     def test_materials(self):
-        ob = gpencil.new_gp_object("Sketches", self.scene.collection)
-        m1 = gpencil.new_stroke_material("one", (1, 0, 0, 1))
-        m2 = gpencil.new_stroke_material("two", (0, 1, 0, 1))
-        self.assertEqual(gpencil.material_slot(ob, m1), 0)
-        self.assertEqual(gpencil.material_slot(ob, m2), 1)
-        self.assertEqual(gpencil.material_slot(ob, m1), 0)
+        ob = blender_versions.new_gp_object("Sketches", self.scene.collection)
+        m1 = blender_versions.new_stroke_material("one", (1, 0, 0, 1))
+        m2 = blender_versions.new_stroke_material("two", (0, 1, 0, 1))
+        self.assertEqual(blender_versions.material_slot(ob, m1), 0)
+        self.assertEqual(blender_versions.material_slot(ob, m2), 1)
+        self.assertEqual(blender_versions.material_slot(ob, m1), 0)
         self.assertTrue(m1.is_grease_pencil)
 
     def test_errors_are_sentences(self):
-        ob = gpencil.new_gp_object("Sketches", self.scene.collection)
+        ob = blender_versions.new_gp_object("Sketches", self.scene.collection)
         mesh = support.mesh_object("M", [(0, 0, 0), (1, 0, 0), (0, 1, 0)], [(0, 1, 2)])
         cases = [
             (("LAYER", ob, "nope"), "has no layer named 'nope'"),
@@ -170,20 +170,20 @@ class AdapterRoundTripTest(unittest.TestCase):
             (("ANNOTATION", None, "Note"), "no annotation layer"),
         ]
         for args, text in cases:
-            with self.assertRaises(gpencil.StrokeError) as cm:
-                gpencil.newest_stroke(args[0], args[1], args[2], self.scene, 1)
+            with self.assertRaises(blender_versions.StrokeError) as cm:
+                blender_versions.newest_stroke(args[0], args[1], args[2], self.scene, 1)
             self.assertIn(text, str(cm.exception))
-        gpencil.ensure_layer(ob.data, "empty")
-        self.assertIsNone(gpencil.newest_stroke("LAYER", ob, "empty", self.scene, 1))
+        blender_versions.ensure_layer(ob.data, "empty")
+        self.assertIsNone(blender_versions.newest_stroke("LAYER", ob, "empty", self.scene, 1))
 
     def test_annotations(self):
-        if not gpencil.ANNOTATION_STROKES_WRITABLE:
-            with self.assertRaises(gpencil.StrokeError):
-                gpencil.add_annotation_stroke(self.scene, "Note", POINTS, 1)
+        if not blender_versions.ANNOTATION_STROKES_WRITABLE:
+            with self.assertRaises(blender_versions.StrokeError):
+                blender_versions.add_annotation_stroke(self.scene, "Note", POINTS, 1)
             self.skipTest("this Blender cannot make annotation strokes from Python")
-        gpencil.add_annotation_stroke(self.scene, "Note", POINTS, 1)
-        self.assertIn("Note", gpencil.annotation_layer_names(self.scene))
-        close(self, gpencil.newest_stroke("ANNOTATION", None, "Note", self.scene, 1), POINTS)
+        blender_versions.add_annotation_stroke(self.scene, "Note", POINTS, 1)
+        self.assertIn("Note", blender_versions.annotation_layer_names(self.scene))
+        close(self, blender_versions.newest_stroke("ANNOTATION", None, "Note", self.scene, 1), POINTS)
 
     def test_curve_poly_and_bezier(self):
         cu = bpy.data.curves.new("C", "CURVE")
@@ -196,14 +196,15 @@ class AdapterRoundTripTest(unittest.TestCase):
         self.scene.collection.objects.link(ob)
         ob.location = (0, 0, 2)
         bpy.context.view_layer.update()
-        close(self, gpencil.newest_stroke("CURVE", ob, "", self.scene, 1), [(x, y, z + 2) for x, y, z in POINTS])
+        close(self, blender_versions.newest_stroke("CURVE", ob, "", self.scene, 1),
+              [(x, y, z + 2) for x, y, z in POINTS])
         bez = cu.splines.new("BEZIER")  # the newest spline wins
         bez.bezier_points.add(1)
         a, b = bez.bezier_points
         a.co, a.handle_left, a.handle_right = (0, 0, 0), (-1, 0, 0), (1, 0, 0)
         b.co, b.handle_left, b.handle_right = (3, 0, 0), (2, 0, 0), (4, 0, 0)
         bez.resolution_u = 6
-        pts = gpencil.newest_stroke("CURVE", ob, "", self.scene, 1)
+        pts = blender_versions.newest_stroke("CURVE", ob, "", self.scene, 1)
         self.assertEqual(len(pts), 7)
         close(self, [pts[0], pts[-1]], [(0, 0, 2), (3, 0, 2)])
         for p in pts:  # a straight Bezier with colinear handles stays on the x axis
@@ -235,7 +236,7 @@ class ApiStrokeTest(unittest.TestCase):
         with self.assertRaises(bridge.BridgeError) as cm:
             bridge.read_stroke(self.scene, pair, "source")
         self.assertIn("Pair 'Pair 1' has no source stroke", str(cm.exception))
-        gpencil.add_stroke(ob, gpencil.layer_name(layer), [(0, 0, 0)], 1, slot)
+        blender_versions.add_stroke(ob, blender_versions.layer_name(layer), [(0, 0, 0)], 1, slot)
         with self.assertRaises(bridge.BridgeError) as cm:
             bridge.read_stroke(self.scene, pair, "source")
         self.assertIn("has only 1 point", str(cm.exception))

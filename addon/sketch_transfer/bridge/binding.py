@@ -1,0 +1,245 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Binding: the engine's inputs read at the rest frame, the per-scene cache of bindings, and the
+bind run in a worker thread (the core releases the GIL) so that the UI stays live and Esc cancels.
+"""
+
+import threading
+import time
+
+from .. import engine
+from .errors import BridgeError, Cancelled, _engine_error
+from .frames import FrameRestore
+from .inputs import (_check_pairs, _check_target, _first_difference, _options, _pair_settings, _source_objects,
+                     cheap_signature, read_stroke, settings_of)
+from .meshdata import _co, _depsgraph, _digest, _triangles, evaluated_world, transform_flat
+from .placement import _has_view, _sketch, _Surface
+
+
+class BindInputs:
+    """Everything ``engine.bind`` needs, read from Blender at the rest frame."""
+
+    def __init__(self):
+        self.target = None            # engine.Mesh, world space
+        self.target_name = ""
+        self.target_matrix = None     # world matrix at the rest frame
+        self.sources = []             # engine.Mesh per distinct source, world space
+        self.source_names = []
+        self.pairs = []
+        self.options = {}
+        self.signature = {}
+
+
+class Bound:
+    """A cached binding and what it was made from."""
+
+    def __init__(self, inputs, binding):
+        self.signature = inputs.signature
+        self.binding = binding
+        self.target_name = inputs.target_name
+        self.target_matrix = inputs.target_matrix
+        self.source_names = inputs.source_names
+        self.info = binding.info()
+        self.pair_infos = [binding.pair_info(k) for k in range(binding.pair_count)]
+
+
+_BOUND = {}  # scene name -> Bound
+
+
+def _scene_key(scene):
+    return scene.name
+
+
+def cached(scene):
+    return _BOUND.get(_scene_key(scene))
+
+
+def forget(scene=None):
+    """Drops the cached binding of ``scene`` (all scenes when None)."""
+    if scene is None:
+        _BOUND.clear()
+    else:
+        _BOUND.pop(_scene_key(scene), None)
+
+
+def stale_reason(scene):
+    """None when the cached binding matches the current inputs, else a sentence saying why not."""
+    bound = cached(scene)
+    if bound is None:
+        return "Not bound yet."
+    try:
+        reason = _first_difference(bound.signature, cheap_signature(scene), settings_of(scene))
+    except Exception as e:  # drawing must never fail
+        return "Cannot check the inputs: %s" % e
+    return None if reason is None else "Stale: " + reason[0].upper() + reason[1:] + "."
+
+
+def prepare_bind(scene):
+    """Validates the settings and reads the engine's inputs at the rest frame (frame restored)."""
+    settings = settings_of(scene)
+    target = _check_target(settings)
+    _check_pairs(settings)
+    inputs = BindInputs()
+    inputs.signature = cheap_signature(scene)
+    with FrameRestore(scene, always=True):
+        scene.frame_set(settings.rest_frame)  # also when already there: re-evaluates animated values
+        depsgraph = _depsgraph()
+        me = target.data
+        inputs.target_name = target.name
+        inputs.target_matrix = target.matrix_world.copy()
+        target_positions = transform_flat(_co(me.vertices, len(me.vertices)), inputs.target_matrix)
+        target_tris = _triangles(me)
+        inputs.target = engine.Mesh(target_positions, target_tris if len(target_tris) else None)
+        objects, index = _source_objects(settings)
+        for ob in objects:
+            positions, tris = evaluated_world(ob, depsgraph, with_triangles=True)
+            if len(positions) == 0:
+                raise BridgeError("The source '%s' has no vertices at the rest frame %d."
+                                  % (ob.name, settings.rest_frame))
+            if len(tris) == 0:
+                raise BridgeError("The source '%s' has no faces; a source must be a mesh with faces."
+                                  % ob.name)
+            inputs.sources.append(engine.Mesh(positions, tris))
+            inputs.source_names.append(ob.name)
+            inputs.signature["source rest " + ob.name] = _digest(positions)
+        surfaces = {}
+
+        def surface_of(key, mesh):
+            if mesh.triangles is None:
+                return None
+            if key not in surfaces:
+                surfaces[key] = _Surface(mesh.positions, mesh.triangles)
+            return surfaces[key]
+
+        for k, pair in enumerate(settings.pairs):
+            d = _pair_settings(pair)
+            d["source"] = index[k]
+            src_mesh = inputs.sources[index[k]]
+            for which, mesh, key in (("source", src_mesh, index[k]), ("target", inputs.target, "target")):
+                points = read_stroke(scene, pair, which)
+                ref = getattr(pair, which + "_stroke")
+                placed = ref.placement != "AS_IS" and not _has_view(ref)
+                d[which + "_sketch"] = _sketch(points, ref, surface_of(key, mesh) if placed else None)
+            inputs.pairs.append(d)
+        inputs.options = _options(settings)
+    return inputs
+
+
+def bind_now(inputs, progress=None):
+    """Runs the engine's bind on prepared inputs; returns a Bound (not yet cached)."""
+    try:
+        binding = engine.bind(inputs.target, inputs.sources, inputs.pairs, inputs.options, progress)
+    except engine.EngineError as e:
+        raise _engine_error(e) from None
+    return Bound(inputs, binding)
+
+
+def store(scene, bound):
+    _BOUND[_scene_key(scene)] = bound
+
+
+def ensure_bound(scene, force=False):
+    """The scene's binding, recomputed only when an input changed (or ``force``).
+
+    Returns (Bound, recomputed).
+    """
+    inputs = prepare_bind(scene)
+    bound = cached(scene)
+    if not force and bound is not None and bound.signature == inputs.signature:
+        return bound, False
+    bound = bind_now(inputs)
+    store(scene, bound)
+    return bound, True
+
+
+def _source_frame(bound, depsgraph, objects, frame):
+    out = []
+    for s, ob in enumerate(objects):
+        positions, _ = evaluated_world(ob, depsgraph)
+        expected = bound.binding.source_vertex_counts[s]
+        if len(positions) != 3 * expected:
+            raise BridgeError("The source '%s' has %d vertices at frame %d but %d at the rest frame; "
+                              "a source must keep its vertex count." % (ob.name, len(positions) // 3, frame,
+                                                                         expected))
+        out.append(positions)
+    return out
+
+
+class ThreadedBind:
+    """Runs ``engine.bind`` in a worker thread (the core releases the GIL), cancellable."""
+
+    def __init__(self, inputs):
+        self.inputs = inputs
+        self.stage = "bind"
+        self.fraction = 0.0
+        self.cancelled = False
+        self.result = None
+        self.error = None
+        self.thread = threading.Thread(target=self._run, name="sketch_transfer bind", daemon=True)
+
+    def _progress(self, stage, fraction):
+        self.stage, self.fraction = stage, fraction
+        return not self.cancelled
+
+    def _run(self):
+        try:
+            self.result = bind_now(self.inputs, self._progress)
+        except BaseException as e:  # handed to the main thread
+            self.error = e
+
+    def start(self):
+        self.thread.start()
+
+    def done(self):
+        return not self.thread.is_alive()
+
+
+def _bind_steps(scene, inputs, threaded, owner, fraction_scale=1.0):
+    """Generator: binds ``inputs`` (in a worker thread when ``threaded``), stores and returns Bound."""
+    if threaded:
+        job = owner._bind_job = ThreadedBind(inputs)
+        job.start()
+        while not job.done():
+            yield fraction_scale * job.fraction, "Binding (%s)" % job.stage
+            time.sleep(0.01)
+        owner._bind_job = None
+        if job.error is not None:
+            raise job.error
+        bound = job.result
+    else:
+        bound = bind_now(inputs)
+    if owner.cancelled:
+        raise Cancelled()
+    store(scene, bound)
+    return bound
+
+
+class BindJob:
+    """Binds the scene's settings unless the cached binding is up to date (same driving as BakeJob)."""
+
+    def __init__(self, scene, force=False, threaded=False):
+        self.scene = scene
+        self.force = force
+        self.threaded = threaded
+        self.cancelled = False
+        self.summary = None
+        self._bind_job = None
+
+    def cancel(self):
+        self.cancelled = True
+        if self._bind_job is not None:
+            self._bind_job.cancelled = True
+
+    def run(self):
+        for _ in self.steps():
+            pass
+        return self.summary
+
+    def steps(self):
+        yield 0.0, "Reading the inputs"
+        inputs = prepare_bind(self.scene)
+        bound = cached(self.scene)
+        if not self.force and bound is not None and bound.signature == inputs.signature:
+            self.summary = {"rebound": False, "bound": bound}
+            return
+        bound = yield from _bind_steps(self.scene, inputs, self.threaded, self)
+        self.summary = {"rebound": True, "bound": bound}

@@ -1,0 +1,200 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Settings -> engine inputs: the checks of the target and the pairs, the strokes, the options and
+each pair's numbers, and the cheap signature of all of them that tells a stale binding.
+"""
+
+from mathutils import Euler
+
+from .. import blender_versions
+from .errors import BridgeError
+from .meshdata import _co, _digest, _matrix_tuple
+
+
+_OPTION_VALUES = {
+    "hole": {"PAPER": "paper", "KEEP_CENTROID": "keep-centroid"},
+    "map": {"PAPER": "paper", "RMF": "rmf"},
+    "scale": {"CUBE_ROOT": "cube-root", "LITERAL": "literal", "CROSS": "cross"},
+    "eq51": {"DISPLACEMENT": "displacement", "LITERAL": "literal"},
+    "eq52": {"OFF": "off", "REST_CENTER": "rest", "DEFORMED_CENTER": "deformed"},
+    "align": {"OFF": "off", "PAPER": "paper", "COVERED_ONLY": "covered-only", "ANCHOR_FIRST": "anchor-first"},
+    "solver": {"NONE": "none", "UMFPACK": "umfpack", "CHOLMOD": "cholmod"},
+    "weighting": {"LITERAL": "literal", "NORMALIZED": "normalized"},
+}
+
+
+def settings_of(scene):
+    return scene.sketch_transfer
+
+
+def _check_target(settings):
+    ob = settings.target
+    if ob is None:
+        raise BridgeError("Choose a target mesh in the Sketch Transfer panel.")
+    if ob.type != "MESH":
+        raise BridgeError("The target '%s' is a %s object; the target must be a mesh." % (ob.name, ob.type.lower()))
+    if ob.mode == "EDIT":
+        raise BridgeError("Leave Edit Mode on the target '%s' first." % ob.name)
+    if len(ob.data.vertices) == 0:
+        raise BridgeError("The target '%s' has no vertices." % ob.name)
+    return ob
+
+
+def _check_pairs(settings):
+    if len(settings.pairs) == 0:
+        raise BridgeError("Add at least one sketch pair.")
+    for pair in settings.pairs:
+        src = pair.source
+        if src is None:
+            raise BridgeError("Pair '%s' has no source object: choose an animated mesh." % pair.name)
+        if src.type != "MESH":
+            raise BridgeError("The source of pair '%s' ('%s') is not a mesh." % (pair.name, src.name))
+        if src.mode == "EDIT":
+            raise BridgeError("Leave Edit Mode on the source '%s' first." % src.name)
+
+
+def _distinct_sources(settings):
+    out = []
+    for pair in settings.pairs:
+        if pair.source is not None and pair.source.type == "MESH" and pair.source not in out:
+            out.append(pair.source)
+    return out
+
+
+def _source_objects(settings):
+    """Distinct source objects in pair order, and each pair's index into them."""
+    objects, index = [], []
+    for pair in settings.pairs:
+        if pair.source not in objects:
+            objects.append(pair.source)
+        index.append(objects.index(pair.source))
+    return objects, index
+
+
+def read_stroke(scene, pair, which):
+    """World-space points of a pair's source or target stroke (``which``: 'source' / 'target')."""
+    ref = getattr(pair, which + "_stroke")
+    try:
+        points = blender_versions.newest_stroke(ref.kind, ref.object, ref.layer, scene,
+                                       settings_of(scene).rest_frame)
+    except blender_versions.StrokeError as e:
+        raise BridgeError("The %s stroke of pair '%s' cannot be read: %s" % (which, pair.name, e)) from None
+    if not points:
+        raise BridgeError("Pair '%s' has no %s stroke: draw one with Draw %s Stroke, or pick a layer or "
+                          "curve that has one." % (pair.name, which, which.capitalize()))
+    if len(points) < 2:
+        raise BridgeError("The %s stroke of pair '%s' has only %d point; a stroke needs at least 2."
+                          % (which, pair.name, len(points)))
+    return points
+
+
+def _options(settings):
+    return {
+        "window": settings.window,
+        "hole": _OPTION_VALUES["hole"][settings.hole],
+        "map": _OPTION_VALUES["map"][settings.mapping],
+        "scale": _OPTION_VALUES["scale"][settings.scale_rule],
+        "eq51": _OPTION_VALUES["eq51"][settings.eq51],
+        "eq52": _OPTION_VALUES["eq52"][settings.eq52],
+        "align": _OPTION_VALUES["align"][settings.align],
+        "falloff": settings.falloff,
+        "far_field": settings.far_field,
+        "solver": _OPTION_VALUES["solver"][settings.solver],
+        "weighting": _OPTION_VALUES["weighting"][settings.weighting],
+        "smoothing": {"smooth": settings.smooth_weight, "rigid": settings.rigid_weight,
+                      "length": settings.length_weight, "data": settings.data_weight},
+        "threads": settings.threads,
+    }
+
+
+def _plane(empty):
+    m = empty.matrix_world
+    return {"point": tuple(m.translation), "normal": tuple(m.col[2].xyz)}
+
+
+def _pair_settings(pair):
+    """The pair's numbers as the engine takes them (no sketches)."""
+    rotation = Euler(pair.rotation).to_matrix()
+    d = {
+        "name": pair.name,
+        "source_radius": None if pair.auto_source_radius else pair.source_radius,
+        "target_radius": None if pair.auto_target_radius else pair.target_radius,
+        "source_planes": [_plane(pair.source_plane)] if pair.source_plane else [],
+        "target_planes": [_plane(pair.target_plane)] if pair.target_plane else [],
+        "weight": pair.weight,
+        "scale": "auto" if pair.auto_scale else pair.scale,
+        "rotation": [rotation[r][c] for r in range(3) for c in range(3)],
+        "keys": [{"at": k.at, "weight": k.weight, "scale": k.scale} for k in pair.keys],
+    }
+    return d
+
+
+def _stroke_component(scene, pair, which):
+    ref = getattr(pair, which + "_stroke")
+    try:
+        points = blender_versions.newest_stroke(ref.kind, ref.object, ref.layer, scene, settings_of(scene).rest_frame)
+    except blender_versions.StrokeError as e:
+        points = str(e)
+    return _digest(ref.kind, ref.object.name if ref.object else "", ref.layer, ref.placement,
+                   ref.has_view, tuple(ref.view) if ref.has_view else None, points)
+
+
+def cheap_signature(scene):
+    """What a binding depends on, read without changing the frame: dict of component -> digest.
+
+    The sources' rest positions are added by the bind itself (:func:`prepare_bind`), which evaluates
+    them at the rest frame.
+    """
+    settings = settings_of(scene)
+    sig = {}
+    ob = settings.target
+    if ob is None or ob.type != "MESH":
+        sig["target"] = "none"
+    else:
+        me = ob.data
+        sig["target"] = _digest(ob.name, me.name, _co(me.vertices, len(me.vertices)), len(me.polygons),
+                                _matrix_tuple(ob.matrix_world))
+    for src in _distinct_sources(settings):
+        me = src.data
+        sig["source " + src.name] = _digest(me.name, _co(me.vertices, len(me.vertices)), len(me.polygons),
+                                            [(m.name, m.type, m.show_viewport) for m in src.modifiers])
+    sig["rest frame"] = settings.rest_frame
+    sig["options"] = _digest(sorted(_options(settings).items()))
+    sig["pair count"] = len(settings.pairs)
+    for k, pair in enumerate(settings.pairs):
+        src = pair.source
+        src_part = ("none",) if src is None else (src.name, src.data.name if src.type == "MESH" else src.type)
+        sig["pair %d" % k] = _digest(src_part, sorted(_pair_settings(pair).items()))
+        sig["pair %d source stroke" % k] = _stroke_component(scene, pair, "source")
+        sig["pair %d target stroke" % k] = _stroke_component(scene, pair, "target")
+    return sig
+
+
+def _reason(key, settings):
+    if key == "target":
+        return "the target mesh or its placement changed"
+    if key == "rest frame":
+        return "the rest frame changed"
+    if key == "options":
+        return "the global options changed"
+    if key == "pair count":
+        return "pairs were added or removed"
+    if key.startswith("source rest"):
+        return "the rest pose of source '%s' changed" % key[len("source rest "):]
+    if key.startswith("source "):
+        return "the mesh or modifiers of source '%s' changed" % key[len("source "):]
+    words = key.split(" ")
+    k = int(words[1])
+    name = settings.pairs[k].name if k < len(settings.pairs) else str(k)
+    if len(words) == 2:
+        return "the settings of pair '%s' changed" % name
+    return "the %s stroke of pair '%s' changed" % (words[2], name)
+
+
+def _first_difference(old, new, settings):
+    for key in new:
+        if old.get(key) != new[key]:
+            return _reason(key, settings)
+    for key in old:
+        if key not in new and not key.startswith("source rest"):
+            return _reason(key, settings)
+    return None

@@ -253,9 +253,18 @@ def _evaluate(job, loaded, binding, temp, log, diag):
     stages = dict(info["seconds"])
     warnings = list(job.warnings) + list(loaded.warnings)
     uncovered = info["target_vertex_count"] - info["covered_vertex_count"]
-    if uncovered:
+    followed = info.get("followed_vertex_count", 0) + info.get("rigid_vertex_count", 0)
+    if uncovered and followed:
+        warnings.append(f"{uncovered} of {info['target_vertex_count']} target vertices are in no target region; "
+                        f"{info.get('followed_vertex_count', 0)} follow their covered neighbours"
+                        + (f" and {info['rigid_vertex_count']} move rigidly with the nearest covered component"
+                           if info.get("rigid_vertex_count") else ""))
+    elif uncovered:
         warnings.append(f"{uncovered} of {info['target_vertex_count']} target vertices are in no target ROI and "
                         "keep their rest position")
+    for c in info.get("rigid_components", []):
+        warnings.append(f"target component {c['component']} ({c['vertex_count']} vertices, first vertex "
+                        f"{c['first_vertex']}) is reached by no sketch; it follows component {c['follows']} rigidly")
     if info["rejected_rows"]:
         warnings.append(f"{info['rejected_rows']} weight rows were rejected by the extrapolation guard "
                         "(target vertices far outside their pair's cage)")
@@ -267,6 +276,10 @@ def _evaluate(job, loaded, binding, temp, log, diag):
         p = {"name": job.pair_names[k], **p}
         p["source"] = job.sources[p["source"]].name
         pairs.append(p)
+        if p.get("target_component", -1) >= 0 and p["target_component_size"] < info["target_vertex_count"]:
+            warnings.append(f"pair {job.pair_names[k]!r}: its target sketch lies on component "
+                            f"{p['target_component']} ({p['target_component_size']} of "
+                            f"{info['target_vertex_count']} vertices); its region grows only there")
         if p["rejected_rows"]:
             warnings.append(f"pair {job.pair_names[k]!r}: {p['rejected_rows']} weight rows rejected by the "
                             "extrapolation guard")
@@ -297,6 +310,9 @@ def _evaluate(job, loaded, binding, temp, log, diag):
             "output_frames": len(frames),
             "covered_vertices": info["covered_vertex_count"],
             "uncovered_vertices": uncovered,
+            "followed_vertices": info.get("followed_vertex_count", 0),
+            "rigid_vertices": info.get("rigid_vertex_count", 0),
+            "target_components": info.get("component_count", 0),
             "weight_nonzeros": info["weight_nonzeros"],
             "weight_far_entries": info["weight_far_entries"],
             "fallback_rows": info["fallback_rows"],

@@ -27,6 +27,8 @@ Pair dict (every key but the two sketches is optional)::
     rotation       {axis: 3 numbers, degrees: number} or 9 numbers (row-major 3x3 rotation)
     keys           list of {at: [0, 1], weight: > 0 (1), scale: > 0 (1)} along the target sketch
     smoothing      {smooth, rigid, length, data}, any subset, numbers >= 0 (missing: the global value)
+    blend          regions 'split': blend band width as a fraction of each sketch's length, 0..10
+                   (missing: options.region_blend)
     name           optional label, used only in messages and reports
 
 Option keys (all optional; defaults are the core's, see :func:`options_defaults`)::
@@ -38,7 +40,9 @@ Option keys (all optional; defaults are the core's, see :func:`options_defaults`
     roi_connected (bool), falloff (bool), far_field (0..1, 0 = exact weights),
     solver ('none' | 'umfpack' | 'cholmod'), weighting ('literal' | 'normalized'),
     smoothing ({smooth, rigid, length, data}), neighbourhood_radius (None / 0 = automatic),
-    el_rotated (bool), force_rotation (bool), threads (int >= 0, 0 = one per core)
+    el_rotated (bool), force_rotation (bool), threads (int >= 0, 0 = one per core),
+    regions ('radius' | 'split'), region_blend (0..10), region_margin (0..10),
+    fill ('auto' | 'rest' | 'follow')
 """
 
 import json
@@ -75,15 +79,17 @@ OPTION_CHOICES = {
     "align": ("paper", "covered-only", "anchor-first", "off"),
     "solver": ("none", "umfpack", "cholmod"),
     "weighting": ("literal", "normalized"),
+    "regions": ("radius", "split"),
+    "fill": ("auto", "rest", "follow"),
 }
 
 SMOOTHING_KEYS = ("smooth", "rigid", "length", "data")
 PAIR_KEYS = ("source", "source_sketch", "target_sketch", "source_radius", "target_radius", "source_planes",
-             "target_planes", "weight", "scale", "rotation", "keys", "smoothing", "name")
+             "target_planes", "weight", "scale", "rotation", "keys", "smoothing", "blend", "name")
 SKETCH_KEYS = ("points", "mode", "view", "origins")
 OPTION_KEYS = ("window", "hole", "map", "scale", "eq51", "eq52", "align", "rho_min", "extrapolation_limit",
                "roi_connected", "falloff", "far_field", "solver", "weighting", "smoothing", "neighbourhood_radius", "el_rotated",
-               "force_rotation", "threads")
+               "force_rotation", "threads", "regions", "region_blend", "region_margin", "fill")
 
 
 class EngineError(Exception):
@@ -509,6 +515,8 @@ def normalize_pair(pair, index, source_count, path=None):
         "rotation": _rotation(pair.get("rotation"), f"{path}.rotation", index),
         "keys": _keys(pair.get("keys", []), f"{path}.keys", index),
         "smoothing": _smoothing(pair.get("smoothing", {}), f"{path}.smoothing", index),
+        **({"blend": _number(pair["blend"], f"{path}.blend", low=0.0, high=10.0, index=index)}
+           if pair.get("blend") is not None else {}),
     }
 
 
@@ -537,6 +545,8 @@ def normalize_options(options, path="options"):
             out[key] = _number(v, p, low=1.0)
         elif key == "far_field":
             out[key] = _number(v, p, low=0.0, high=1.0)
+        elif key in ("region_blend", "region_margin"):
+            out[key] = _number(v, p, low=0.0, high=10.0)
         elif key == "neighbourhood_radius":
             out[key] = 0.0 if v is None or v == "auto" else _number(v, p, low=0.0)
         elif key in ("roi_connected", "falloff", "el_rotated", "force_rotation"):

@@ -150,7 +150,8 @@ typedef struct sat_pair {
   size_t source;                 /* index into the sources array */
   sat_sketch source_sketch;      /* on the source's rest frame */
   sat_sketch target_sketch;      /* on the target */
-  double source_radius;          /* ROI distance threshold d_k; <= 0: 0.25 x processed sketch length */
+  double source_radius;          /* ROI distance threshold d_k; <= 0: 0.25 x processed sketch length
+                                    (regions "split": <= 0 means no radius, > 0 cuts the region) */
   double target_radius;
   const sat_plane *source_planes; /* separating planes (SPEC §2.4); may be NULL with count 0 */
   size_t source_plane_count;
@@ -162,6 +163,8 @@ typedef struct sat_pair {
   const sat_key *keys;           /* W and s along the target sketch; NULL/0: W = s = 1 */
   size_t key_count;
   sat_smoothing smoothing;       /* per-pair energy weights; negative components: global */
+  double blend;                  /* regions "split": blend band width as a fraction of each sketch's
+                                    length; negative (sat_pair_defaults): options.region_blend */
 } sat_pair;
 
 typedef enum sat_hole_rule {
@@ -209,6 +212,20 @@ typedef enum sat_weighting {
   SAT_WEIGHTING_NORMALIZED = 1 /* weights on the squared norms, target scaled to unit diagonal */
 } sat_weighting;
 
+typedef enum sat_region_rule {
+  SAT_REGIONS_RADIUS = 0,      /* distance threshold + planes, the paper's ROIs (SPEC §2.4) */
+  SAT_REGIONS_SPLIT = 1        /* geodesic Voronoi split between the strokes of each mesh, with a blend
+                                  band; radius and planes cut it further when given (issue #14) */
+} sat_region_rule;
+
+typedef enum sat_fill_rule {
+  SAT_FILL_AUTO = 0,           /* FOLLOW with regions "split", REST with "radius" */
+  SAT_FILL_REST = 1,           /* uncovered target vertices keep their rest position (SPEC §3.7) */
+  SAT_FILL_FOLLOW = 2          /* they follow their covered neighbours: harmonic extension of the
+                                  displacements; a component with no covered vertex moves rigidly
+                                  with the nearest covered one */
+} sat_fill_rule;
+
 /* Progress: called from the calling thread with a stage name and a fraction in [0, 1]. Return
  * non-zero to cancel; the operation then fails with SAT_ERROR_CANCELLED and frees what it took. */
 typedef int (*sat_progress_fn)(void *user, const char *stage, double fraction);
@@ -243,6 +260,12 @@ typedef struct sat_options {
   int el_rotated;              /* E_l against rotated rest edges (OPTION, SPEC §5.2) */
   int force_rotation;          /* polar factor always a rotation (OPTION, SPEC §5.3) */
   int threads;                 /* worker threads; 0: one per core */
+  sat_region_rule regions;     /* how a pair's regions are found (default SAT_REGIONS_RADIUS) */
+  double region_blend;         /* split: blend band width, fraction of each sketch's length (0.1) */
+  double region_margin;        /* split: a source region reaches this fraction of its sketch's length
+                                  beyond its blend band, so its MVC cage covers the border of its
+                                  target region (0.1) */
+  sat_fill_rule fill;          /* uncovered target vertices (SAT_FILL_AUTO) */
   sat_progress_fn progress;    /* may be NULL */
   void *progress_user;
 } sat_options;
@@ -293,6 +316,7 @@ typedef enum sat_stage {
   SAT_STAGE_ALIGN,       /* per frame: alignment and multi-ROI average */
   SAT_STAGE_SMOOTH,      /* per frame: polar decompositions, right-hand side, back-solves */
   SAT_STAGE_INTERP,      /* per in-between: eq. (12) */
+  SAT_STAGE_REGIONS,     /* bind: surface distances, split, fill factorization (regions "split") */
   SAT_STAGE_COUNT
 } sat_stage;
 
@@ -310,6 +334,11 @@ typedef struct sat_transfer_info {
   size_t matrix_nonzeros;        /* nnz of the smoothing normal matrix (0 without smoothing) */
   size_t invalid_tetrahedra;     /* tetrahedra dropped by the degeneracy test */
   size_t frames_evaluated;       /* key frames + in-betweens since creation */
+  size_t component_count;        /* connected components of the target (0 when not computed: regions
+                                    "radius" without fill) */
+  size_t followed_vertex_count;  /* uncovered vertices that follow their neighbours (fill FOLLOW) */
+  size_t rigid_component_count;  /* components no region reaches, moved rigidly (fill FOLLOW) */
+  size_t rigid_vertex_count;     /* their vertices */
   double seconds[SAT_STAGE_COUNT]; /* wall-clock seconds spent per stage (per-frame stages summed) */
 } sat_transfer_info;
 
@@ -329,9 +358,23 @@ typedef struct sat_pair_info {
   size_t order;                  /* position in the alignment order, 0 = largest (anchor) */
   size_t fallback_rows;
   size_t rejected_rows;
+  long target_component;         /* regions "split": the target component the stroke lies on (-1 otherwise) */
+  size_t target_component_size;  /* its vertex count (0 otherwise) */
 } sat_pair_info;
 
 sat_status sat_transfer_get_pair_info(const sat_transfer *transfer, size_t pair, sat_pair_info *r_info);
+
+/* One connected component of the target (components are numbered in the order of their lowest
+ * vertex; their count is sat_transfer_info.component_count). */
+typedef struct sat_component_info {
+  size_t vertex_count;
+  size_t first_vertex;           /* its lowest vertex index */
+  size_t covered_count;          /* vertices some region covers */
+  long follows;                  /* a component no region reaches: the component it follows rigidly;
+                                    -1 otherwise */
+} sat_component_info;
+
+sat_status sat_transfer_get_component(const sat_transfer *transfer, size_t component, sat_component_info *r_info);
 
 /* Copies pair `pair`'s processed sketch (which = 0: source, 1: target) into r_points (room for
  * max_points x 3 doubles; SAT_SKETCH_MAX_POINTS always suffices) and its count into r_count. */

@@ -553,6 +553,9 @@ static const enum_entry SOLVER_NAMES[] = {
     {"none", SAT_SOLVER_NONE}, {"umfpack", SAT_SOLVER_UMFPACK}, {"cholmod", SAT_SOLVER_CHOLMOD}, {NULL, 0}};
 static const enum_entry WEIGHTING_NAMES[] = {
     {"literal", SAT_WEIGHTING_LITERAL}, {"normalized", SAT_WEIGHTING_NORMALIZED}, {NULL, 0}};
+static const enum_entry REGIONS_NAMES[] = {{"radius", SAT_REGIONS_RADIUS}, {"split", SAT_REGIONS_SPLIT}, {NULL, 0}};
+static const enum_entry FILL_NAMES[] = {
+    {"auto", SAT_FILL_AUTO}, {"rest", SAT_FILL_REST}, {"follow", SAT_FILL_FOLLOW}, {NULL, 0}};
 
 /* ------------------------------------------------------------------------------------------------
  * Scratch blocks for one call (PyMem, allocated and freed with the GIL held)
@@ -614,7 +617,7 @@ static int parse_smoothing(PyObject *obj, const char *what, sat_smoothing *r) {
 static const char *const OPTION_KEYS[] = {"window", "hole", "map", "scale", "eq51", "eq52", "align", "rho_min",
                                           "extrapolation_limit", "roi_connected", "falloff", "far_field", "solver",
                                           "weighting", "smoothing", "neighbourhood_radius", "el_rotated", "force_rotation",
-                                          "threads", NULL};
+                                          "threads", "regions", "region_blend", "region_margin", "fill", NULL};
 
 static int parse_options(PyObject *obj, sat_options *o) {
   sat_options_defaults(o);
@@ -671,6 +674,16 @@ static int parse_options(PyObject *obj, sat_options *o) {
   if (OPT("threads")) {
     if (get_long(v, "options.threads", 0, 1024, &l) < 0) return -1;
     o->threads = (int)l;
+  }
+  if (OPT("regions")) {
+    if (get_enum(v, "options.regions", REGIONS_NAMES, &e) < 0) return -1;
+    o->regions = (sat_region_rule)e;
+  }
+  if (OPT("region_blend") && get_double(v, "options.region_blend", &o->region_blend) < 0) return -1;
+  if (OPT("region_margin") && get_double(v, "options.region_margin", &o->region_margin) < 0) return -1;
+  if (OPT("fill")) {
+    if (get_enum(v, "options.fill", FILL_NAMES, &e) < 0) return -1;
+    o->fill = (sat_fill_rule)e;
   }
 #undef OPT
   return 0;
@@ -799,7 +812,7 @@ static int parse_keys(PyObject *obj, const char *what, scratch *s, const sat_key
 
 static const char *const PAIR_KEYS[] = {"source", "source_sketch", "target_sketch", "source_radius",
                                         "target_radius", "source_planes", "target_planes", "weight", "scale",
-                                        "rotation", "keys", "smoothing", NULL};
+                                        "rotation", "keys", "smoothing", "blend", NULL};
 
 /* Missing optional keys keep the values of sat_pair_defaults; None means "automatic" for the radii
  * and the scale. */
@@ -838,6 +851,7 @@ static int parse_pair(PyObject *obj, Py_ssize_t k, size_t source_count, buffer_s
   if (FIELD("rotation") && get_doubles(v, field_what, 9, r->rotation) < 0) return -1;
   if (FIELD("keys") && parse_keys(v, field_what, s, &r->keys, &r->key_count) < 0) return -1;
   if (FIELD("smoothing") && parse_smoothing(v, field_what, &r->smoothing) < 0) return -1;
+  if (FIELD("blend") && get_double(v, field_what, &r->blend) < 0) return -1;
 #undef FIELD
   return 0;
 }
@@ -1195,8 +1209,35 @@ static PyObject *transfer_info(PyObject *self_obj, PyObject *unused) {
       dict_set_size(d, "rejected_rows", info.rejected_rows) < 0 ||
       dict_set_size(d, "matrix_nonzeros", info.matrix_nonzeros) < 0 ||
       dict_set_size(d, "invalid_tetrahedra", info.invalid_tetrahedra) < 0 ||
-      dict_set_size(d, "frames_evaluated", info.frames_evaluated) < 0)
+      dict_set_size(d, "frames_evaluated", info.frames_evaluated) < 0 ||
+      dict_set_size(d, "component_count", info.component_count) < 0 ||
+      dict_set_size(d, "followed_vertex_count", info.followed_vertex_count) < 0 ||
+      dict_set_size(d, "rigid_component_count", info.rigid_component_count) < 0 ||
+      dict_set_size(d, "rigid_vertex_count", info.rigid_vertex_count) < 0)
     goto fail;
+  if (info.rigid_component_count) {
+    /* the components no region reaches, each with the one it follows */
+    PyObject *list = PyList_New(0);
+    if (!list) goto fail;
+    for (size_t c = 0; c < info.component_count; c++) {
+      sat_component_info ci;
+      if (sat_transfer_get_component(self->handle, c, &ci) != SAT_OK || ci.follows < 0) continue;
+      PyObject *item = Py_BuildValue("{s:n,s:n,s:n,s:n}", "component", (Py_ssize_t)c, "vertex_count",
+                                     (Py_ssize_t)ci.vertex_count, "first_vertex", (Py_ssize_t)ci.first_vertex,
+                                     "follows", (Py_ssize_t)ci.follows);
+      if (!item || PyList_Append(list, item) < 0) {
+        Py_XDECREF(item);
+        Py_DECREF(list);
+        goto fail;
+      }
+      Py_DECREF(item);
+    }
+    if (PyDict_SetItemString(d, "rigid_components", list) < 0) {
+      Py_DECREF(list);
+      goto fail;
+    }
+    Py_DECREF(list);
+  }
   for (int i = 0; i < SAT_STAGE_COUNT; i++)
     if (dict_set_double(seconds, sat_stage_name((sat_stage)i), info.seconds[i]) < 0) goto fail;
   if (PyDict_SetItemString(d, "seconds", seconds) < 0) goto fail;
@@ -1261,7 +1302,9 @@ static PyObject *transfer_pair_info(PyObject *self_obj, PyObject *arg) {
       dict_set_double(d, "source_radius", pi.source_radius) < 0 ||
       dict_set_double(d, "target_radius", pi.target_radius) < 0 || dict_set_double(d, "area", pi.area) < 0 ||
       dict_set_size(d, "order", pi.order) < 0 || dict_set_size(d, "fallback_rows", pi.fallback_rows) < 0 ||
-      dict_set_size(d, "rejected_rows", pi.rejected_rows) < 0) {
+      dict_set_size(d, "rejected_rows", pi.rejected_rows) < 0 ||
+      dict_set_steal(d, "target_component", PyLong_FromLong(pi.target_component)) < 0 ||
+      dict_set_size(d, "target_component_size", pi.target_component_size) < 0) {
     Py_DECREF(d);
     return NULL;
   }
@@ -1687,7 +1730,7 @@ static PyObject *module_options_defaults(PyObject *module, PyObject *unused) {
   PyObject *smoothing = smoothing_dict(&o.smoothing);
   if (!smoothing) return NULL;
   return Py_BuildValue(
-      "{s:d,s:s,s:s,s:s,s:s,s:s,s:s,s:d,s:d,s:O,s:O,s:d,s:s,s:s,s:N,s:d,s:O,s:O,s:i}", "window", o.window, "hole",
+      "{s:d,s:s,s:s,s:s,s:s,s:s,s:s,s:d,s:d,s:O,s:O,s:d,s:s,s:s,s:N,s:d,s:O,s:O,s:i,s:s,s:d,s:d,s:s}", "window", o.window, "hole",
       enum_name(HOLE_NAMES, o.hole), "map", enum_name(MAP_NAMES, o.map), "scale",
       enum_name(SCALE_NAMES, o.scale_rule), "eq51", enum_name(EQ51_NAMES, o.eq51), "eq52",
       enum_name(EQ52_NAMES, o.eq52), "align", enum_name(ALIGN_NAMES, o.align), "rho_min", o.rho_min,
@@ -1695,7 +1738,9 @@ static PyObject *module_options_defaults(PyObject *module, PyObject *unused) {
       "falloff", o.falloff ? Py_True : Py_False, "far_field", o.far_field, "solver",
       enum_name(SOLVER_NAMES, o.solver), "weighting", enum_name(WEIGHTING_NAMES, o.weighting), "smoothing",
       smoothing, "neighbourhood_radius", o.neighbourhood_radius, "el_rotated", o.el_rotated ? Py_True : Py_False,
-      "force_rotation", o.force_rotation ? Py_True : Py_False, "threads", o.threads);
+      "force_rotation", o.force_rotation ? Py_True : Py_False, "threads", o.threads, "regions",
+      enum_name(REGIONS_NAMES, o.regions), "region_blend", o.region_blend, "region_margin", o.region_margin, "fill",
+      enum_name(FILL_NAMES, o.fill));
 }
 
 static PyMethodDef module_methods[] = {

@@ -75,7 +75,7 @@ const char *sat_status_string(sat_status status) {
 
 const char *sat_stage_name(sat_stage stage) {
   static const char *const names[SAT_STAGE_COUNT] = {
-      "sketch", "roi", "mapping", "weights", "setup", "factorize", "deform", "align", "smooth", "interp"};
+      "sketch", "roi", "mapping", "weights", "setup", "factorize", "deform", "align", "smooth", "interp", "regions"};
   return (stage >= 0 && stage < SAT_STAGE_COUNT) ? names[stage] : "unknown";
 }
 

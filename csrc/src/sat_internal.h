@@ -8,6 +8,8 @@
  *   spatial.c   BVH over triangles, kd-tree over points, the picker (rays against meshes and clouds)
  *   sketch.c    sketch projection, cleaning, cubic B-spline, uniform resampling, nearest point (SPEC §2.1–2.3)
  *   roi.c       ROIs (SPEC §2.4) and keyed W/s along the target sketch (SPEC §2.6)
+ *   regions.c   surface-following regions: geodesic split between strokes, blend band, filling of
+ *               uncovered vertices (issue #14; docs/algorithm.md "Regions")
  *   mapping.c   PCA boxes, default scale, rotation-minimizing frames, source -> target map (SPEC §2.5)
  *   mvc.c       mean value coordinates for closed triangle cages (SPEC §3.1)
  *   weights.c   open ROIs: windowed cages, hole filling, safeguard, CSR weights (SPEC §3.2–3.4)
@@ -232,6 +234,76 @@ sat_status sat_roi_compute(const double *positions, size_t vertex_count, const s
 /* Value of the keys at normalized arc length l: piecewise linear, constant outside (SPEC §2.6).
  * which = 0: weight, 1: scale. With no keys: 1.0. Keys must be sorted by `at`. */
 double sat_keys_eval(const sat_key *keys, size_t key_count, double l, int which);
+
+/* ------------------------------------------------------------------------------------------------
+ * regions.c: surface-following regions (issue #14)
+ * --------------------------------------------------------------------------------------------- */
+
+/* The graph distances run over: mesh edges, or the symmetrized 8-NN graph of a point cloud. */
+typedef struct sat_graph {
+  size_t n;
+  size_t *ptr;              /* n + 1 */
+  int32_t *col;             /* ptr[n], rows sorted */
+  double *len;              /* ptr[n]: edge lengths */
+  double spacing;           /* mean edge length */
+  int32_t *component;       /* n: connected component, numbered in the order of their lowest vertex */
+  size_t *component_size;   /* component_count */
+  size_t component_count;
+} sat_graph;
+/* tree: a kd-tree over the positions (needed for a point cloud only). */
+sat_status sat_graph_build(const sat_mesh *mesh, const sat_kdtree *tree, sat_graph *r_graph, sat_error *err);
+void sat_graph_free(sat_graph *graph);
+
+typedef struct sat_split_stroke {
+  sat_polyline line;        /* processed stroke */
+  double band;              /* blend width b_k (absolute, >= 0) */
+  double extent;            /* region reach beyond the Voronoi border (>= band; > band: a source region,
+                               band + margin, whose members past the band get blend weight 0) */
+} sat_split_stroke;
+
+/* Geodesic Voronoi split with blend bands. Stroke k's region: vertices ptr[k] .. ptr[k+1] (ascending)
+ * with blend weights in [0, 1] (1 in its own cell). label: nearest stroke per vertex (-1: no stroke
+ * reaches its component); dmin: that surface distance. stroke_component: the component of each
+ * stroke's middle point's nearest vertex. */
+typedef struct sat_split {
+  size_t stroke_count, n;
+  size_t *ptr;
+  int32_t *vertex;
+  double *blend;
+  int32_t *label;
+  double *dmin;
+  int32_t *stroke_component;
+} sat_split;
+sat_status sat_split_compute(const sat_graph *graph, const double *positions, const sat_kdtree *tree,
+                             const sat_split_stroke *strokes, size_t count, sat_split *r_split, sat_error *err);
+void sat_split_free(sat_split *split);
+
+/* Feet of a region's members (mask over n): members farther than radius (> 0) from the line, or on
+ * the other side of a plane than their foot, leave the mask (SPEC §2.4's overrides); r_l[v] and
+ * r_foot[3 v] (may be NULL) are written for the members kept. Returns their count;
+ * *r_max_distance: the largest foot distance among them. */
+size_t sat_region_restrict(const double *positions, size_t n, const sat_polyline *line, double radius,
+                           const sat_plane *planes, size_t plane_count, uint8_t *mask, double *r_l, double *r_foot,
+                           double *r_max_distance);
+
+/* Uncovered target vertices follow the covered ones: harmonic extension of the displacements inside
+ * a component that has covered vertices, a rigid fit of the nearest covered vertices for a component
+ * that has none. The graph is borrowed and must outlive the fill. */
+typedef struct sat_fill sat_fill;
+typedef struct sat_fill_stats {
+  size_t component_count;
+  size_t harmonic_vertices;  /* uncovered vertices in components with covered vertices */
+  size_t rigid_components;   /* components without any covered vertex */
+  size_t rigid_vertices;
+} sat_fill_stats;
+sat_status sat_fill_create(const sat_graph *graph, const double *positions, const uint8_t *covered,
+                           sat_fill **r_fill, sat_error *err);
+void sat_fill_free(sat_fill *fill);
+const sat_fill_stats *sat_fill_get_stats(const sat_fill *fill);
+/* The component an unreached component follows, or -1 when it is reached (or nothing is covered). */
+int32_t sat_fill_follows(const sat_fill *fill, size_t component);
+/* vnew of the uncovered vertices from the displacements vnew - base of the covered ones. */
+sat_status sat_fill_apply(sat_fill *fill, const double *base, double *vnew, sat_error *err);
 
 /* ------------------------------------------------------------------------------------------------
  * mapping.c (SPEC §2.5)

@@ -26,6 +26,7 @@
 typedef struct pair_state {
   size_t source;
   double weight;      /* w_sketch */
+  double blend;       /* blend width fraction (< 0: options.region_blend) */
   /* processed sketches and their cumulative lengths */
   double *sketch[2];
   double *cum[2];
@@ -80,6 +81,13 @@ struct sat_transfer {
   size_t weight_far;
   int threads;            /* resolved worker count for the per-frame stages */
   sat_transfer_info info;
+  /* regions "split" and fill (regions.c) */
+  sat_graph graph;        /* target graph (n = 0 when not built) */
+  sat_split tsplit;       /* between all target sketches */
+  sat_split *ssplit;      /* per source, between its pairs' sketches */
+  size_t *slot;           /* per pair: its stroke index in its source's split */
+  double *blend;          /* scratch: n, a target region's blend weights by vertex */
+  sat_fill *fill;
 };
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -111,6 +119,10 @@ void sat_options_defaults(sat_options *o) {
   o->smoothing.data = -1.0;
   o->neighbourhood_radius = 0.0;
   o->threads = 0;
+  o->regions = SAT_REGIONS_RADIUS;
+  o->region_blend = 0.1;
+  o->region_margin = 0.1;
+  o->fill = SAT_FILL_AUTO;
 }
 
 void sat_pair_defaults(sat_pair *p) {
@@ -121,6 +133,7 @@ void sat_pair_defaults(sat_pair *p) {
   p->scale = 0.0;
   p->rotation[0] = p->rotation[4] = p->rotation[8] = 1.0;
   p->smoothing.smooth = p->smoothing.rigid = p->smoothing.length = p->smoothing.data = -1.0;
+  p->blend = -1.0;
 }
 
 static void pair_state_free(pair_state *p) {
@@ -165,6 +178,14 @@ void sat_transfer_free(sat_transfer *t) {
   sat_free(t->tris);
   sat_free(t->vnew);
   sat_free(t->result);
+  sat_fill_free(t->fill);
+  sat_graph_free(&t->graph);
+  sat_split_free(&t->tsplit);
+  if (t->ssplit)
+    for (size_t s = 0; s < t->source_count; s++) sat_split_free(&t->ssplit[s]);
+  sat_free(t->ssplit);
+  sat_free(t->slot);
+  sat_free(t->blend);
   sat_free(t);
 }
 
@@ -257,6 +278,9 @@ static sat_status check_pair(const sat_pair *p, size_t k, size_t source_count, s
   for (int i = 0; i < 4; i++)
     if (!isfinite(sw[i]))
       return sat_fail(err, SAT_ERROR_ARGUMENT, "smooth", (long)k, "pair %zu: a smoothing weight is not finite", k);
+  if (!isfinite(p->blend) || p->blend > 10.0)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "regions", (long)k,
+                    "pair %zu: the blend width must be finite and at most 10 sketch lengths, got %g", k, p->blend);
   return SAT_OK;
 }
 
@@ -275,6 +299,12 @@ static sat_status check_options(const sat_options *o, sat_error *err) {
                     o->extrapolation_limit);
   if (!isfinite(o->neighbourhood_radius))
     return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: the neighbourhood radius is not finite");
+  if ((unsigned)o->regions > SAT_REGIONS_SPLIT || (unsigned)o->fill > SAT_FILL_FOLLOW)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: regions or fill has a value outside its enumeration");
+  if (!(o->region_blend >= 0.0 && o->region_blend <= 10.0) || !(o->region_margin >= 0.0 && o->region_margin <= 10.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "regions", -1,
+                    "options: region_blend and region_margin must lie in [0, 10] sketch lengths, got %g and %g",
+                    o->region_blend, o->region_margin);
   if (!(o->far_field >= 0.0 && o->far_field <= 1.0))
     return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: far_field must lie in [0, 1] (0: exact), got %g",
                     o->far_field);
@@ -371,18 +401,38 @@ static double nearest_distance(const double *positions, size_t count, const sat_
 /* A2/A4: ROI of one side. */
 static sat_status build_roi(pair_state *p, size_t k, int which, const double *positions, size_t count,
                             const sat_plane *planes, size_t plane_count, double radius, int connected,
-                            const sat_adjacency *adj, double *l_all, double *foot_all, sat_error *err) {
+                            const sat_adjacency *adj, const sat_split *split, size_t slot, double *blend,
+                            double *l_all, double *foot_all, sat_error *err) {
   const char *side = which ? "target" : "source";
   sat_polyline line = pair_line(p, which);
   uint8_t *mask = sat_calloc(count, 1);
   if (!mask) return sat_fail_oom(err, "roi");
-  p->radius[which] = radius > 0.0 ? radius : DEFAULT_RADIUS_FACTOR * line.length;
   size_t members = 0;
+  if (split) {
+    /* regions "split": the stroke's share of the geodesic split, cut by an explicit radius and the
+     * planes (regions.c); the target side keeps the blend weights for omega */
+    for (size_t e = split->ptr[slot]; e < split->ptr[slot + 1]; e++) {
+      mask[split->vertex[e]] = 1;
+      if (blend) blend[split->vertex[e]] = split->blend[e];
+    }
+    members = sat_region_restrict(positions, count, &line, radius, planes, plane_count, mask, l_all, foot_all,
+                                  &p->radius[which]);
+    if (radius > 0.0) p->radius[which] = radius;
+    if (members == 0) {
+      sat_free(mask);
+      return sat_fail(err, SAT_ERROR_GEOMETRY, "roi", (long)k,
+                      "pair %zu: the %s region is empty: its share of the split lies beyond %s_radius %g or across "
+                      "its planes",
+                      k, side, side, radius);
+    }
+  } else {
+  p->radius[which] = radius > 0.0 ? radius : DEFAULT_RADIUS_FACTOR * line.length;
   sat_status st = sat_roi_compute(positions, count, &line, p->radius[which], planes, plane_count, connected, adj, mask,
                                   l_all, foot_all, &members, err);
   if (st != SAT_OK) {
     sat_free(mask);
     return st;
+  }
   }
   if (members == 0) {
     double d = nearest_distance(positions, count, &line);
@@ -440,8 +490,10 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   double t0 = sat_now();
 
   /* A2: source ROI on the rest frame */
+  const int split = t->options.regions == SAT_REGIONS_SPLIT;
   st = build_roi(p, k, 0, src->rest_positions, sn, desc->source_planes, desc->source_plane_count, desc->source_radius,
-                 t->options.roi_connected, sadj, l_all, foot_all, err);
+                 t->options.roi_connected, sadj, split ? &t->ssplit[p->source] : NULL, split ? t->slot[k] : 0, NULL,
+                 l_all, foot_all, err);
   if (st != SAT_OK) goto cleanup;
   /* kept apart from l_all / foot_all, which the target ROI reuses; indexed by source vertex */
   source_l = sat_calloc(sn, sizeof(double));
@@ -455,7 +507,7 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
 
   /* A2 + A4: target ROI, per-vertex l, W and s (SPEC §2.6) */
   st = build_roi(p, k, 1, t->X, t->n, desc->target_planes, desc->target_plane_count, desc->target_radius,
-                 t->options.roi_connected, tadj, l_all, foot_all, err);
+                 t->options.roi_connected, tadj, split ? &t->tsplit : NULL, k, t->blend, l_all, foot_all, err);
   if (st != SAT_OK) goto cleanup;
   p->kappa = sat_malloc(p->troi_count * sizeof(double));
   p->wvertex = sat_malloc(p->troi_count * sizeof(double));
@@ -471,7 +523,9 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
     p->wvertex[r] = sat_keys_eval(desc->keys, desc->key_count, query_l[r], 0);
     p->kappa[r] = length_ratio * sat_keys_eval(desc->keys, desc->key_count, query_l[r], 1);
     p->fade[r] = 1.0;
-    if (t->options.falloff) {
+    if (split) {
+      p->fade[r] = t->blend[v]; /* the blend band replaces the Euclidean falloff (regions.c) */
+    } else if (t->options.falloff) {
       /* smooth fade to (almost) 0 at the ROI border; a floor keeps a vertex that only this ROI
        * covers fully driven by it */
       const double u = sat_v3_dist(t->X + 3 * v, foot_all + 3 * v) / p->radius[1];
@@ -786,6 +840,86 @@ cleanup:
   return st;
 }
 
+/* Regions "split": the target graph and the geodesic split between all target sketches; per source
+ * its graph and the split between the sketches of the pairs that use it (regions.c). */
+static sat_status build_splits(sat_transfer *t, const sat_source *sources, const sat_kdtree *tree, sat_error *err) {
+  const sat_options *o = &t->options;
+  sat_status st = SAT_OK;
+  sat_split_stroke *strokes = sat_malloc(t->pair_count * sizeof *strokes);
+  t->blend = sat_calloc(t->n, sizeof *t->blend);
+  t->ssplit = sat_calloc(t->source_count, sizeof *t->ssplit);
+  t->slot = sat_calloc(t->pair_count, sizeof *t->slot);
+  if (!strokes || !t->blend || !t->ssplit || !t->slot) {
+    sat_free(strokes);
+    return sat_fail_oom(err, "regions");
+  }
+  const sat_mesh tm = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
+  st = sat_graph_build(&tm, tree, &t->graph, err);
+  for (size_t k = 0; k < t->pair_count && st == SAT_OK; k++) {
+    const pair_state *p = &t->pairs[k];
+    const double b = (p->blend >= 0.0 ? p->blend : o->region_blend) * p->length[1];
+    strokes[k].line = pair_line(p, 1);
+    strokes[k].band = b;
+    strokes[k].extent = b;
+  }
+  if (st == SAT_OK) st = sat_split_compute(&t->graph, t->X, tree, strokes, t->pair_count, &t->tsplit, err);
+  for (size_t s = 0; s < t->source_count && st == SAT_OK; s++) {
+    size_t m = 0;
+    for (size_t k = 0; k < t->pair_count; k++) {
+      const pair_state *p = &t->pairs[k];
+      if (p->source != s) continue;
+      const double f = p->blend >= 0.0 ? p->blend : o->region_blend;
+      t->slot[k] = m;
+      strokes[m].line = pair_line(p, 0);
+      strokes[m].band = f * p->length[0];
+      /* a hair above the band even with no margin, so that the source keeps its margin-zone members */
+      strokes[m].extent = (f + o->region_margin) * p->length[0] * (1.0 + 1e-12) + 1e-300;
+      m++;
+    }
+    if (m == 0) continue;
+    const sat_mesh sm = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
+                         sources[s].triangle_count};
+    sat_graph g;
+    sat_kdtree *stree = NULL;
+    st = sat_kdtree_create(sm.positions, sm.vertex_count, &stree, err);
+    if (st == SAT_OK) st = sat_graph_build(&sm, stree, &g, err);
+    if (st == SAT_OK) {
+      st = sat_split_compute(&g, sm.positions, stree, strokes, m, &t->ssplit[s], err);
+      sat_graph_free(&g);
+    }
+    sat_kdtree_free(stree);
+  }
+  sat_free(strokes);
+  return st;
+}
+
+/* Fill: uncovered target vertices follow their covered neighbours (regions.c), when options.fill
+ * resolves to FOLLOW and some vertex is uncovered. */
+static sat_status build_fill(sat_transfer *t, const sat_kdtree *tree, sat_error *err) {
+  const sat_fill_rule rule = t->options.fill != SAT_FILL_AUTO ? t->options.fill
+                             : t->options.regions == SAT_REGIONS_SPLIT ? SAT_FILL_FOLLOW : SAT_FILL_REST;
+  if (rule != SAT_FILL_FOLLOW) return SAT_OK;
+  sat_status st = SAT_OK;
+  if (t->graph.n == 0) {
+    const sat_mesh tm = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
+    st = sat_graph_build(&tm, tree, &t->graph, err);
+    if (st != SAT_OK) return st;
+  }
+  t->info.component_count = t->graph.component_count;
+  if (t->covered == t->n) return SAT_OK;
+  uint8_t *covered = sat_malloc(t->n);
+  if (!covered) return sat_fail_oom(err, "regions");
+  for (size_t v = 0; v < t->n; v++) covered[v] = t->cover.ptr[v + 1] > t->cover.ptr[v];
+  st = sat_fill_create(&t->graph, t->X, covered, &t->fill, err);
+  sat_free(covered);
+  if (st != SAT_OK) return st;
+  const sat_fill_stats *fs = sat_fill_get_stats(t->fill);
+  t->info.followed_vertex_count = fs->harmonic_vertices;
+  t->info.rigid_component_count = fs->rigid_components;
+  t->info.rigid_vertex_count = fs->rigid_vertices;
+  return SAT_OK;
+}
+
 sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
                                const sat_pair *pairs, size_t pair_count, const sat_options *options,
                                sat_transfer **r_transfer, sat_error *err) {
@@ -909,6 +1043,7 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
     pair_state *p = &t->pairs[k];
     p->source = d->source;
     p->weight = d->weight;
+    p->blend = d->blend;
     if (d->source_sketch.mode != SAT_SKETCH_AS_IS && !spickers[d->source]) {
       const sat_mesh m = {sources[d->source].rest_positions, sources[d->source].vertex_count,
                           sources[d->source].triangles, sources[d->source].triangle_count};
@@ -933,6 +1068,9 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
     st = sat_adjacency_build(&tmesh, &tadj, err);
     if (st != SAT_OK) goto fail;
     have_tadj = 1;
+    /* regions "split" seeds each stroke at its nearest vertices */
+    if (opt.regions == SAT_REGIONS_SPLIT) st = sat_kdtree_create(t->X, t->n, &tree, err);
+    if (st != SAT_OK) goto fail;
   } else {
     st = sat_kdtree_create(t->X, t->n, &tree, err);
     if (st != SAT_OK) goto fail;
@@ -946,6 +1084,13 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
     }
   }
   t->info.seconds[SAT_STAGE_ROI] += sat_now() - ta;
+
+  if (opt.regions == SAT_REGIONS_SPLIT) {
+    ta = sat_now();
+    st = build_splits(t, sources, tree, err);
+    if (st != SAT_OK) goto fail;
+    t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
+  }
 
   /* A2–A5 per pair */
   for (size_t k = 0; k < pair_count; k++) {
@@ -965,6 +1110,10 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   if (st == SAT_OK) st = build_cover(t, err);
   if (st != SAT_OK) goto fail;
   t->info.seconds[SAT_STAGE_SETUP] = sat_now() - ta;
+  ta = sat_now();
+  st = build_fill(t, tree, err);
+  if (st != SAT_OK) goto fail;
+  t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
 
   /* A7 */
   if (opt.solver != SAT_SOLVER_NONE) {
@@ -1020,6 +1169,10 @@ static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *e
   double t0 = sat_now();
   sat_align_shifts(t->parts, t->pair_count, t->order, &t->cover, t->options.align, t->align_scratch);
   sat_average(t->parts, &t->cover, base, t->vnew);
+  if (t->fill) {
+    sat_status st = sat_fill_apply(t->fill, base, t->vnew, err);
+    if (st != SAT_OK) return st;
+  }
   t->info.seconds[SAT_STAGE_ALIGN] += sat_now() - t0;
   t0 = sat_now();
   if (t->smoother) {
@@ -1193,6 +1346,11 @@ sat_status sat_transfer_get_pair_info(const sat_transfer *t, size_t k, sat_pair_
   r->order = p->order;
   r->fallback_rows = p->fallback_rows;
   r->rejected_rows = p->rejected_rows;
+  r->target_component = -1;
+  if (t->tsplit.stroke_component && t->tsplit.stroke_component[k] >= 0) {
+    r->target_component = t->tsplit.stroke_component[k];
+    r->target_component_size = t->graph.component_size[t->tsplit.stroke_component[k]];
+  }
   return SAT_OK;
 }
 
@@ -1211,5 +1369,19 @@ sat_status sat_transfer_get_roi(const sat_transfer *t, size_t k, int which, uint
   const pair_state *p = &t->pairs[k];
   if (which) memcpy(r_mask, p->tmask, t->n);
   else memcpy(r_mask, p->smask, t->source_vertex_count[p->source]);
+  return SAT_OK;
+}
+
+sat_status sat_transfer_get_component(const sat_transfer *t, size_t c, sat_component_info *r) {
+  if (!t || !r || t->graph.n == 0 || c >= t->graph.component_count) return SAT_ERROR_ARGUMENT;
+  memset(r, 0, sizeof *r);
+  r->vertex_count = t->graph.component_size[c];
+  r->first_vertex = t->n;
+  for (size_t v = 0; v < t->n; v++) {
+    if ((size_t)t->graph.component[v] != c) continue;
+    if (r->first_vertex == t->n) r->first_vertex = v;
+    if (t->cover.ptr[v + 1] > t->cover.ptr[v]) r->covered_count++;
+  }
+  r->follows = t->fill ? sat_fill_follows(t->fill, c) : -1;
   return SAT_OK;
 }

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs what the build and the tests need, on Debian/Ubuntu as root; elsewhere prints the command.
-# Usage: scripts/ensure-deps.sh [build|test|demo]
+# Usage: scripts/ensure-deps.sh [build|test|demo|slurm|node]
 set -euo pipefail
 want=${1:-build}
 pkgs=()
@@ -22,6 +22,17 @@ python_inc=$(/usr/bin/python3 -c 'import sysconfig; print(sysconfig.get_paths()[
 [ -n "$python_inc" ] && [ -e "$python_inc/Python.h" ] || pkgs+=(python3-dev)
 if [ "$want" = test ] || [ "$want" = demo ]; then
   need blender blender
+fi
+if [ "$want" = slurm ]; then  # the loopback cluster of scripts/slurm-cluster.sh
+  pkgs=()
+  need slurmctld slurmctld
+  need slurmd slurmd
+  need sbatch slurm-client
+  need munged munge
+fi
+if [ "$want" = node ]; then  # the Flamenco job type's test
+  pkgs=()
+  need node nodejs
 fi
 [ ${#pkgs[@]} -eq 0 ] && exit 0
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then

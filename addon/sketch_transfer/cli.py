@@ -24,7 +24,7 @@ import tempfile
 import time
 from array import array
 
-from . import engine, jobfile, objio
+from . import engine, farm, jobfile, objio
 
 PROG = "sketch-transfer"
 REPORT_FORMAT = "sketch-transfer-report/1"
@@ -172,9 +172,10 @@ def _max_displacement(positions, rest):
     return math.sqrt(max(map(lambda a, b, c: a * a + b * b + c * c, dx, dy, dz)))
 
 
-def execute(job, loaded, out_dir, *, log, force=False):
+def execute(job, loaded, out_dir, *, log, force=False, span=None):
     """Binds and evaluates a validated, loaded job; writes the frames and the report into out_dir.
-    Returns the report dict. Raises CliError, engine.EngineError, OSError or KeyboardInterrupt; in
+    span (start, stop): write only output frames start .. stop-1 (farm.py; key frames outside it
+    are evaluated only when an in-between inside it needs them). Returns the report dict. Raises CliError, engine.EngineError, OSError or KeyboardInterrupt; in
     every such case nothing is left at out_dir (or it keeps what it held before)."""
     staging = _Staging(out_dir, force)
     staging.check()
@@ -196,7 +197,7 @@ def execute(job, loaded, out_dir, *, log, force=False):
         binding.set_progress(None)  # per-frame stage lines would drown the frame lines
         temp = staging.open()
         try:
-            report = _evaluate(job, loaded, binding, temp, log, diag)
+            report = _evaluate(job, loaded, binding, temp, log, diag, span)
             report["seconds"]["bind"] = binding.bind_seconds
             report["seconds"]["read"] = loaded.seconds
             report["seconds"]["total"] = time.perf_counter() - t_start + loaded.seconds
@@ -211,11 +212,13 @@ def execute(job, loaded, out_dir, *, log, force=False):
     return report
 
 
-def _evaluate(job, loaded, binding, temp, log, diag):
+def _evaluate(job, loaded, binding, temp, log, diag, span=None):
     target = loaded.target
     rest = target.positions
     n_keys = len(job.keyframes)
     total = job.output_frame_count
+    first, stop = span if span is not None else (0, total)
+    period = job.inbetweens + 1  # output index of key frame k is k * period
     frames = []
     key_seconds = []
     between_seconds = []
@@ -225,6 +228,9 @@ def _evaluate(job, loaded, binding, temp, log, diag):
 
     def emit(positions, entry, seconds):
         nonlocal index, write_seconds
+        if not first <= index < stop:
+            index += 1
+            return
         name = job.frame_name(index)
         start = time.perf_counter()
         objio.write_obj(os.path.join(temp, name), positions, target)
@@ -235,16 +241,26 @@ def _evaluate(job, loaded, binding, temp, log, diag):
         index += 1
 
     for k, f in enumerate(job.keyframes):
+        # Key k is needed for itself or for an in-between of the spans before and after it.
+        if not (first - period < k * period < stop - 1 + period):
+            index += period if k else 1
+            previous = None
+            continue
         positions = [loaded.source_frames[s][f].positions for s in range(len(job.sources))]
         current = binding.frame(positions)
         key_seconds.append(binding.frame_seconds[-1])
         if previous is not None:
             for j in range(1, job.inbetweens + 1):
+                if not first <= index < stop:
+                    index += 1
+                    continue
                 t = j / (job.inbetweens + 1)
                 between = binding.inbetween(previous, current, t)
                 between_seconds.append(binding.frame_seconds[-1])
                 emit(between, {"keyframe": None, "between": [job.keyframes[k - 1], f], "t": t},
                      between_seconds[-1])
+        elif k:
+            index += job.inbetweens  # the in-betweens before key k are outside the span
         emit(current, {"keyframe": f}, key_seconds[-1])
         previous = current
 
@@ -284,7 +300,7 @@ def _evaluate(job, loaded, binding, temp, log, diag):
             warnings.append(f"pair {job.pair_names[k]!r}: {p['rejected_rows']} weight rows rejected by the "
                             "extrapolation guard")
     largest = max((fr["max_displacement"] for fr in frames), default=0.0)
-    return {
+    report = {
         "format": REPORT_FORMAT,
         "job": job.path,
         "seconds": {
@@ -328,6 +344,9 @@ def _evaluate(job, loaded, binding, temp, log, diag):
         "pairs": pairs,
         "frames": frames,
     }
+    if span is not None:
+        report["range"] = {"start": first, "stop": stop, "total": total}
+    return report
 
 
 def _effective_options(given):
@@ -456,6 +475,8 @@ def _parser():
     run.add_argument("--frames", type=_positive_int, metavar="N", help="evaluate only the first N key frames")
     run.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     run.add_argument("--force", action="store_true", help="replace DIR whatever it holds (only once the run succeeded)")
+    run.add_argument("--range", type=farm.parse_range, metavar="A:B",
+                     help="write only output frames A .. B-1, byte-identical to a whole run (docs/farm.md)")
     check = sub.add_parser("check", help="validate a job file and read its meshes (needs no compiled core)")
     check.add_argument("job", metavar="JOB.json")
     check.add_argument("--quiet", action="store_true")
@@ -464,6 +485,7 @@ def _parser():
     demo.add_argument("--frames", type=_positive_int, metavar="N", help="evaluate only the first N key frames")
     demo.add_argument("--quiet", action="store_true")
     demo.add_argument("--force", action="store_true")
+    farm.add_commands(sub)
     return p
 
 
@@ -491,12 +513,16 @@ def main(argv=None):
     try:
         if args.command == "demo":
             return _demo(args, log)
+        if args.command in farm.COMMANDS:
+            return farm.main(args, log)
         log(f"reading {args.job}")
         job = jobfile.load_job(args.job)
+        span = None
         if args.command == "run":
             _limit(job, args.frames)
+            span = farm.check_range(job, args.range)
             _Staging(args.out, args.force).check()
-        loaded = jobfile.load_meshes(job, log)
+        loaded = jobfile.load_meshes(farm.loading_view(job, span), log)
         log(f"read the target and {sum(len(f) for f in loaded.source_frames)} source frames in {loaded.seconds:.2f} s")
         if args.command == "check":
             for w in job.warnings + loaded.warnings:
@@ -504,7 +530,7 @@ def main(argv=None):
             log(f"{args.job}: valid ({len(job.pairs)} pairs, {len(job.keyframes)} key frames, "
                 f"{job.output_frame_count} output frames)")
             return EXIT_OK
-        report = execute(job, loaded, args.out, log=log, force=args.force)
+        report = execute(job, loaded, args.out, log=log, force=args.force, span=span)
         for w in report["warnings"]:
             log(f"warning: {w}")
         return EXIT_OK

@@ -126,14 +126,17 @@ def read_piece(folder):
     raise FarmError(f"{folder}: holds no report of a piece (run it with --range A:B)")
 
 
-def piece_complete(folder, span=None):
-    """True if folder holds a finished piece (of span, when given) with every frame file it lists."""
+def piece_complete(folder, span=None, total=None):
+    """True if folder holds a finished piece (of span of a shot of total frames, when given) with
+    every frame file it lists."""
     try:
         _path, rep = read_piece(folder)
     except FarmError:
         return False
     r = rep["range"]
     if span is not None and (r.get("start"), r.get("stop")) != tuple(span):
+        return False
+    if total is not None and r.get("total") != total:
         return False
     frames = rep.get("frames", [])
     if len(frames) != r.get("stop", 0) - r.get("start", 0):
@@ -334,7 +337,7 @@ def submit_slurm(shots, out_root, *, python, sbatch_args, log, frames=None):
     tasks = []   # (shot, span)
     for shot in shots:
         for span in shot.spans:
-            if not (shot.merged() or piece_complete(shot.piece_dir(span), span)):
+            if not (shot.merged() or piece_complete(shot.piece_dir(span), span, shot.total)):
                 tasks.append((shot, span))
     record = {"format": FARM_FORMAT, "submission": n, "array": None, "tasks": [], "merges": []}
     array_id = None
@@ -433,7 +436,7 @@ def failures(shots, record):
         if shot.merged():
             continue
         for c, span in enumerate(shot.spans):
-            if not piece_complete(shot.piece_dir(span), span):
+            if not piece_complete(shot.piece_dir(span), span, shot.total):
                 where = logs.get((shot.name, span[0], span[1]))
                 lines.append(f"failed: {shot.name} chunk {c + 1} of {len(shot.spans)} (frames {span[0]}:{span[1]}): "
                              + (_last_line(where) if where else "not submitted"))

@@ -8,7 +8,7 @@ PYTHON ?= /usr/bin/python3
 BLENDER ?= blender
 CMAKE_FLAGS ?=
 
-.PHONY: all build deps test test-c test-python test-blender test-matrix package demo fuzz sanitize valgrind clean
+.PHONY: all build deps test test-c test-python test-blender test-farm test-matrix package demo fuzz sanitize valgrind clean
 
 all: build
 
@@ -21,13 +21,17 @@ build: deps
 
 test: build
 	@scripts/ensure-deps.sh test
-	@$(MAKE) --no-print-directory test-c test-python test-blender
+	@$(MAKE) --no-print-directory test-c test-python test-blender test-farm
 
 test-c:
 	@cd $(BUILD) && ctest --output-on-failure
 
 test-python:
 	@PYTHONPATH=addon $(PYTHON) -m unittest discover -s addon/sketch_transfer/tests -t addon -v
+
+# The farm: Slurm on a loopback cluster (root; installs Debian's Slurm and munge), the Flamenco job type under Node.
+test-farm:
+	@PYTHONPATH=addon $(PYTHON) -m unittest discover -s farm/tests -t . -v
 
 test-blender:
 	@BLENDER=$(BLENDER) $(PYTHON) blender_tests/run.py

@@ -5,6 +5,11 @@
         [--scene NAME] [--mode relative|absolute|cache] [--cache FILE.pc2] [--frames START:END]
         [--rest-frame N] [--step N] [--inbetweens N] [--force-bind] [--clear]
         [--fbx FILE.fbx] [--obj-dir DIR] [--save | --output FILE.blend]
+        [--range A:B [--piece FILE.pc2]] [--merge PIECE_OR_DIR ...]
+
+--range bakes only output frames A .. B-1 to a piece (a PC2 file and FILE.pc2.json; default
+//pieces/TARGET_AAAAA-BBBBB.pc2) and leaves the target as it was; --merge writes the bake from
+pieces covering every output frame once, in the chosen --mode, identical to one bake (docs/farm.md).
 
 Without --save or --output the result is not written to any .blend file (useful with --fbx or
 --obj-dir). Exits with status 1 and one sentence on stderr when something is wrong.
@@ -33,6 +38,9 @@ def _parser():
     p.add_argument("--inbetweens", type=int, metavar="N", help="in-betweens per key frame interval")
     p.add_argument("--force-bind", action="store_true", help="bind again even if the inputs did not change")
     p.add_argument("--clear", action="store_true", help="remove the bake instead of baking")
+    p.add_argument("--range", metavar="A:B", help="bake only output frames A .. B-1 to a piece (docs/farm.md)")
+    p.add_argument("--piece", metavar="FILE", help="the piece's PC2 file for --range")
+    p.add_argument("--merge", nargs="+", metavar="PIECE", help="write the bake from pieces (files or folders)")
     p.add_argument("--fbx", metavar="FILE", help="export the target with its animation as FBX")
     p.add_argument("--obj-dir", metavar="DIR", help="export the target at every frame as an OBJ sequence")
     out = p.add_mutually_exclusive_group()
@@ -53,6 +61,25 @@ def _frames(text):
     except ValueError:
         _fail("--frames expects START:END with whole numbers, got %r." % text)
     return start, end
+
+
+def _farm(args, scene, api):
+    from sketch_transfer import farm, farm_blender
+    if args.range and args.merge:
+        _fail("--range and --merge are two steps; give one of them.")
+    if args.merge:
+        farm_blender.merge_pieces(scene, args.merge, args.mode.upper() if args.mode else None, args.cache)
+        return
+    try:
+        span = farm.parse_range(args.range)
+    except argparse.ArgumentTypeError as e:
+        _fail("--range: %s." % e)
+    target = scene.sketch_transfer.target
+    piece = args.piece or "//pieces/%s_%05d-%05d.pc2" % (bpy.path.clean_name(target.name if target else "target"),
+                                                         span[0], span[1])
+    if piece.startswith("//") and not bpy.data.filepath:
+        _fail("Save the .blend file first, or give --piece an absolute path.")
+    farm_blender.bake_piece(scene, span, piece)
 
 
 def main(argv):
@@ -85,7 +112,9 @@ def main(argv):
             _fail("--inbetweens must be 0 or more, got %d." % args.inbetweens)
         s.inbetweens = args.inbetweens
     try:
-        if args.clear:
+        if args.range or args.merge:
+            _farm(args, scene, api)
+        elif args.clear:
             removed = api.clear()
             print("sketch_transfer: %s" % ("bake removed" if removed else "no bake to remove"))
         else:

@@ -1,24 +1,30 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """The bake in pieces (docs/farm.md): bake.py --range writes pieces, --merge assembles them into one
 PC2 byte-identical to one cache bake, and into shape keys + action equal to one relative bake; a
-gap between pieces is an error naming the frames. Each step is a separate headless Blender."""
+gap between pieces is an error naming the frames. The pieces and the cache merge are the commands
+that the Flamenco job type (farm/flamenco/) makes, compiled by Node through the stand-in of
+farm/tests/flamenco_standin.js and run here as a worker would run them; its `eval` expressions are
+evaluated in this Blender. Each step is a separate headless Blender."""
 
 import filecmp
 import json
 import os
+import shutil
+import subprocess
 import sys
 import tempfile
 import unittest
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import support  # noqa: E402
-from test_bake_script import run_script  # noqa: E402
+from test_bake_script import SCRIPT, run_script  # noqa: E402
 
 import bpy  # noqa: E402
 from sketch_transfer import bridge  # noqa: E402
 
+REPO = os.path.dirname(support.HERE)
 PLAN = ["--step", "4", "--inbetweens", "3"]   # keys at frames 1, 5, 9; 9 output frames, in-betweens at 1-3, 5-7
-SPANS = [(0, 2), (2, 6), (6, 9)]              # edges on in-betweens: each piece needs a key it does not write
+SPANS = [(0, 3), (3, 6), (6, 9)]              # farm.chunks(9, 3): edges on in-betweens (keys at 0, 4, 8)
 
 
 def _shape_keys(path):
@@ -32,6 +38,35 @@ def _shape_keys(path):
     return blocks, curves, bridge.bake_record(tube)
 
 
+def flamenco_job(settings):
+    """The tasks the Flamenco job type makes for ``settings`` (None when Node is missing)."""
+    exe = shutil.which("node")
+    if exe is None:
+        return None
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+        json.dump(settings, f)
+    try:
+        p = subprocess.run([exe, os.path.join(REPO, "farm", "tests", "flamenco_standin.js"),
+                            os.path.join(REPO, "farm", "flamenco", "sketch_transfer_bake.js"), f.name],
+                           capture_output=True, text=True, timeout=60)
+    finally:
+        os.unlink(f.name)
+    if p.returncode != 0:
+        raise AssertionError(p.stderr)
+    return json.loads(p.stdout)
+
+
+def run_task(task):
+    """Runs a recorded blender-render command as a Flamenco worker would ({blender}, {blenderArgs})."""
+    (cmd,) = task["commands"]
+    p = cmd["parameters"]
+    assert cmd["type"] == "blender-render" and p["exe"] == "{blender}" and p["exeArgs"] == "{blenderArgs}"
+    argv = [bpy.app.binary_path, "-b", "--factory-startup"] + p["argsBefore"] + [p["blendfile"]] + p["args"]
+    proc = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600,
+                          errors="replace")
+    return proc.returncode, proc.stdout
+
+
 class FarmBakeTest(unittest.TestCase):
     def setUp(self):
         support.require_core(self)
@@ -41,24 +76,38 @@ class FarmBakeTest(unittest.TestCase):
         support.tube_scene()
         bpy.ops.wm.save_as_mainfile(filepath=self.blend)
 
-    def pieces(self):
-        out = []
-        for a, b in SPANS:
-            piece = os.path.join(self.tmp.name, "pieces", "tube_%d.pc2" % a)
-            code, text = run_script(self.blend, *PLAN, "--range", "%d:%d" % (a, b), "--piece", piece)
-            self.assertEqual(code, 0, text)
-            with open(piece + ".json") as f:
-                info = json.load(f)
-            self.assertEqual(info["range"], {"start": a, "stop": b, "total": 9})
-            out.append(piece)
-        return out
-
     def test_pieces_merge_into_the_same_cache_and_shape_keys(self):
         whole = os.path.join(self.tmp.name, "whole.pc2")
         code, text = run_script(self.blend, *PLAN, "--mode", "cache", "--cache", whole)
         self.assertEqual(code, 0, text)
-        pieces = self.pieces()
-        # the piece 2:6 evaluates all three key frames (1, 5, 9) and writes only frame 5 of them
+
+        # The job type's settings as the Flamenco add-on fills them in: its evals, in this Blender.
+        settings = bpy.context.scene.sketch_transfer
+        settings.key_step, settings.inbetweens = 4, 3
+        spec = flamenco_job({"blendfile": "x", "bake_script": "x", "output_frames": 1, "piece_dir": "x"})
+        if spec is None:
+            self.skipTest("node is not installed (scripts/ensure-deps.sh node)") if os.environ.get("CI") != "true" \
+                else self.fail("CI=true: node is not installed")
+        evals = {s["key"]: s["eval"] for s in spec["job_type"]["settings"] if "eval" in s}
+        got = {k: eval(v, {"C": bpy.context, "bpy": bpy}) for k, v in evals.items()}
+        self.assertEqual(got["output_frames"], 9)
+        self.assertEqual(os.path.realpath(got["bake_script"]), os.path.realpath(SCRIPT))
+        merged = os.path.join(self.tmp.name, "merged.pc2")
+        job = flamenco_job({"blendfile": self.blend, "bake_script": got["bake_script"],
+                            "output_frames": got["output_frames"], "chunks": len(SPANS),
+                            "piece_dir": os.path.join(self.tmp.name, "pieces"), "mode": "cache", "cache": merged,
+                            "output_blend": os.path.join(self.tmp.name, "merged-cache.blend"),
+                            "extra_args": " ".join(PLAN)})
+        self.assertEqual([t["name"] for t in job["tasks"]], ["bake-%d-%d" % s for s in SPANS] + ["merge"])
+        pieces = []
+        for task, (a, b) in zip(job["tasks"], SPANS):
+            code, text = run_task(task)
+            self.assertEqual(code, 0, text)
+            piece = os.path.join(self.tmp.name, "pieces", "piece_%05d-%05d.pc2" % (a, b))
+            with open(piece + ".json") as f:
+                self.assertEqual(json.load(f)["range"], {"start": a, "stop": b, "total": 9})
+            pieces.append(piece)
+        # the piece 3:6 evaluates all three key frames (1, 5, 9) and writes only frame 5 of them
         with open(pieces[1] + ".json") as f:
             self.assertEqual(json.load(f)["keys_evaluated"], 3)
         with open(pieces[0] + ".json") as f:
@@ -67,10 +116,7 @@ class FarmBakeTest(unittest.TestCase):
         bpy.ops.wm.open_mainfile(filepath=self.blend)
         self.assertIsNone(bridge.bake_record(bpy.data.objects["Tube"]))
 
-        merged = os.path.join(self.tmp.name, "merged.pc2")
-        code, text = run_script(self.blend, *PLAN, "--merge", os.path.join(self.tmp.name, "pieces"),
-                                "--mode", "cache", "--cache", merged, "--output",
-                                os.path.join(self.tmp.name, "merged-cache.blend"))
+        code, text = run_task(job["tasks"][-1])     # the merge task
         self.assertEqual(code, 0, text)
         self.assertIn("merged 3 pieces: 9 frames (cache)", text)
         self.assertTrue(filecmp.cmp(whole, merged, shallow=False))
@@ -92,7 +138,7 @@ class FarmBakeTest(unittest.TestCase):
         code, text = run_script(self.blend, *PLAN, "--merge", pieces[0], pieces[2], "--mode", "cache",
                                 "--cache", os.path.join(self.tmp.name, "x.pc2"))
         self.assertNotEqual(code, 0)
-        self.assertIn("frames 2..5 are in no piece", text)
+        self.assertIn("frames 3..5 are in no piece", text)
         self.assertFalse(os.path.exists(os.path.join(self.tmp.name, "x.pc2")))
         code, text = run_script(self.blend, *PLAN, "--range", "5:12", "--piece", os.path.join(self.tmp.name, "y.pc2"))
         self.assertNotEqual(code, 0)

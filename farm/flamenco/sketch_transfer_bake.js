@@ -28,7 +28,7 @@ const JOB_TYPE = {
               + "'scripts', 'bake.py')",
           description: "addon/sketch_transfer/scripts/bake.py as the workers see it" },
         { key: "output_frames", type: "int32", required: true,
-          eval: ADDON_MODULE + " + '.farm_blender').output_frame_count(C.scene)",
+          eval: ADDON_MODULE + " + '.bridge').output_frame_count(C.scene)",
           description: "Output frames of one bake (key frames and in-betweens); the pieces split these" },
         { key: "chunks", type: "int32", default: 4, required: true, propargs: { min: 1 },
           description: "Number of pieces" },

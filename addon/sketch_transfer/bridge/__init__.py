@@ -16,6 +16,7 @@ binding        reading the inputs at the rest frame, the per-scene binding cache
 bake_job       the bake: bind if needed, compute every frame, then write once
 bake_write     writing/clearing the bake: shape keys and their action, or the Mesh Cache modifier
 pc2            the PC2 point-cache file format
+pieces         a bake in pieces of output frames and their merge (bake.py --range/--merge, farm)
 export         OBJ sequence and FBX exports of the baked target
 preview        the live preview (a temporary shape key rewritten on frame change)
 handlers       save/load handlers (the preview key never goes into a saved file)
@@ -44,11 +45,12 @@ from .handlers import register_handlers, unregister_handlers
 from .inputs import cheap_signature, read_stroke, settings_of
 from .meshdata import evaluated_world, transform_flat
 from .pc2 import read_pc2, write_pc2
+from .pieces import bake_piece, merge_pieces, output_frame_count
 from .preview import preview_active, preview_error, preview_start, preview_stop, preview_stop_all
 
 __all__ = [
     "BAKE_RECORD", "CACHE_MODIFIER", "KEY_PREFIX", "PREVIEW_KEY", "PREVIEW_RECORD",
-    "BakeJob", "BindInputs", "BindJob", "Bound", "BridgeError", "Cancelled", "FrameRestore", "ThreadedBind",
+    "BakeJob", "BindInputs", "bake_piece", "merge_pieces", "output_frame_count", "BindJob", "Bound", "BridgeError", "Cancelled", "FrameRestore", "ThreadedBind",
     "bake_record", "bind_now", "cached", "cheap_signature", "check_bake_mode", "clear_bake", "ensure_bound",
     "evaluated_world", "export_fbx", "export_obj_sequence", "forget", "frame_range", "output_plan",
     "prepare_bind", "preview_active", "preview_error", "preview_start", "preview_stop", "preview_stop_all",

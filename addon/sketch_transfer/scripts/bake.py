@@ -64,11 +64,11 @@ def _frames(text):
 
 
 def _farm(args, scene, api):
-    from sketch_transfer import farm, farm_blender
+    from sketch_transfer import bridge, farm
     if args.range and args.merge:
         _fail("--range and --merge are two steps; give one of them.")
     if args.merge:
-        farm_blender.merge_pieces(scene, args.merge, args.mode.upper() if args.mode else None, args.cache)
+        bridge.merge_pieces(scene, args.merge, args.mode.upper() if args.mode else None, args.cache)
         return
     try:
         span = farm.parse_range(args.range)
@@ -79,7 +79,7 @@ def _farm(args, scene, api):
                                                          span[0], span[1])
     if piece.startswith("//") and not bpy.data.filepath:
         _fail("Save the .blend file first, or give --piece an absolute path.")
-    farm_blender.bake_piece(scene, span, piece)
+    bridge.bake_piece(scene, span, piece)
 
 
 def main(argv):

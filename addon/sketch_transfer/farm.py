@@ -435,16 +435,18 @@ def failures(shots, record):
     for shot in shots:
         if shot.merged():
             continue
+        pieces_failed = False
         for c, span in enumerate(shot.spans):
             if not piece_complete(shot.piece_dir(span), span, shot.total):
+                pieces_failed = True
                 where = logs.get((shot.name, span[0], span[1]))
                 lines.append(f"failed: {shot.name} chunk {c + 1} of {len(shot.spans)} (frames {span[0]}:{span[1]}): "
                              + (_last_line(where) if where else "not submitted"))
-        if not lines or not lines[-1].startswith(f"failed: {shot.name} "):
-            lines.append(f"failed: {shot.name} merge: " + _last_line(merge_logs.get(shot.name, "")))
-        else:
+        if pieces_failed:
             lines.append(f"failed: {shot.name}: not merged (a piece failed); run the same command again to "
                          "submit the missing pieces")
+        else:
+            lines.append(f"failed: {shot.name} merge: " + _last_line(merge_logs.get(shot.name, "")))
     return lines
 
 

@@ -8,7 +8,7 @@ PYTHON ?= /usr/bin/python3
 BLENDER ?= blender
 CMAKE_FLAGS ?=
 
-.PHONY: all build deps test test-c test-python test-blender test-farm test-matrix package demo fuzz sanitize valgrind clean
+.PHONY: all build deps test test-c test-python test-blender test-farm test-matrix package demo fuzz sanitize valgrind clean quality
 
 all: build
 
@@ -43,6 +43,12 @@ demo: build
 # dist/: add-on zip (Blender 3.4-4.1) and extension (4.2+, built and validated in the trixie chroot when available)
 package: build
 	@$(PYTHON) scripts/package.py
+
+# Transfer quality (docs/quality.md): every case of bench/quality_cases.py under the named option sets; needs
+# ../shared/data and Blender (the remesh case). QUALITY_ARGS passes more, e.g. QUALITY_ARGS="--cases remesh".
+QUALITY_ARGS ?= --sets default no-smoothing exact --json $(BUILD)/quality/quality.json
+quality: build
+	@PYTHONPATH=addon nice $(PYTHON) bench/quality.py $(QUALITY_ARGS)
 
 # Reliability (docs/reliability.md): libFuzzer harnesses (FUZZ_SECONDS per harness, default 600), the C and Python
 # tests under ASan+UBSan, and the C tests under valgrind.

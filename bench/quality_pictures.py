@@ -1,0 +1,92 @@
+#!/usr/bin/env python3
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Side-by-side pictures of docs/quality.md: the source frame, then the output of each option set at that frame.
+
+  PYTHONPATH=addon python3 bench/quality_pictures.py OUT_DIR CASE:FRAME ... [--sets NAME ...] [--options JSON]
+                                                    [--width W]
+
+Writes OUT_DIR/quality-CASE.png for each CASE:FRAME (FRAME a key frame of the case). Where the case has a ground
+truth, the output panels are coloured by the error of each vertex (grey 0 to red at 2 % of the diagonal or more).
+Rendered by bench/quality_render_blender.py in Blender (Workbench, side view, each panel scaled to the same height).
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import quality  # noqa: E402
+import quality_cases  # noqa: E402
+from sketch_transfer import objio  # noqa: E402
+
+ERROR_RED = 0.02  # of the diagonal: full red
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("out")
+    ap.add_argument("shots", nargs="+", metavar="CASE:FRAME")
+    ap.add_argument("--sets", nargs="+", default=["default"])
+    ap.add_argument("--options", help="JSON {name: options} added after --sets")
+    ap.add_argument("--width", type=int, default=1100)
+    args = ap.parse_args(argv)
+    sets = {s: quality.OPTION_SETS[s] for s in args.sets}
+    if args.options:
+        sets.update(json.loads(args.options))
+    cache = quality_cases.default_cache()
+    work = os.path.join(cache, "pictures")
+    os.makedirs(work, exist_ok=True)
+    os.makedirs(args.out, exist_ok=True)
+    built = {}
+    for shot in args.shots:
+        name, frame = shot.split(":")
+        frame = int(frame)
+        if name == "similar":
+            case = quality_cases.similar_horse(cache, built.get("remesh"))
+        else:
+            case = quality_cases.CASES[name](cache)
+        built[name] = case
+        lc = quality.LoadedCase(case)
+        index = lc.job.keyframes.index(frame)
+        rotate = None
+        if name in ("horse-cyberware", "pointcloud"):
+            rotate = lc.job.pairs[0]["rotation"]  # the scan's axes back to the source's (R is its own inverse)
+        panels = []
+        src = lc.loaded.source_frames[0][frame]
+        src_path = os.path.join(work, f"{name}-source-{frame}.obj")
+        objio.write_obj(src_path, src.positions, src)
+        panels.append({"obj": src_path})
+        for set_name, options in sets.items():
+            result, frames = quality.run_case(lc, options)
+            y = frames[index]
+            path = os.path.join(work, f"{name}-{set_name}-{frame}.obj")
+            objio.write_obj(path, y, lc.loaded.target)
+            panel = {"obj": path}
+            if rotate:
+                panel["rotate"] = list(rotate)
+            if lc.truth is not None:
+                g = lc.truth[index]
+                red = ERROR_RED * lc.diagonal
+                panel["values"] = [math.dist(y[3 * i:3 * i + 3], g[3 * i:3 * i + 3]) / red
+                                   for i in range(len(y) // 3)]
+            panels.append(panel)
+            print(f"quality_pictures: {name} frame {frame} {set_name}: {quality.format_row(name, result)}",
+                  flush=True)
+        png = os.path.join(os.path.abspath(args.out), f"quality-{name}.png")
+        spec = os.path.join(work, f"{name}.json")
+        with open(spec, "w") as f:
+            json.dump({"out": png, "width": args.width, "panels": panels}, f)
+        blender = os.environ.get("BLENDER", "blender")
+        run = subprocess.run([blender, "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+                              os.path.join(HERE, "quality_render_blender.py"), "--", spec],
+                             capture_output=True, text=True)
+        if run.returncode != 0:
+            raise SystemExit(f"rendering {png} failed: {run.stderr.strip()[-400:]}")
+        print(f"quality_pictures: wrote {png}")
+
+
+if __name__ == "__main__":
+    main()

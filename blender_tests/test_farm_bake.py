@@ -20,7 +20,7 @@ import support  # noqa: E402
 from test_bake_script import SCRIPT, run_script  # noqa: E402
 
 import bpy  # noqa: E402
-from sketch_transfer import bridge  # noqa: E402
+from sketch_transfer import blender_versions, bridge  # noqa: E402
 
 REPO = os.path.dirname(support.HERE)
 PLAN = ["--step", "4", "--inbetweens", "3"]   # keys at frames 1, 5, 9; 9 output frames, in-betweens at 1-3, 5-7
@@ -34,7 +34,7 @@ def _shape_keys(path):
     key = tube.data.shape_keys
     blocks = [(kb.name, tuple(c for v in kb.data for c in v.co)) for kb in key.key_blocks]
     curves = sorted((fc.data_path, tuple(tuple(kp.co) for kp in fc.keyframe_points))
-                    for fc in key.animation_data.action.fcurves)
+                    for fc in blender_versions.fcurves_of(key, key.animation_data.action))
     return blocks, curves, bridge.bake_record(tube)
 
 

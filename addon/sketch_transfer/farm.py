@@ -122,8 +122,45 @@ def read_piece(folder):
         if isinstance(data, dict) and data.get("format") == cli.REPORT_FORMAT:
             if not isinstance(data.get("range"), dict):
                 raise FarmError(f"{path}: a whole run's report, not a piece's (it has no 'range')")
+            _check_piece_report(path, data)
             return name, data
     raise FarmError(f"{folder}: holds no report of a piece (run it with --range A:B)")
+
+
+def _whole(v):
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_piece_report(path, rep):
+    """The fields merge relies on, so that a damaged or foreign report is a sentence, not a crash,
+    and a frame name can never point outside the folders (no absolute paths, no '..')."""
+    r = rep["range"]
+    a, b, n = r.get("start"), r.get("stop"), r.get("total")
+    if not (_whole(a) and _whole(b) and _whole(n) and 0 <= a < b <= n):
+        raise FarmError(f"{path}: 'range' must hold whole numbers 0 <= start < stop <= total, got {a}, {b}, {n}")
+    frames = rep.get("frames")
+    if not isinstance(frames, list) or not all(isinstance(fr, dict) for fr in frames):
+        raise FarmError(f"{path}: 'frames' must be a list of frame entries")
+    for i, fr in enumerate(frames):
+        name = fr.get("file")
+        parts = name.replace("\\", "/").split("/") if isinstance(name, str) else []
+        if not name or os.path.isabs(name) or any(p in ("", ".", "..") for p in parts) or ":" in name:
+            raise FarmError(f"{path}: frames[{i}].file must be a relative name inside the folder, got {name!r}")
+        if not isinstance(fr.get("seconds"), (int, float)) or not isinstance(fr.get("max_displacement"), (int, float)):
+            raise FarmError(f"{path}: frames[{i}] needs numeric 'seconds' and 'max_displacement'")
+    for key in ("seconds", "counts", "displacement"):
+        if not isinstance(rep.get(key), dict):
+            raise FarmError(f"{path}: '{key}' must be an object")
+    if not isinstance(rep["seconds"].get("stages", {}), dict) or not isinstance(rep.get("warnings", []), list):
+        raise FarmError(f"{path}: 'seconds.stages' must be an object and 'warnings' a list")
+    for key in ("bind", "read", "write", "total"):
+        if not isinstance(rep["seconds"].get(key), (int, float, type(None))):
+            raise FarmError(f"{path}: 'seconds.{key}' must be a number")
+    if not _whole(rep["counts"].get("frames_evaluated")) or \
+            not isinstance(rep["displacement"].get("max"), (int, float)) or \
+            not isinstance(rep["displacement"].get("bbox_diagonal"), (int, float)):
+        raise FarmError(f"{path}: 'counts.frames_evaluated', 'displacement.max' and 'displacement.bbox_diagonal' "
+                        "must be numbers")
 
 
 def piece_complete(folder, span=None, total=None):

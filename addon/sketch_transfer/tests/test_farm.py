@@ -160,6 +160,32 @@ class RangeRuns(unittest.TestCase):
         self.assertIn("no such folder", err)
         self.assertFalse(os.path.exists(os.path.join(self.dir, "x")))
 
+    def test_damaged_reports_are_sentences(self):
+        import shutil
+        src = self.piece(0, 19, "full")
+        cases = [
+            (lambda r: r["frames"][0].update(file="../evil.obj"), "frames[0].file must be a relative name"),
+            (lambda r: r["frames"][0].update(file="/etc/passwd"), "frames[0].file must be a relative name"),
+            (lambda r: r["range"].update(start="0"), "'range' must hold whole numbers"),
+            (lambda r: r["range"].update(stop=40), "'range' must hold whole numbers"),
+            (lambda r: r.update(frames={}), "'frames' must be a list"),
+            (lambda r: r["seconds"].update(bind="fast"), "'seconds.bind' must be a number"),
+        ]
+        for k, (damage, message) in enumerate(cases):
+            bad = os.path.join(self.dir, "damaged", str(k))
+            shutil.copytree(src, bad)
+            with open(os.path.join(bad, "report.json")) as f:
+                rep = json.load(f)
+            damage(rep)
+            with open(os.path.join(bad, "report.json"), "w") as f:
+                json.dump(rep, f)
+            code, _, err = support.run_cli("merge", bad, "--out", os.path.join(self.dir, "z"))
+            self.assertEqual(code, 2, (message, err))
+            self.assertIn(message, err)
+            self.assertEqual(len(err.strip().splitlines()), 1, err)
+        self.assertFalse(os.path.exists(os.path.join(self.dir, "z")))
+        self.assertFalse(os.path.exists(os.path.join(self.dir, "evil.obj")))
+
     def test_pieces_of_another_shot_are_refused(self):
         other_dir = os.path.join(self.dir, "other")
         other, _ = tube_job(other_dir, frames=7, inbetweens=2, options={"solver": "none", "eq52": False,

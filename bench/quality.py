@@ -51,6 +51,8 @@ OPTION_SETS = {
     # eq. (5.2) off: the issue's remesh figures are reached only with it off (docs/quality.md)
     "eq52-off": {"eq52": "off"},
     "exact-eq52-off": {"hole": "keep-centroid", "align": "off", "window": 0, "solver": "none", "eq52": "off"},
+    # #14: regions split between the strokes along the surface, uncovered vertices following (fill: auto)
+    "split": {"regions": "split"},
 }
 
 ERROR_THRESHOLD = 0.01     # of the diagonal: a vertex is "off" when its error exceeds this in some frame

@@ -13,6 +13,7 @@ is ever committed.
                             about y, shifted; the pair rotation given); reference: the similar image of the first
     horse_camel(...)        examples/horse-camel as it is, and without its planes and with automatic radii
     cat_lion, horse_cyberware   examples/cat-lion and examples/horse-cyberware (strokes only)
+    cat_lion_neck           cat-lion with the neck's target radius given (the bind fails without it on the radius path)
     two_source, horse_2d, pointcloud   the examples of those names
 """
 
@@ -294,6 +295,21 @@ def _optional_example(name, description):
 
 
 cat_lion = _optional_example("cat-lion", "examples/cat-lion: cat poses -> lion, strokes only, automatic radii")
+NECK_RADIUS = 0.05  # the lion's neck: its stroke lies 0.032 from the nearest vertex, beyond the automatic 0.031
+
+
+def cat_lion_neck(cache=None):
+    """examples/cat-lion with the one change that lets it bind with radius regions: the neck's target radius given
+    (NECK_RADIUS), as a user fixes the failed bind; everything else automatic."""
+    case = cat_lion(cache)
+    if case is None:
+        return None
+    for p in case.job["pairs"]:
+        if p["name"] == "neck":
+            p["target_radius"] = NECK_RADIUS
+    case.name = "cat-lion-neck"
+    case.description = f"examples/cat-lion with the neck's target radius {NECK_RADIUS} (binds with radius regions)"
+    return case
 horse_cyberware = _optional_example("horse-cyberware",
                                     "examples/horse-cyberware: gallop -> Cyberware scan (48k), strokes only")
 
@@ -304,6 +320,7 @@ CASES = {
     "horse-camel": horse_camel,
     "horse-camel-auto": horse_camel_auto,
     "cat-lion": cat_lion,
+    "cat-lion-neck": cat_lion_neck,
     "horse-cyberware": horse_cyberware,
     "two-source": two_source,
     "horse-2d": horse_2d,

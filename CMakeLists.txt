@@ -100,7 +100,8 @@ if(SAT_BUILD_TESTS)
     target_compile_options(${_name} PRIVATE ${SAT_WARNINGS} -Wno-missing-prototypes)
     target_link_libraries(${_name} PRIVATE sat_core)
     add_test(NAME ${_name} COMMAND ${_name})
-    set_tests_properties(${_name} PROPERTIES ENVIRONMENT "SAT_SHARED_DATA=${CMAKE_CURRENT_SOURCE_DIR}/../shared/data")
+    # ../shared/data beside the source tree; $SKETCH_TRANSFER_DATA or $SAT_SHARED_DATA point elsewhere.
+    target_compile_definitions(${_name} PRIVATE SAT_TEST_DEFAULT_DATA="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data")
   endforeach()
 endif()
 

@@ -34,6 +34,7 @@ if ADDON not in sys.path:
 
 import sketch_transfer  # noqa: E402  (needs the path above)
 from sketch_transfer import engine, objio  # noqa: E402
+from sketch_transfer.tests import prerequisites  # noqa: E402
 
 
 def register():
@@ -47,24 +48,23 @@ def unregister():
 
 
 def data_dir():
-    """The shared data folder, or None when it is absent."""
-    for candidate in (os.environ.get("SAT_SHARED_DATA"), "/work/shared/data",
-                      os.path.join(ROOT, "..", "shared", "data")):
-        if candidate and os.path.isdir(os.path.join(candidate, "horse-gallop")):
-            return os.path.abspath(candidate)
-    return None
+    """The shared data folder, or None when it is absent (where it is looked for and what a missing
+    prerequisite means: addon/sketch_transfer/tests/prerequisites.py, shared with the Python tests)."""
+    return prerequisites.folder()
 
 
-def require_data(testcase):
-    d = data_dir()
-    if d is None:
-        testcase.skipTest("the shared data folder (../shared/data) is absent")
-    return d
+def require_data(testcase, *parts):
+    """The shared data folder (or `parts` inside it); absent: a skip naming the folders looked in,
+    a failure under CI=true."""
+    return prerequisites.require_data(*parts)
 
 
 def require_core(testcase):
     if not engine.core_available():
-        testcase.skipTest("the compiled core _sat.abi3.so is not built (run make)")
+        try:
+            engine._core()
+        except engine.CoreUnavailableError as e:
+            prerequisites.unavailable(f"compiled core not available: {e}")
 
 
 def empty_scene():

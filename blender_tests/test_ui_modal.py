@@ -22,9 +22,9 @@ DRIVER = os.path.join(support.HERE, "ui", "modal_driver.py")
 class ModalUiTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        cls.result, cls.output, cls.skip = None, "", None
+        cls.result, cls.output, cls.skip, cls.no_core = None, "", None, False
         if not support.engine.core_available():
-            cls.skip = "the compiled core _sat.abi3.so is not built (run make)"
+            cls.no_core = True  # setUp: a skip naming why, a failure under CI=true
             return
         xvfb = shutil.which("xvfb-run")
         if xvfb is None:
@@ -48,6 +48,8 @@ class ModalUiTest(unittest.TestCase):
                     cls.result = json.load(fh)
 
     def setUp(self):
+        if self.no_core:
+            support.require_core(self)
         if self.skip:
             self.skipTest(self.skip)
         if self.result is None:

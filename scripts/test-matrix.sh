@@ -8,11 +8,13 @@
 # A version also fails when the compiled addon/sketch_transfer/_sat.abi3.so does not load in it
 # (the tests that need it would only be skipped there).
 # Exit status: 1 when a version ran and failed, else 0. A version that cannot be had (no host Blender,
-# a chroot that cannot be made) is SKIP with the reason, or FAIL when SAT_MATRIX_REQUIRED=1.
+# a chroot that cannot be made) is SKIP with the reason, or FAIL when SAT_MATRIX_REQUIRED=1 — the
+# default under CI=true (as .ci/run runs), so that CI cannot go green on a version it did not run.
 #
 # Environment:
 #   SAT_MATRIX_VERSIONS  which to run, in order (default "host trixie sid")
 #   SAT_MATRIX_REQUIRED  1: a version that cannot be had fails the matrix instead of being skipped
+#                        (default 1 under CI=true, else 0)
 #   SAT_MATRIX_LOGS      where each version's output (NAME.log), the module's import (NAME.module.log)
 #                        and its ldd (NAME.ldd) go
 #                        (default ${TMPDIR:-/tmp}/sat-matrix-logs)
@@ -24,7 +26,11 @@ set -uo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)
 chroot_sh=$repo/scripts/chroot.sh
 versions=${SAT_MATRIX_VERSIONS:-host trixie sid}
-required=${SAT_MATRIX_REQUIRED:-0}
+case "${CI:-}" in
+  1 | true | TRUE | yes) ci=1 ;;
+  *) ci=0 ;;
+esac
+required=${SAT_MATRIX_REQUIRED:-$ci}
 logs=${SAT_MATRIX_LOGS:-${TMPDIR:-/tmp}/sat-matrix-logs}
 limit=${SAT_MATRIX_TIMEOUT:-1800}
 host_blender=${SAT_HOST_BLENDER:-/usr/bin/blender}
@@ -61,7 +67,11 @@ line() { # line LABEL RESULT REASON
   return 0
 }
 unavailable() { # unavailable LABEL REASON
-  if [ "$required" = 1 ]; then line "$1" FAIL "$2; SAT_MATRIX_REQUIRED=1"; else line "$1" SKIP "$2"; fi
+  if [ "$required" = 1 ]; then
+    line "$1" FAIL "$2; a version that cannot be set up fails under ${SAT_MATRIX_REQUIRED:+SAT_MATRIX_REQUIRED=1}${SAT_MATRIX_REQUIRED:-CI=true}"
+  else
+    line "$1" SKIP "$2"
+  fi
 }
 # The line that says best why a run failed: a missing library first, then the last error, else the end.
 failure_reason() { # failure_reason LOG

@@ -10,17 +10,37 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The shared data folder: $SAT_SHARED_DATA, else /work/shared/data when it exists, else
- * ../shared/data (relative to the build folder, where CTest runs the tests). */
+/* The shared data folder: $SKETCH_TRANSFER_DATA, else $SAT_SHARED_DATA (the older name), else
+ * ../shared/data beside the source tree (SAT_TEST_DEFAULT_DATA, set by CMakeLists.txt). The same
+ * order as the Python tests (addon/sketch_transfer/tests/prerequisites.py). */
+#ifndef SAT_TEST_DEFAULT_DATA
+#define SAT_TEST_DEFAULT_DATA "../shared/data"
+#endif
 static inline const char *test_data_dir(void) {
-  const char *env = getenv("SAT_SHARED_DATA");
+  const char *env = getenv("SKETCH_TRANSFER_DATA");
   if (env && *env) return env;
-  FILE *fp = fopen("/work/shared/data/DATA.md", "r");
-  if (fp) {
-    fclose(fp);
-    return "/work/shared/data";
+  env = getenv("SAT_SHARED_DATA");
+  if (env && *env) return env;
+  return SAT_TEST_DEFAULT_DATA;
+}
+
+/* CI=true (also 1 / yes), as .ci/run runs: a real-data check without its data fails there. */
+static inline int test_data_ci(void) {
+  const char *ci = getenv("CI");
+  return ci && (!strcmp(ci, "true") || !strcmp(ci, "1") || !strcmp(ci, "yes") || !strcmp(ci, "TRUE"));
+}
+
+/* One line for a real-data check whose file `path` is absent: the folder looked in and how to point
+ * at another. Under CI=true it counts as a failed check (a test file needs check.h for that). */
+#define TEST_DATA_SKIP(test, path) test_data_skip_((test), (path), &check_failed_count)
+static inline void test_data_skip_(const char *test, const char *path, int *failed) {
+  printf("%s: %s not found (shared data folder %s; set SKETCH_TRANSFER_DATA=/path/to/shared/data to use "
+         "another): %s\n",
+         test, path, test_data_dir(), test_data_ci() ? "FAILED under CI=true" : "real-data check skipped");
+  if (test_data_ci()) {
+    fprintf(stderr, "%s: CI=true, so missing shared data is a failure, not a skip\n", test);
+    (*failed)++;
   }
-  return "../shared/data";
 }
 
 typedef struct test_obj {

@@ -389,7 +389,7 @@ static void test_horse(void) {
   double *v;
   size_t n;
   if (obj_read_vertices(path, &v, &n) != 0) {
-    printf("test_mapping: %s not found, skipping the real-data check\n", path);
+    TEST_DATA_SKIP("test_mapping", path);
     return;
   }
   /* the horse's PCA box: the body axis (z in the data) is the major axis */

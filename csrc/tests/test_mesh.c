@@ -171,7 +171,7 @@ static void test_horse(void) {
   snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   obj_mesh h;
   if (test_obj_read(path, &h) != 0) {
-    printf("test_mesh: %s not found, skipping the real-data check\n", path);
+    TEST_DATA_SKIP("test_mesh", path);
     return;
   }
   sat_mesh m = {h.v, h.nv, h.f, h.nf};

@@ -1060,12 +1060,12 @@ static void test_horse(void) {
   test_mesh rest, frame;
   snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   if (read_obj(path, &rest) != 0) {
-    printf("horse: %s not found, real-data part skipped\n", path);
+    TEST_DATA_SKIP("test_smooth", path);
     return;
   }
   snprintf(path, sizeof path, "%s/horse-gallop/0007.obj", test_data_dir());
   if (read_obj(path, &frame) != 0 || frame.n != rest.n) {
-    printf("horse: frame 7 not found, real-data part skipped\n");
+    TEST_DATA_SKIP("test_smooth", path);
     mesh_free(&rest);
     return;
   }

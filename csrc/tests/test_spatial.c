@@ -505,7 +505,7 @@ static void test_horse_rays(void) {
   snprintf(path, sizeof path, "%s/horse-gallop/0001.obj", test_data_dir());
   tri_mesh h;
   if (test_obj_read(path, &h) != 0) {
-    printf("test_spatial: %s not found, skipping the real-data check\n", path);
+    TEST_DATA_SKIP("test_spatial", path);
     return;
   }
   sat_mesh m = {h.v, h.nv, h.f, h.nf};

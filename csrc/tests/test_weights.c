@@ -1144,28 +1144,22 @@ static int load_obj(const char *path, double **r_p, size_t *r_nv, int32_t **r_t,
 }
 
 static void test_real_horse(void) {
-  const char *env = getenv("SAT_SHARED_DATA");
-  const char *roots[3] = {env, "/work/shared/data", "../shared/data"};
   char path0[512], path1[512];
   double *P0 = NULL, *P1 = NULL;
   int32_t *T = NULL, *T1 = NULL;
   size_t nv = 0, nt = 0, nv1 = 0, nt1 = 0;
-  for (int r = 0; r < 3 && !P0; r++) {
-    if (!roots[r]) continue;
-    snprintf(path0, sizeof path0, "%s/horse-gallop/0001.obj", roots[r]);
-    snprintf(path1, sizeof path1, "%s/horse-gallop/0012.obj", roots[r]);
-    if (load_obj(path0, &P0, &nv, &T, &nt) != 0) continue;
-    if (load_obj(path1, &P1, &nv1, &T1, &nt1) != 0 || nv1 != nv) {
-      free(P0);
-      free(T);
-      free(P1);
-      free(T1);
-      P0 = P1 = NULL;
-      T = T1 = NULL;
-    }
+  snprintf(path0, sizeof path0, "%s/horse-gallop/0001.obj", test_data_dir());
+  snprintf(path1, sizeof path1, "%s/horse-gallop/0012.obj", test_data_dir());
+  if (load_obj(path0, &P0, &nv, &T, &nt) == 0 && (load_obj(path1, &P1, &nv1, &T1, &nt1) != 0 || nv1 != nv)) {
+    free(P0);
+    free(T);
+    free(P1);
+    free(T1);
+    P0 = P1 = NULL;
+    T = T1 = NULL;
   }
   if (!P0) {
-    printf("  real data: horse-gallop not found (SAT_SHARED_DATA, /work/shared/data, ../shared/data); skipped\n");
+    TEST_DATA_SKIP("test_weights", path0);
     return;
   }
   /* a straight "sketch" along the body (z): l = normalized z */

@@ -10,35 +10,31 @@ import unittest
 
 from sketch_transfer import cli, engine, objio
 
+from . import prerequisites
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, "..", "..", ".."))
 PACKAGE_PARENT = os.path.dirname(os.path.dirname(os.path.abspath(engine.__file__)))  # for PYTHONPATH
 
 
 def shared_data():
-    """The shared test data folder, or None: $SAT_SHARED_DATA, /work/shared/data, or ../shared/data
-    next to the repository."""
-    for candidate in (os.environ.get("SAT_SHARED_DATA"), "/work/shared/data",
-                      os.path.join(REPO, "..", "shared", "data")):
-        if candidate and os.path.isdir(os.path.join(candidate, "horse-gallop")):
-            return os.path.abspath(candidate)
-    return None
+    """The shared test data folder, or None (where it is looked for: prerequisites.py)."""
+    return prerequisites.folder()
 
 
-def skip_without_data():
-    data = shared_data()
-    if data is None:
-        raise unittest.SkipTest("shared test data not found (set SAT_SHARED_DATA or provide /work/shared/data): "
-                                "skipping the tests on real meshes")
-    return data
+def skip_without_data(*parts):
+    """The shared data folder (or `parts` inside it); absent: a skip naming the folder, a failure
+    under CI=true."""
+    return prerequisites.require_data(*parts)
 
 
 def skip_without_core():
+    """The compiled module; when it does not load: a skip saying why, a failure under CI=true."""
     if not engine.core_available():
         try:
             engine._core()
         except engine.CoreUnavailableError as e:
-            raise unittest.SkipTest(f"compiled core not available: {e}") from None
+            prerequisites.unavailable(f"compiled core not available: {e}")
     return engine._core()
 
 

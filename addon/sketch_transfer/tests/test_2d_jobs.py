@@ -430,11 +430,9 @@ def hoof_measure(camera, contours, rest, frames, keys, hoof_sets):
 class HorseSilhouettes(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
-        data = support.skip_without_data()
+        support.skip_without_data("contours", "horse-gallop-side", "camera.json")
         support.skip_without_core()
-        folder = os.path.join(data, "contours", "horse-gallop-side")
-        if not os.path.isfile(os.path.join(folder, "camera.json")):
-            raise unittest.SkipTest(f"{folder} is absent: skipping the horse silhouette tests")
+        folder = support.skip_without_data("contours", "horse-gallop-side")
         cls.camera = Camera(os.path.join(folder, "camera.json"))
         cls.contours, _ = sources2d.load_contours_json(os.path.join(folder, "contours.json"))
         cls.tmp = tempfile.TemporaryDirectory()
@@ -442,9 +440,9 @@ class HorseSilhouettes(unittest.TestCase):
             cls.job = json.load(f)
         # make the example's paths absolute, so that the copies run from tmp
         base = os.path.dirname(os.path.realpath(EXAMPLE))
-        cls.job["target"]["mesh"] = os.path.normpath(os.path.join(base, cls.job["target"]["mesh"]))
+        cls.job["target"]["mesh"] = support.prerequisites.job_path(cls.job["target"]["mesh"], base)
         src = cls.job["sources"][0]
-        src["contours"] = os.path.normpath(os.path.join(base, src["contours"]))
+        src["contours"] = support.prerequisites.job_path(src["contours"], base)
         cls.job["keyframes"] = KEYS
         cls.rest = objio.read_obj(cls.job["target"]["mesh"]).positions
         cls.hoofs = hoofs(cls.rest)
@@ -499,12 +497,9 @@ class HorseSilhouettes(unittest.TestCase):
 
 class CamelMasks(unittest.TestCase):
     def test_masks_source_end_to_end(self):
-        data = support.skip_without_data()
+        masks = support.skip_without_data("video", "davis-camel", "masks")
+        camel = support.skip_without_data("static", "camel-reference.obj")
         support.skip_without_core()
-        masks = os.path.join(data, "video", "davis-camel", "masks")
-        camel = os.path.join(data, "static", "camel-reference.obj")
-        if not (os.path.isdir(masks) and os.path.isfile(camel)):
-            self.skipTest("the DAVIS camel masks or the camel mesh are absent: skipping")
         # Frame 0's camel spans pixels x 262..707, y 85..428, facing right; the 3D camel (y up, head at
         # +z) spans z -0.458..0.564, y 0.01..0.878: 0.0024 units per pixel puts one over the other.
         s = 0.0024

@@ -203,8 +203,8 @@ class CyberwareExample(unittest.TestCase):
         with open(example) as f:
             job = json.load(f)
         base = os.path.dirname(os.path.realpath(example))
-        job["target"]["mesh"] = os.path.normpath(os.path.join(base, job["target"]["mesh"]))
-        job["sources"][0]["frames"] = os.path.normpath(os.path.join(base, job["sources"][0]["frames"]))
+        job["target"]["mesh"] = support.prerequisites.job_path(job["target"]["mesh"], base)
+        job["sources"][0]["frames"] = support.prerequisites.job_path(job["sources"][0]["frames"], base)
         job["keyframes"] = [0, 6]
         with tempfile.TemporaryDirectory() as tmp:
             report, files = run(self, tmp, job, "cyberware.json")

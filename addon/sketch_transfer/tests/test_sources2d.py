@@ -3,8 +3,8 @@
 markers and the plane map, and — through the compiled module — traced DAVIS masks against the
 data set's contours and per-frame bipyramids that stay in correspondence.
 
-Parts that need the compiled module skip with a message until ``engine`` has the contour
-wrappers; parts that need ../shared/data skip when it is absent."""
+Parts that need the compiled module or ../shared/data skip with one line naming what is missing
+(a failure under CI=true; see prerequisites.py)."""
 
 import json
 import math
@@ -19,44 +19,19 @@ from array import array
 from sketch_transfer import pngread, sources2d
 from sketch_transfer.sources2d import Plane, SourceError
 
-
-def _shared_data():
-    here = os.path.dirname(os.path.abspath(__file__))
-    candidates = [os.environ.get("SAT_SHARED_DATA"), "/work/shared/data",
-                  os.path.join(here, "..", "..", "..", "..", "shared", "data")]
-    for c in candidates:
-        if c and os.path.isdir(c):
-            return os.path.abspath(c)
-    return None
-
-
-DATA = _shared_data()
+from . import support
 
 
 def _engine(test):
-    """The engine module with its contour wrappers, or a skip naming what is missing."""
-    try:
-        from sketch_transfer import engine
-    except Exception as e:  # ImportError until the module is built, or its own failure
-        test.skipTest(f"the compiled module is not available ({type(e).__name__}: {e}); "
-                      "build it with `make` to run this test")
-    missing = [n for n in ("contour_trace", "contour_correspond", "contour_bipyramid")
-               if not hasattr(engine, n)]
-    if missing:
-        test.skipTest(f"engine has no {', '.join(missing)} yet")
-    if hasattr(engine, "core_available") and not engine.core_available():
-        test.skipTest("the compiled module (sketch_transfer/_sat.abi3.so) is not built or does not "
-                      "load; build it with `make` to run this test")
+    """The engine module with its contour wrappers; a core that does not load is a skip naming why
+    (a failure under CI=true). Any other error importing the engine is a failure, not a skip."""
+    from sketch_transfer import engine
+    support.skip_without_core()
     return engine
 
 
 def _need_data(test, *parts):
-    if DATA is None:
-        test.skipTest("../shared/data is absent; the real-data check is skipped")
-    path = os.path.join(DATA, *parts)
-    if not os.path.exists(path):
-        test.skipTest(f"{path} is absent; the real-data check is skipped")
-    return path
+    return support.skip_without_data(*parts)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -17,6 +17,8 @@ bl_info = {
     "name": "Sketch Transfer",
     "author": "Sketch Transfer developers",
     "version": (0, 1, 0),
+    # 3.4 and newer: Debian's builds and the official ones (Python 3.10 in 3.4-4.0, 3.11 in 4.1-5.0,
+    # 3.13 from 5.1; the compiled core is built for the CPython 3.10 limited API). Linux x86-64 only.
     "blender": (3, 4, 0),
     "location": "View3D > Sidebar > Sketch Transfer",
     "description": "Transfer animation from several sources to one target along drawn stroke pairs",

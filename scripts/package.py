@@ -51,11 +51,13 @@ maintainer = "{maintainer}"
 type = "add-on"
 {website}tags = ["Animation"]
 
+# Extensions exist from Blender 4.2 (the add-on zip serves 3.4-4.1); the compiled core is built for
+# the CPython 3.10 limited API, so it loads in every official build's Python (3.10, 3.11, 3.13).
 blender_version_min = "4.2.0"
 license = ["SPDX:GPL-3.0-or-later"]
 
-# The compiled core, _sat.abi3.so, is an x86-64 Linux binary (glibc >= 2.35).
-platforms = ["linux-x64"]
+# The platform of the compiled core this package carries, read from its ELF header (glibc >= 2.35).
+platforms = ["{platform}"]
 
 [permissions]
 files = "Read and write OBJ, PC2 and FBX files"
@@ -87,10 +89,28 @@ def version_string(bl_info):
     return "%d.%d.%d" % v
 
 
+# ELF e_machine -> Blender's platform name (Linux only: the module is built as an ELF shared object).
+ELF_PLATFORMS = {0x3E: "linux-x64", 0xB7: "linux-arm64"}
+
+
+def module_platform(path):
+    """Blender's platform name for the ELF binary at ``path`` (what the manifest declares)."""
+    with open(path, "rb") as f:
+        head = f.read(20)
+    if len(head) < 20 or head[:4] != b"\x7fELF":
+        raise PackageError(f"{path} is not an ELF shared object: cannot tell its platform")
+    machine = int.from_bytes(head[18:20], "little" if head[5] == 1 else "big")
+    if machine not in ELF_PLATFORMS:
+        raise PackageError(f"{path} is built for ELF machine {machine:#x}, which no Blender platform name "
+                           f"covers here ({', '.join(sorted(ELF_PLATFORMS.values()))})")
+    return ELF_PLATFORMS[machine]
+
+
 def check_module():
     path = os.path.join(SOURCE, MODULE)
     if not os.path.isfile(path):
         raise PackageError(f"{path} is missing: run `make build` first")
+    module_platform(path)
     readelf = shutil.which("readelf")
     if readelf is None:
         print("package.py: readelf not found, not checking what the compiled module links to", file=sys.stderr)
@@ -139,13 +159,16 @@ def build_addon_zip(out_dir, version, files):
     return path
 
 
-def manifest_text(bl_info, version):
+def manifest_text(bl_info, version, platform=None):
     def clean(s):
         return str(s).replace("\\", "\\\\").replace('"', '\\"')
     tagline = bl_info.get("description", "")
     if len(tagline) > 64:
         tagline = "Transfer animation to a new character along drawn stroke pairs"
-    return MANIFEST.format(id=PACKAGE, version=version, name=clean(bl_info["name"]), tagline=clean(tagline),
+    if platform is None:
+        platform = module_platform(os.path.join(SOURCE, MODULE))
+    return MANIFEST.format(id=PACKAGE, version=version, platform=platform, name=clean(bl_info["name"]),
+                           tagline=clean(tagline),
                            maintainer=clean(bl_info.get("author", "")), website=(f'website = "{clean(bl_info["doc_url"])}"\n' if bl_info.get("doc_url") else ""))
 
 

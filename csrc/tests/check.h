@@ -7,6 +7,7 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <time.h>
 
 static int check_passed_count = 0;
 static int check_failed_count = 0;
@@ -32,6 +33,10 @@ static int check_failed_count = 0;
               __FILE__, __LINE__, #a, check_a_, #b, check_b_, fabs(check_a_ - check_b_), check_t_); \
     }                                                                                \
   } while (0)
+
+/* Process CPU seconds. The timing limits of single-threaded code use this rather than wall time, so
+ * that a loaded machine (two cores shared by many jobs) does not fail them by waiting for a core. */
+static inline double check_cpu_seconds(void) { return (double)clock() / CLOCKS_PER_SEC; }
 
 static inline int check_report(const char *name) {
   printf("%s: %d passed, %d failed\n", name, check_passed_count, check_failed_count);

@@ -10,7 +10,8 @@
 #include <stdint.h>
 #include <string.h>
 
-/* Timing limits are generous (a shared 2-core machine) and skipped under sanitizers. */
+/* Timing limits are generous, in process CPU seconds (the code timed is single-threaded, and the
+ * machine is a shared 2-core one), and skipped under sanitizers. */
 #if defined(__SANITIZE_ADDRESS__)
 #define TIME_LIMIT(seconds) 1e30
 #else
@@ -278,13 +279,13 @@ static void test_speed(void) {
   double *l = malloc(n * sizeof(double)), *foot = malloc(3 * n * sizeof(double));
   size_t count;
   sat_error err;
-  double t0 = sat_now();
+  double t0 = check_cpu_seconds();
   CHECK(sat_roi_compute(v, n, &line, 2.0, NULL, 0, 0, NULL, mask, l, foot, &count, &err) == SAT_OK);
-  double t1 = sat_now();
+  double t1 = check_cpu_seconds();
   CHECK(count == n);
-  double t2 = sat_now();
+  double t2 = check_cpu_seconds();
   CHECK(sat_roi_compute(v, n, &line, 0.2, NULL, 0, 0, NULL, mask, l, foot, &count, &err) == SAT_OK);
-  double t3 = sat_now();
+  double t3 = check_cpu_seconds();
   printf("test_roi: 22.5k vertices vs a 400-point sketch: %.1f ms (all inside), %.1f ms (%zu inside)\n",
          1e3 * (t1 - t0), 1e3 * (t3 - t2), count);
   CHECK(t1 - t0 < TIME_LIMIT(0.5));

@@ -10,7 +10,8 @@
 #include <stdint.h>
 #include <string.h>
 
-/* Timing limits are generous (a shared 2-core machine) and skipped under sanitizers. */
+/* Timing limits are generous, in process CPU seconds (the code timed is single-threaded, and the
+ * machine is a shared 2-core one), and skipped under sanitizers. */
 #if defined(__SANITIZE_ADDRESS__)
 #define TIME_LIMIT(seconds) 1e30
 #else
@@ -227,9 +228,9 @@ static void test_kdtree_large(void) {
   for (size_t i = 0; i < 3 * n; i++) p[i] = urand();
   sat_kdtree *tree = NULL;
   sat_error err;
-  double t0 = sat_now();
+  double t0 = check_cpu_seconds();
   CHECK(sat_kdtree_create(p, n, &tree, &err) == SAT_OK);
-  double t1 = sat_now();
+  double t1 = check_cpu_seconds();
   int32_t idx[8];
   double d2[8], sum = 0.0;
   const size_t nq = 50000;
@@ -237,7 +238,7 @@ static void test_kdtree_large(void) {
     size_t got = sat_kdtree_knn(tree, p + 3 * (i * 7919 % n), 8, idx, d2);
     sum += sqrt(d2[got - 1]);
   }
-  double t2 = sat_now();
+  double t2 = check_cpu_seconds();
   printf("test_spatial: 400k points: build %.3f s, 50k 8-NN queries %.3f s (mean d8 %.4f)\n", t1 - t0, t2 - t1,
          sum / (double)nq);
   CHECK(t1 - t0 < TIME_LIMIT(2.0));
@@ -255,13 +256,13 @@ static void test_kdtree_large(void) {
   sat_kdtree_free(tree);
   /* 400k coincident points must not be quadratic */
   for (size_t i = 0; i < n; i++) p[3 * i] = p[3 * i + 1] = p[3 * i + 2] = 0.5;
-  t0 = sat_now();
+  t0 = check_cpu_seconds();
   CHECK(sat_kdtree_create(p, n, &tree, &err) == SAT_OK);
   for (size_t i = 0; i < 20000; i++) {
     size_t got = sat_kdtree_knn(tree, p + 3 * i, 8, idx, d2);
     if (got != 8 || idx[0] != 0 || idx[7] != 7) bad++;
   }
-  t1 = sat_now();
+  t1 = check_cpu_seconds();
   CHECK(bad == 0);
   CHECK(t1 - t0 < TIME_LIMIT(2.0));
   printf("test_spatial: 400k coincident points: build + 20k queries %.3f s\n", t1 - t0);
@@ -434,9 +435,9 @@ static void test_bvh_build_time(void) {
   sat_mesh m = {s.v, s.nv, s.f, s.nf};
   sat_picker *pk = NULL;
   sat_error err;
-  double t0 = sat_now();
+  double t0 = check_cpu_seconds();
   CHECK(sat_picker_create(&m, &pk, &err) == SAT_OK);
-  double t1 = sat_now();
+  double t1 = check_cpu_seconds();
   double t[8];
   int ok = 1;
   for (int k = 0; k < 10000; k++) {
@@ -444,7 +445,7 @@ static void test_bvh_build_time(void) {
     random_unit(d);
     if (sat_picker_hits(pk, o, d, t, NULL, 8) < 2) ok = 0;
   }
-  double t2 = sat_now();
+  double t2 = check_cpu_seconds();
   CHECK(ok);
   printf("test_spatial: BVH of %zu triangles built in %.1f ms; 10k whole-line queries %.1f ms\n", s.nf,
          1e3 * (t1 - t0), 1e3 * (t2 - t1));

@@ -10,7 +10,11 @@ The package has two halves:
   ``blender_versions`` (the adapter: everything that differs between Blender 3.4 and 5.x),
   ``properties``, ``operators``, ``ui`` — registered by :func:`register` when Blender loads the add-on.
 
-Importing the package never imports ``bpy``.
+Only the Blender half touches Blender data, and not only ``bridge``: ``bridge`` reads the meshes
+and strokes at bind time and writes the results (shape keys, caches, preview, exports);
+``blender_versions`` creates and reads grease-pencil and annotation strokes and keys F-curves;
+``operators`` and ``api`` add and remove pairs, keys and strokes; ``properties`` holds the settings
+stored in the .blend file; ``ui`` draws them. Importing the package never imports ``bpy``.
 """
 
 bl_info = {

@@ -53,18 +53,37 @@ def main():
         sub = glob.glob(os.path.join(tmp, "farm", "slurm", "submit-1", "submission.json"))[0]
         with open(sub) as f:
             record = json.load(f)
-        overheads = []
-        for task in record["tasks"]:
-            with open(task["log"]) as f:
-                first = f.readline().split()
-            overheads.append(float(first[3]) - record["submitted"])
-        # pieces run two at a time on 2 cores: the first two show the scheduler's own delay
-        first_two = sorted(overheads)[:2]
+        def stamps(path):
+            got = {}
+            with open(path) as f:
+                for line in f:
+                    w = line.split()
+                    if line.startswith("sketch-transfer task: "):
+                        got[w[2]] = float(w[3])
+            return got
+
+        pieces = [(t, stamps(t["log"])) for t in record["tasks"]]
+        merges = [(m, stamps(m["log"])) for m in record["merges"]]
+        submit = sorted(st["started"] - record["submitted"] for _t, st in pieces)
+        ends = sorted(st["finished"] for _t, st in pieces)
+        # a piece that waited for a core: from the end of the piece that freed it to its own start
+        waits = []
+        for _t, st in pieces:
+            before = [e for e in ends if e <= st["started"]]
+            if before:
+                waits.append(st["started"] - before[-1])
+        after = []
+        for m, st in merges:
+            last = max(s["finished"] for t, s in pieces if t["shot"] == m["shot"])
+            after.append(st["started"] - last)
         print(f"whole runs one after the other: {t_whole:.1f} s (" +
               ", ".join(f"{s} {whole[s]:.1f} s" for s in SHOTS) + ")")
         print(f"split into {chunks} pieces each on Slurm (submit to every shot merged): {t_split:.1f} s")
-        print(f"submit -> start of the first two pieces: {first_two[0]:.2f} s, {first_two[1]:.2f} s; "
-              f"all {len(overheads)}: " + ", ".join(f"{o:.1f}" for o in sorted(overheads)))
+        print("sbatch returned -> piece started, the pieces that found a free core: "
+              + ", ".join(f"{v:.2f}" for v in submit[:2]) + " s")
+        print("a core freed -> the next piece started: " + ", ".join(f"{v:.2f}" for v in sorted(waits)) + " s")
+        print("a shot's last piece ended -> its merge started: " + ", ".join(f"{v:.2f}" for v in sorted(after)) + " s")
+        print("piece run times: " + ", ".join(f"{st['finished'] - st['started']:.1f}" for _t, st in pieces) + " s")
         print("load after:", os.getloadavg())
     finally:
         subprocess.run([script, "stop", state])

@@ -345,7 +345,11 @@ def _q(text):
 
 def _script(header, lines, python):
     env = f"export PYTHONPATH={_q(PIECE_PARENT)}${{PYTHONPATH:+:$PYTHONPATH}}"
-    return "\n".join(["#!/bin/sh"] + header + ["set -e", env] + lines) + "\n"
+    # The first and last log lines say when the task started and ended (docs/farm.md measures the
+    # scheduling overhead with them); the failure report quotes the last line before them.
+    stamp = 'echo "sketch-transfer task: %s $(date +%%s.%%N) on $(hostname)"'
+    return "\n".join(["#!/bin/sh"] + header + [env, stamp % "started"] + lines
+                     + ["status=$?", stamp % "finished" + ' "status $status"', 'exit "$status"']) + "\n"
 
 
 def _sbatch(args, script_path):
@@ -384,10 +388,8 @@ def submit_slurm(shots, out_root, *, python, sbatch_args, log, frames=None):
             os.makedirs(os.path.dirname(shot.piece_dir(span)), exist_ok=True)
             cmd = (f"{_q(python)} -m sketch_transfer run {_q(shot.job)} --out {_q(shot.piece_dir(span))} "
                    f"--range {span[0]}:{span[1]} --force --quiet" + (f" --frames {frames}" if frames else ""))
-            cases.append(f"{i}) exec {cmd} ;;")
-        cases += ['*) echo "no piece for array task $SLURM_ARRAY_TASK_ID" >&2; exit 2 ;;', "esac"]
-        # The first log line: when the task started (docs/farm.md measures submit -> start with it).
-        cases.insert(0, 'echo "sketch-transfer piece: started $(date +%s.%N) on $(hostname)"')
+            cases.append(f"{i}) {cmd} ;;")
+        cases += ['*) echo "no piece for array task $SLURM_ARRAY_TASK_ID" >&2; false ;;', "esac"]
         path = os.path.join(sub_dir, "pieces.sh")
         header = ["#SBATCH --job-name=sketch-transfer-pieces", f"#SBATCH --output={logs}/piece-%a.out",
                   f"#SBATCH --array=0-{len(tasks) - 1}", "#SBATCH --ntasks=1", "#SBATCH --cpus-per-task=1"]
@@ -407,7 +409,7 @@ def submit_slurm(shots, out_root, *, python, sbatch_args, log, frames=None):
         mine = [i for i, (s, _span) in enumerate(tasks) if s is shot]
         path = os.path.join(sub_dir, f"merge-{shot.name}.sh")
         pieces = " ".join(_q(shot.piece_dir(span)) for span in shot.spans)
-        cmd = f"exec {_q(python)} -m sketch_transfer merge {pieces} --out {_q(shot.result_dir)} --force --quiet"
+        cmd = f"{_q(python)} -m sketch_transfer merge {pieces} --out {_q(shot.result_dir)} --force --quiet"
         header = [f"#SBATCH --job-name=sketch-transfer-merge-{shot.name}",
                   f"#SBATCH --output={logs}/merge-{shot.name}.out", "#SBATCH --ntasks=1"]
         with open(path, "w") as f:
@@ -458,7 +460,8 @@ def wait_slurm(record, *, log, poll=1.0, timeout=None):
 def _last_line(path):
     try:
         with open(path, "rb") as f:
-            lines = [ln.strip() for ln in f.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+            lines = [ln.strip() for ln in f.read().decode("utf-8", "replace").splitlines()
+                     if ln.strip() and not ln.startswith("sketch-transfer task: ")]
     except OSError:
         return "no log (the task did not start)"
     return lines[-1] if lines else "its log is empty"

@@ -8,6 +8,7 @@ run    validates the job, reads the meshes, binds, evaluates every key frame (an
 check  validates the job and reads its meshes, without the compiled core; writes nothing.
 demo   a transfer between two meshes generated in code: a thin bending tube drives a thicker,
        longer, differently tessellated tube. Prints what it did and writes the frames like run.
+merge, farm slurm, run --range: a shot in pieces on a render farm (farm.py, docs/farm.md).
 
 Exit status: 0 success; 2 invalid job, arguments or input files (one line on stderr naming the
 field); 1 the engine failed for another reason or the output could not be written; 130 interrupted.

@@ -43,6 +43,8 @@ class ModalUiTest(unittest.TestCase):
             proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=600,
                                   errors="replace")
             cls.output = "exit %d:\n%s" % (proc.returncode, proc.stdout[-3000:])
+            if os.environ.get("SKETCH_TRANSFER_UI_LOG"):
+                print(proc.stdout)
             if os.path.exists(out):
                 with open(out) as fh:
                     cls.result = json.load(fh)
@@ -59,7 +61,7 @@ class ModalUiTest(unittest.TestCase):
     def test_draw_button_and_a_pen_stroke(self):
         result = self.result
         from sketch_transfer import blender_versions
-        self.assertEqual(result["draw"], ["FINISHED"])
+        self.assertEqual(result["draw"], ["RUNNING_MODAL"])  # the button waits for the stroke
         self.assertEqual(result["mode_after_draw"], blender_versions.GP_DRAW_MODE)
         if not result["has_brush"]:
             self.skipTest("this Blender has no grease-pencil brush to draw with (Debian's 4.3+ packages ship "
@@ -78,6 +80,10 @@ class ModalUiTest(unittest.TestCase):
             self.assertAlmostEqual(a, b, places=5)
         self.assertGreater(sum(abs(a - b) for a, b in zip(result["view_at_button"], result["view_when_drawing"])),
                            0.1)
+        # after the one stroke, Draw's timer left draw mode and put the placement back
+        self.assertEqual(result["mode_after_stroke"], "OBJECT")
+        self.assertEqual(result["placement_after_stroke"], result["placement_before_draw"])
+        self.assertNotEqual(result["placement_before_draw"], "SURFACE")
 
     def test_every_panel_draws(self):
         from sketch_transfer import ui

@@ -78,10 +78,16 @@ def find_layer(gp_data, name):
     return None
 
 
+def new_layer(gp_data, name):
+    """A new layer; Blender makes ``name`` unique if a layer has it already."""
+    return gp_data.layers.new(name, set_active=True)
+
+
 def ensure_layer(gp_data, name):
+    """The layer named ``name``, made when missing (for writing strokes into a named layer)."""
     layer = find_layer(gp_data, name)
     if layer is None:
-        layer = gp_data.layers.new(name, set_active=True)
+        layer = new_layer(gp_data, name)
     return layer
 
 
@@ -122,9 +128,20 @@ def enter_draw_mode(context, ob, layer, material_index, surface_object=None):
     ``surface_object`` is selected too; from 4.3 strokes then land only on it ("project only
     selected"); before 4.3 they land on whatever surface is under the pen, and the bind projects them
     again onto the pair's own mesh along the stored view direction.
+
+    Returns what it changed (the tool settings, the active object, its mode and the selection), for
+    :func:`leave_draw_mode` to put back.
     """
     view_layer = context.view_layer
-    if context.object is not None and context.object.mode != "OBJECT" and context.object != ob:
+    tool_settings = context.scene.tool_settings
+    previous = context.object
+    saved = {"placement": tool_settings.gpencil_stroke_placement_view3d,
+             "active": previous.name if previous is not None else "",
+             "mode": previous.mode if previous is not None else "OBJECT",
+             "selected": [o.name for o in view_layer.objects.selected]}
+    if GP_V3:
+        saved["project_only_selected"] = tool_settings.use_gpencil_project_only_selected
+    if previous is not None and previous.mode != "OBJECT" and previous != ob:
         bpy.ops.object.mode_set(mode="OBJECT")
     for other in view_layer.objects.selected:
         other.select_set(False)
@@ -134,12 +151,40 @@ def enter_draw_mode(context, ob, layer, material_index, surface_object=None):
     ob.select_set(True)
     set_active_layer(ob.data, layer)
     ob.active_material_index = material_index
-    tool_settings = context.scene.tool_settings
     tool_settings.gpencil_stroke_placement_view3d = "SURFACE"
     if GP_V3 and surface_object is not None:
         tool_settings.use_gpencil_project_only_selected = True
     if ob.mode != GP_DRAW_MODE:
         bpy.ops.object.mode_set(mode=GP_DRAW_MODE)
+    return saved
+
+
+def leave_draw_mode(scene, view_layer, ob, saved, window=None):
+    """Undoes :func:`enter_draw_mode`: object mode (or the mode the user was in), the tool settings,
+    the active object and the selection as they were. Objects deleted since are skipped."""
+    override = {"window": window} if window is not None else {}
+    if ob is not None and ob.name in view_layer.objects and ob.mode == GP_DRAW_MODE:
+        view_layer.objects.active = ob
+        with bpy.context.temp_override(active_object=ob, object=ob, **override):
+            bpy.ops.object.mode_set(mode="OBJECT")
+    tool_settings = scene.tool_settings
+    tool_settings.gpencil_stroke_placement_view3d = saved["placement"]
+    if "project_only_selected" in saved:
+        tool_settings.use_gpencil_project_only_selected = saved["project_only_selected"]
+    for other in view_layer.objects.selected:
+        other.select_set(False)
+    for name in saved["selected"]:
+        other = view_layer.objects.get(name)
+        if other is not None:
+            other.select_set(True)
+    active = view_layer.objects.get(saved["active"]) if saved["active"] else None
+    view_layer.objects.active = active
+    if active is not None and saved["mode"] not in ("OBJECT", GP_DRAW_MODE):
+        try:
+            with bpy.context.temp_override(active_object=active, object=active, **override):
+                bpy.ops.object.mode_set(mode=saved["mode"])
+        except RuntimeError:  # that mode cannot be entered from here: stay in object mode
+            pass
 
 
 def in_draw_mode(ob):

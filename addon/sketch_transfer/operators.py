@@ -15,7 +15,7 @@ from bpy.types import Operator
 from mathutils import Vector
 
 from . import blender_versions, bridge
-from .properties import pair_color, pair_layer_name
+from .properties import free_layer_name, pair_color, pair_layer_name
 
 SKETCH_OBJECT_NAME = "Sketch Transfer Sketches"
 
@@ -150,17 +150,26 @@ def ensure_sketch_object(scene):
 
 def stroke_layer(scene, pair, which):
     """The pair's own layer for ``which`` ('source'/'target') and the pair's material slot; points
-    the pair's stroke reference at that layer."""
+    the pair's stroke reference at that layer.
+
+    The layer is the one the pair already owns, else a new one: a layer of the same name left by a
+    removed pair (strokes stay where they were drawn) is never taken over, or its old strokes would
+    be the new pair's.
+    """
     ob = ensure_sketch_object(scene)
-    name = pair_layer_name(pair.name, which)
-    layer = blender_versions.ensure_layer(ob.data, name)
-    if pair.material is None:
-        pair.material = blender_versions.new_stroke_material("Sketch Transfer %s" % pair.name, pair_color(pair.serial))
-    slot = blender_versions.material_slot(ob, pair.material)
     ref = getattr(pair, which + "_stroke")
+    layer = None
+    if ref.owned and ref.kind == "LAYER" and ref.object == ob:
+        layer = blender_versions.find_layer(ob.data, ref.layer)
+    if layer is None:
+        layer = blender_versions.new_layer(ob.data, free_layer_name(ob.data, pair_layer_name(pair.name, which)))
+    if pair.material is None:
+        pair.material = blender_versions.new_stroke_material("Sketch Transfer %s" % pair.name,
+                                                             pair_color(pair.serial))
+    slot = blender_versions.material_slot(ob, pair.material)
     ref.kind = "LAYER"
     ref.object = ob
-    ref.layer = name
+    ref.layer = blender_versions.layer_name(layer)
     ref.owned = True
     return ob, layer, slot
 
@@ -193,17 +202,50 @@ class SKETCH_TRANSFER_OT_draw_stroke(_PairOperator, Operator):
         ref.has_view = in_view
         if in_view:
             ref.view = _view_direction(context.region_data)
+        # A Draw pressed while another one waits for its stroke: keep what was there before the first.
+        earlier = [k for k in _DRAW_SESSIONS if k[0] == scene.name]
+        saved = _DRAW_SESSIONS[earlier[0]]["saved"] if earlier else None
         try:
-            blender_versions.enter_draw_mode(context, ob, layer, slot, surface_object=mesh_ob)
+            changed = blender_versions.enter_draw_mode(context, ob, layer, slot, surface_object=mesh_ob)
         except RuntimeError as e:
             self.report({"ERROR"}, "Cannot enter grease-pencil draw mode: %s" % str(e).strip())
             return {"CANCELLED"}
-        if in_view:  # after entering draw mode: the watcher drops sessions outside it
-            _DRAW_SESSIONS[(scene.name, pair.serial, which)] = {
-                "area": area.as_pointer(), "count": blender_versions.layer_stroke_count(ob, ref.layer, rest)}
-        self.report({"INFO"}, "Draw the %s stroke of pair '%s' on '%s' (frame %d); the newest stroke on layer "
-                    "'%s' is used." % (which, pair.name, mesh_ob.name, rest, blender_versions.layer_name(layer)))
+        for k in earlier:
+            del _DRAW_SESSIONS[k]
+        # after entering draw mode: the watcher drops sessions outside it
+        self._key = (scene.name, pair.serial, which)
+        _DRAW_SESSIONS[self._key] = {
+            "area": area.as_pointer() if in_view else None, "sketch": ob.name, "saved": saved or changed,
+            "count": blender_versions.layer_stroke_count(ob, ref.layer, rest)}
+        self.report({"INFO"}, "Draw the %s stroke of pair '%s' on '%s' (frame %d): one stroke, then the panel "
+                    "returns to object mode." % (which, pair.name, mesh_ob.name, rest))
         return {"FINISHED"}
+
+    # From the UI the operator then waits, passing every event on, until the stroke has landed:
+    # leaving draw mode from a modal operator's event is safe, where a depsgraph handler (inside
+    # grease pencil's own draw operator) is not, and a timer registered from a handler or another
+    # timer does not run in Blender 3.4.
+    def invoke(self, context, event):
+        result = self.execute(context)
+        if "FINISHED" not in result:
+            return result
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _stop(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+
+    def modal(self, context, event):
+        if any(k == self._key for k, _ in _FINISHED_DRAWS):
+            self._stop(context)
+            finish_draws()
+            return {"FINISHED"}
+        if self._key not in _DRAW_SESSIONS:  # the user left draw mode, or pressed another Draw
+            self._stop(context)
+            return {"CANCELLED"}
+        return {"PASS_THROUGH"}
 
 
 def _view_direction(region_3d):
@@ -211,11 +253,17 @@ def _view_direction(region_3d):
 
 
 # Strokes being drawn after a Draw button: (scene name, pair serial, 'source'/'target') ->
-# {"area": pointer of the 3D view the button was pressed in, "count": strokes on the layer}.
+# {"area": pointer of the 3D view the button was pressed in (None: not pressed in a 3D view),
+#  "sketch": the grease-pencil object, "saved": what enter_draw_mode changed, "count": strokes on the layer}.
 _DRAW_SESSIONS = {}
+# Sessions whose stroke has landed: (scene name, session), for finish_draws() (called by the Draw
+# operator's modal step; no mode change inside the depsgraph handler that notices the stroke).
+_FINISHED_DRAWS = []
 
 
 def _region_3d_of(area_pointer):
+    if area_pointer is None:
+        return None
     for window in bpy.context.window_manager.windows:
         for area in window.screen.areas:
             if area.as_pointer() == area_pointer and area.type == "VIEW_3D":
@@ -223,10 +271,36 @@ def _region_3d_of(area_pointer):
     return None
 
 
+def finish_draws():
+    """Leaves draw mode after a Draw button's stroke and puts back what Draw changed."""
+    while _FINISHED_DRAWS:
+        key, session = _FINISHED_DRAWS.pop(0)
+        scene = bpy.data.scenes.get(key[0])
+        if scene is None:
+            continue
+        window = next((w for w in bpy.context.window_manager.windows if w.scene == scene), None)
+        view_layer = window.view_layer if window is not None else bpy.context.view_layer
+        blender_versions.leave_draw_mode(scene, view_layer, bpy.data.objects.get(session["sketch"]),
+                                         session["saved"], window)
+
+
+def pending_draws():
+    """True while a Draw button waits for its stroke, or for its timer to leave draw mode."""
+    return bool(_DRAW_SESSIONS or _FINISHED_DRAWS)
+
+
+def _restore_tool_settings(scene, saved):
+    tool_settings = scene.tool_settings
+    tool_settings.gpencil_stroke_placement_view3d = saved["placement"]
+    if "project_only_selected" in saved:
+        tool_settings.use_gpencil_project_only_selected = saved["project_only_selected"]
+
+
 @bpy.app.handlers.persistent
 def watch_new_strokes(scene, depsgraph=None):
     """When a new stroke lands on a layer a Draw button opened, store the direction of the view it
-    was drawn in (the user may have turned the view since pressing the button)."""
+    was drawn in (the user may have turned the view since pressing the button), then go back to
+    object mode with the tool settings, selection and active object as before the button."""
     if not _DRAW_SESSIONS:
         return
     settings = getattr(scene, "sketch_transfer", None)
@@ -238,6 +312,7 @@ def watch_new_strokes(scene, depsgraph=None):
         ref = getattr(pair, which + "_stroke") if pair is not None else None
         if ref is None or ref.kind != "LAYER" or not blender_versions.in_draw_mode(ref.object):
             del _DRAW_SESSIONS[key]  # the pair is gone or the user left draw mode
+            _restore_tool_settings(scene, session["saved"])
             continue
         count = blender_versions.layer_stroke_count(ref.object, ref.layer, settings.rest_frame)
         if count == session["count"]:
@@ -249,6 +324,8 @@ def watch_new_strokes(scene, depsgraph=None):
             if (view - Vector(ref.view)).length > 1e-6 or not ref.has_view:
                 ref.view = view
                 ref.has_view = True
+        del _DRAW_SESSIONS[key]
+        _FINISHED_DRAWS.append((key, session))
 
 
 def register_handlers():
@@ -258,6 +335,7 @@ def register_handlers():
 
 def unregister_handlers():
     _DRAW_SESSIONS.clear()
+    _FINISHED_DRAWS.clear()
     if watch_new_strokes in bpy.app.handlers.depsgraph_update_post:
         bpy.app.handlers.depsgraph_update_post.remove(watch_new_strokes)
 

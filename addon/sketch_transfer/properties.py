@@ -92,15 +92,42 @@ class SKETCH_TRANSFER_PG_stroke(PropertyGroup):
                         description="The layer was made by the add-on and follows the pair's name")
 
 
+def unique_name(name, taken):
+    """``name``, or ``name.001``, ``name.002``, ... : the first not in ``taken`` (Blender's style)."""
+    if name not in taken:
+        return name
+    n = 1
+    while "%s.%03d" % (name, n) in taken:
+        n += 1
+    return "%s.%03d" % (name, n)
+
+
+def free_layer_name(gp_data, base, keep=""):
+    """A layer name made from ``base`` that no layer of ``gp_data`` has (except the layer ``keep``)."""
+    taken = {blender_versions.layer_name(layer) for layer in gp_data.layers} - {keep}
+    return unique_name(base, taken)
+
+
 def _pair_renamed(self, context):
+    # Pair names are unique: messages and the regions name pairs, and a pair's layers follow its name.
+    settings = self.id_data.sketch_transfer
+    others = {p.name for p in settings.pairs if p.as_pointer() != self.as_pointer()}
+    if self.name in others:
+        self.name = unique_name(self.name, others)  # calls this function again, with a free name
+        return
     for which in ("source", "target"):
         ref = getattr(self, which + "_stroke")
-        if ref.owned and ref.kind == "LAYER" and blender_versions.is_gp_object(ref.object):
-            new = pair_layer_name(self.name, which)
-            if ref.layer != new:
-                blender_versions.rename_layer(ref.object.data, ref.layer, new)
-                if blender_versions.find_layer(ref.object.data, new) is not None:
-                    ref.layer = new
+        if not (ref.owned and ref.kind == "LAYER" and blender_versions.is_gp_object(ref.object)):
+            continue
+        data = ref.object.data
+        if blender_versions.find_layer(data, ref.layer) is None:
+            continue  # the layer is gone: the next Draw makes a new one
+        # Never onto a layer that exists already (another pair's, or one a removed pair left behind):
+        # the pair would silently use that layer's strokes.
+        new = free_layer_name(data, pair_layer_name(self.name, which), keep=ref.layer)
+        if ref.layer != new:
+            blender_versions.rename_layer(data, ref.layer, new)
+            ref.layer = new
 
 
 class SKETCH_TRANSFER_PG_pair(PropertyGroup):

@@ -31,6 +31,7 @@ import sketch_transfer  # noqa: E402
 if not hasattr(bpy.types.Scene, "sketch_transfer"):
     sketch_transfer.register()
 from sketch_transfer import blender_versions, bridge  # noqa: E402
+from sketch_transfer import operators as ops  # noqa: E402
 
 OUT = _arg("--out")
 SHOT = _arg("--screenshot") if "--screenshot" in sys.argv else None
@@ -142,7 +143,8 @@ def step():
     if phase == "draw":
         scene = bpy.context.scene
         with bpy.context.temp_override(window=win, area=area, region=region):
-            result["draw"] = list(bpy.ops.sketch_transfer.draw_stroke(which="SOURCE"))
+            result["placement_before_draw"] = scene.tool_settings.gpencil_stroke_placement_view3d
+            result["draw"] = list(bpy.ops.sketch_transfer.draw_stroke("INVOKE_DEFAULT", which="SOURCE"))
         result["mode_after_draw"] = bpy.context.view_layer.objects.active.mode
         # Debian's Blender 4.3+ packages ship no brush assets: no brush, no pen strokes
         result["has_brush"] = scene.tool_settings.gpencil_paint.brush is not None
@@ -180,6 +182,8 @@ def step():
         win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=pen[-1][0], y=pen[-1][1])
         state.update(phase="drawn", t=time.time())
         return 0.5
+    if phase == "drawn" and ops.pending_draws() and time.time() - state["t"] < 5.0:
+        return 0.2  # Draw's timer has not run yet
     if phase == "drawn":
         points = newest_source_stroke()
         ref = bpy.context.scene.sketch_transfer.pairs[0].source_stroke
@@ -196,8 +200,13 @@ def step():
         result["view_stored"] = list(ref.view)
         ref.placement = "SURFACE"  # projected again onto the source along the stored view at bind time
         result["has_view"] = ref.has_view
-        with bpy.context.temp_override(window=win, area=area, region=region):
-            bpy.ops.object.mode_set(mode="OBJECT")
+        # one stroke, then Draw's timer went back to object mode with the tool settings as before
+        result["mode_after_stroke"] = ref.object.mode
+        result["placement_after_stroke"] = bpy.context.scene.tool_settings.gpencil_stroke_placement_view3d
+        active = bpy.context.view_layer.objects.active
+        if active is not None and active.mode != "OBJECT":
+            with bpy.context.temp_override(window=win, area=area, region=region):
+                bpy.ops.object.mode_set(mode="OBJECT")
         bpy.context.scene.frame_set(3)
         state.update(phase="start", t=time.time())
         return 0.2

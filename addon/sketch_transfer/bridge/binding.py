@@ -79,6 +79,10 @@ def prepare_bind(scene):
     target = _check_target(settings)
     _check_pairs(settings)
     inputs = BindInputs()
+    # A script that made or moved an object since the last depsgraph update leaves matrix_world
+    # stale until one runs; evaluate first, or the signature would hold the old matrices and the
+    # binding would look stale right after it was made.
+    _depsgraph()
     inputs.signature = cheap_signature(scene)
     with FrameRestore(scene, always=True):
         scene.frame_set(settings.rest_frame)  # also when already there: re-evaluates animated values

@@ -19,6 +19,8 @@ bounding-box diagonal unless said otherwise):
                  edges are those of its 6-nearest-neighbour graph
   worst%@f       the worst frame's mean distortion and that key frame
   stick          vertices whose displacement is off its 1-ring's mean displacement by > 3 % in some frame
+  lag            vertices moving less than half their 1-ring's mean displacement (where that mean is > 1 %)
+  >3x            edges longer than 3 times their rest length in some frame
   rej fb         weight rows rejected by the extrapolation guard / on the keep-centroid-Shepard fallback
   covered        target vertices in some target ROI
   tail neck      tip motion amplitude ratio: the tip's motion about the stroke's root over the frames on the
@@ -57,6 +59,7 @@ OPTION_SETS = {
 
 ERROR_THRESHOLD = 0.01     # of the diagonal: a vertex is "off" when its error exceeds this in some frame
 STICK_THRESHOLD = 0.03     # of the diagonal: "sticking out" of the 1-ring's mean displacement
+LAG_FLOOR = 0.01           # of the diagonal: a vertex lags only where its ring moves more than this on average
 
 
 class LoadedCase:
@@ -161,6 +164,8 @@ def run_case(lc, options, reference_frames=None):
     moving = [per_frame[i] for i in lc.moving]
     worst_frame = max(lc.moving, key=per_frame.__getitem__)
     stick, stick_per_frame, stick_vertices = qm.sticking_out(rest, frames, lc.edges, STICK_THRESHOLD * d)
+    lag, lag_vertices = qm.lagging(rest, frames, lc.edges, LAG_FLOOR * d)
+    stretch, long_edges = qm.edge_stretch(rest, frames, lc.edges, 3.0)
     result = {
         "options": merged,
         "bind_seconds": bind_seconds,
@@ -176,6 +181,8 @@ def run_case(lc, options, reference_frames=None):
                        "frames_averaged": len(moving), "graph": lc.graph},
         "source_distortion": [{k: v for k, v in s.items()} for s in lc.source_distortion],
         "sticking_out": {"count": stick, "per_frame": stick_per_frame, "vertices": stick_vertices[:200]},
+        "lagging": {"count": lag, "vertices": lag_vertices[:200]},
+        "stretch": {"max": stretch, "edges_over_3x": long_edges},
         "tips": tips,
     }
     if lc.truth is not None:
@@ -208,7 +215,7 @@ def _pct(x, digits=2):
 
 
 HEADER = (f"{'case':17s} {'max%':>6s} {'mean%':>7s} {'>1%':>5s} {'sim':>7s} {'dist%':>6s} {'src%':>6s} "
-          f"{'worst%@f':>9s} {'stick':>5s} {'rej':>6s} {'fb':>6s} {'covered':>13s} {'tail':>5s} {'neck':>5s} "
+          f"{'worst%@f':>9s} {'stick':>5s} {'lag':>5s} {'>3x':>5s} {'rej':>6s} {'fb':>6s} {'covered':>13s} {'tail':>5s} {'neck':>5s} "
           f"{'bind s':>6s} {'ms/fr':>6s}")
 
 
@@ -231,6 +238,8 @@ def format_row(name, r):
         src,
         f"{_pct(dist['worst'], 1)}@{dist['worst_frame']}",
         str(r["sticking_out"]["count"]),
+        str(r["lagging"]["count"]),
+        str(r["stretch"]["edges_over_3x"]),
         str(r["rejected_rows"]),
         str(r["fallback_rows"]),
         f"{r['covered']}/{r['target_vertices']}",
@@ -239,15 +248,15 @@ def format_row(name, r):
         f"{r['bind_seconds']:.2f}",
         f"{r['frame_ms']:.1f}",
     ]
-    widths = (6, 7, 5, 7, 6, 6, 9, 5, 6, 6, 13, 5, 5, 6, 6)
+    widths = (6, 7, 5, 7, 6, 6, 9, 5, 5, 5, 6, 6, 13, 5, 5, 6, 6)
     return f"{name:17s} " + " ".join(f"{c:>{w}s}" for c, w in zip(cols, widths))
 
 
 def markdown(results):
     """The tables as Markdown (for docs/quality.md): one per option set."""
     lines = []
-    cols = ("case", "max %", "mean %", "> 1 %", "sim", "dist %", "source %", "worst % @ frame", "stick",
-            "rejected", "fallback", "covered", "tail", "neck")
+    cols = ("case", "max %", "mean %", "> 1 %", "sim", "dist %", "source %", "worst % @ frame", "stick", "lag",
+            "> 3x", "rejected", "fallback", "covered", "tail", "neck")
     for set_name, block in results.items():
         lines.append(f"**{set_name}** `{json.dumps(block['options'])}`")
         lines.append("")
@@ -261,7 +270,79 @@ def markdown(results):
             # format_row's columns, with covered kept as one token; drop the two timing columns
             lines.append("| " + " | ".join(row[:len(cols)]) + " |")
         lines.append("")
+        if block.get("goals"):
+            lines.append("Goals measured here:")
+            lines.append("")
+            mark = {True: "met", False: "**not met**", None: "-"}
+            for g in block["goals"]:
+                lines.append(f"- {g['issue']} {mark[g['met']]}: {g['goal']}: {g['value']}")
+            lines.append("")
     return "\n".join(lines)
+
+
+def goals(cases):
+    """The goals of #13 and #14 that these cases measure, for one option set: (issue, goal, value, met) rows;
+    met is None where a case is missing or failed."""
+    rows = []
+
+    def get(name):
+        r = cases.get(name)
+        return r if r and "error" not in r else None
+
+    def add(issue, goal, value, met):
+        rows.append((issue, goal, value, met))
+    r = get("remesh")
+    if r:
+        t = r["truth"]
+        add("#13.1", "remesh: worst <= 0.1 %, mean <= 0.01 % of the diagonal",
+            f"{100 * t['max']:.3g} %, {100 * t['mean']:.3g} %", t["max"] <= 0.001 and t["mean"] <= 0.0001)
+    r = get("similar")
+    if r and "similarity" in r:
+        add("#13.2", "similarity: output = similar image to 1e-9", f"{r['similarity']['max']:.2g}",
+            r["similarity"]["max"] <= 1e-9)
+    for name in ("horse-camel", "horse-camel-auto", "cat-lion"):
+        if name not in cases:
+            continue
+        r = get(name)
+        if not r:
+            add("#13.3", f"{name}: binds", cases[name]["error"], False)
+            continue
+        src = r["source_distortion"][0]["mean"]
+        dist = r["distortion"]
+        add("#13.3", f"{name}: mean distortion <= source's own", f"{100 * dist['mean']:.1f} % vs {100 * src:.1f} %",
+            dist["mean"] <= src)
+        add("#13.3", f"{name}: no frame above 1.5 x source's own", f"{100 * dist['worst']:.1f} % vs "
+            f"{150 * src:.1f} %", dist["worst"] <= 1.5 * src)
+        add("#13.3", f"{name}: no vertex sticking out", str(r["sticking_out"]["count"]),
+            r["sticking_out"]["count"] == 0)
+        add("#13.3", f"{name}: no rejected or fallback row", f"{r['rejected_rows']} / {r['fallback_rows']}",
+            r["rejected_rows"] == 0 and r["fallback_rows"] == 0)
+        for part in ("tail", "neck"):
+            tip = r["tips"].get(part)
+            if tip and tip["ratio"] is not None:
+                add("#13.3", f"{name}: the {part} moves (ratio >= 0.5)", f"{tip['ratio']:.2f}", tip["ratio"] >= 0.5)
+    for name in ("cat-lion", "horse-cyberware", "horse-camel-auto"):
+        r = get(name)
+        if r:
+            add("#14", f"{name}: every vertex in a region", f"{r['covered']}/{r['target_vertices']}",
+                r["covered"] == r["target_vertices"])
+    r = get("cat-lion")
+    if r:
+        add("#14", "cat-lion: no vertex lags, no edge > 3x its rest", f"{r['lagging']['count']} lag, "
+            f"{r['stretch']['edges_over_3x']} long (max {r['stretch']['max']:.1f}x)",
+            r["lagging"]["count"] == 0 and r["stretch"]["edges_over_3x"] == 0)
+    a, b = get("horse-camel-auto"), get("horse-camel")
+    if a and b:
+        add("#14", "horse-camel without planes at least as good as with", f"{100 * a['distortion']['mean']:.1f} % vs "
+            f"{100 * b['distortion']['mean']:.1f} %, {a['rejected_rows'] + a['fallback_rows']} vs "
+            f"{b['rejected_rows'] + b['fallback_rows']} rows", a["distortion"]["mean"] <= b["distortion"]["mean"]
+            and a["rejected_rows"] + a["fallback_rows"] <= b["rejected_rows"] + b["fallback_rows"])
+    return rows
+
+
+def format_goals(rows):
+    mark = {True: "met", False: "NOT met", None: "-"}
+    return "\n".join(f"  {issue:6s} {mark[met]:8s} {goal}: {value}" for issue, goal, value, met in rows)
 
 
 def format_pairs(name, r):
@@ -347,6 +428,11 @@ def main(argv=None):
             r = results[set_name]["cases"].get(n)
             if r and "pairs" in r:
                 print(format_pairs(n, r))
+        rows = goals(results[set_name]["cases"])
+        results[set_name]["goals"] = [{"issue": i, "goal": g, "value": v, "met": m} for i, g, v, m in rows]
+        if rows:
+            print(f"  goals of #13 / #14 under {set_name}:")
+            print(format_goals(rows))
     seconds = time.perf_counter() - t_start
     load_end = os.getloadavg()
     print(f"\nquality: {len(cases)} cases x {len(sets)} option sets in {seconds:.0f} s; load average "

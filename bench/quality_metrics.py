@@ -148,6 +148,50 @@ def sticking_out(rest, frames, edges, threshold):
     return sum(flagged), per_frame, [i for i in range(n) if flagged[i]]
 
 
+def lagging(rest, frames, edges, floor):
+    """Vertices that lag (#14's "no vertex moving less than half its neighbours' mean"): in some frame, |D_i| is
+    below half the mean of |D_j| over its graph neighbours while that mean exceeds `floor` (so that parts that
+    hardly move do not count). Returns (count, the flagged vertex indices)."""
+    eu, ev = edges
+    n = len(rest) // 3
+    degree = [0] * n
+    for u, v in zip(eu, ev):
+        degree[u] += 1
+        degree[v] += 1
+    flagged = bytearray(n)
+    for frame in frames:
+        mag = [math.sqrt((a - b) ** 2 + (c - d) ** 2 + (e - f) ** 2) for a, b, c, d, e, f in
+               zip(frame[0::3], rest[0::3], frame[1::3], rest[1::3], frame[2::3], rest[2::3])]
+        s = [0.0] * n
+        for u, v in zip(eu, ev):
+            s[u] += mag[v]
+            s[v] += mag[u]
+        for i in range(n):
+            if degree[i]:
+                m = s[i] / degree[i]
+                if m > floor and mag[i] < 0.5 * m:
+                    flagged[i] = 1
+    return sum(flagged), [i for i in range(n) if flagged[i]]
+
+
+def edge_stretch(rest, frames, edges, limit=3.0):
+    """The largest |e_f| / |e_rest| over edges and frames, and the count of edges longer than `limit` times their
+    rest length in some frame (#14: no edge longer than 3x its rest length)."""
+    eu, ev = edges
+    l0 = _lengths(rest, eu, ev)
+    worst = 0.0
+    over = bytearray(len(l0))
+    for frame in frames:
+        for k, (a, b) in enumerate(zip(_lengths(frame, eu, ev), l0)):
+            if b > 0.0:
+                r = a / b
+                if r > worst:
+                    worst = r
+                if r > limit:
+                    over[k] = 1
+    return worst, sum(over)
+
+
 def nearest_vertex(positions, point):
     """Index of the vertex nearest to point."""
     px, py, pz = point

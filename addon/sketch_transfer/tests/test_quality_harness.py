@@ -74,6 +74,26 @@ class TestStickingOut(unittest.TestCase):
         count, _per_frame, _ = qm.sticking_out(pos, [moved], qm.edges_of(tris), 0.03 * qm.diagonal(pos))
         self.assertEqual(count, 0)
 
+    def test_a_vertex_left_at_rest_lags(self):
+        # the whole tube moves by 10 % of its diagonal but one vertex stays at rest: that one lags, nothing else
+        pos, tris = _tube()
+        d = qm.diagonal(pos)
+        frame = qm.similar(pos, 1.0, _rotation((0, 0, 1), 0.0), (0.1 * d, 0.0, 0.0))
+        frame[3 * 200:3 * 200 + 3] = pos[3 * 200:3 * 200 + 3]
+        self.assertEqual(qm.lagging(pos, [frame], qm.edges_of(tris), 0.01 * d), (1, [200]))
+        # where the whole mesh moves less than the floor, nothing counts
+        small = qm.similar(pos, 1.0, _rotation((0, 0, 1), 0.0), (0.005 * d, 0.0, 0.0))
+        small[3 * 200:3 * 200 + 3] = pos[3 * 200:3 * 200 + 3]
+        self.assertEqual(qm.lagging(pos, [small], qm.edges_of(tris), 0.01 * d)[0], 0)
+
+    def test_edge_stretch(self):
+        pos, tris = _tube()
+        edges = qm.edges_of(tris)
+        worst, over = qm.edge_stretch(pos, [qm.similar(pos, 4.0, _rotation((1, 0, 0), 5.0), (0, 0, 0))], edges)
+        self.assertAlmostEqual(worst, 4.0, places=12)
+        self.assertEqual(over, len(edges[0]))
+        self.assertEqual(qm.edge_stretch(pos, [pos], edges), (1.0, 0))
+
     def test_knn_graph_of_a_grid(self):
         # a 10 x 10 x 10 unit grid: with k = 6 every inner point links to its 6 axis neighbours (distance 1)
         pts = array("d")
@@ -190,6 +210,8 @@ class TestHarnessEndToEnd(unittest.TestCase):
         # more than 3 % in the source itself, and the same ones in the exact copy
         self.assertEqual(r["sticking_out"]["count"], r["source_distortion"][0]["sticking_out"])
         self.assertGreater(r["sticking_out"]["count"], 0)
+        self.assertEqual(r["lagging"]["count"], 0)
+        self.assertEqual(r["stretch"]["edges_over_3x"], 0)
         self.assertAlmostEqual(r["tips"]["tail"]["ratio"], 1.0, places=6)
 
 

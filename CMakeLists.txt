@@ -108,7 +108,8 @@ endif()
 # --- CPython extension (limited API 3.10 -> one binary for Python 3.10+) ------------------------------
 if(SAT_BUILD_MODULE)
   find_package(Python3 3.10 REQUIRED COMPONENTS Interpreter Development.Module)
-  add_library(_sat MODULE ${CMAKE_CURRENT_SOURCE_DIR}/csrc/python/module.c)
+  add_library(_sat MODULE ${CMAKE_CURRENT_SOURCE_DIR}/csrc/python/module.c
+                        ${CMAKE_CURRENT_SOURCE_DIR}/csrc/python/module_options.c)
   target_compile_definitions(_sat PRIVATE Py_LIMITED_API=0x030A0000)
   target_include_directories(_sat PRIVATE ${Python3_INCLUDE_DIRS} ${CMAKE_CURRENT_SOURCE_DIR}/csrc/src)
   target_compile_options(_sat PRIVATE ${SAT_WARNINGS})

@@ -382,7 +382,7 @@ def main(argv=None):
         given = json.loads(args.options)
         if not isinstance(given, dict):
             ap.error("--options: expected a JSON object")
-        if given and all(isinstance(v, dict) for v in given.values()) and not set(given) & set(engine.OPTION_KEYS):
+        if given and all(isinstance(v, dict) for v in given.values()) and not set(given) & set(engine.option_keys()):
             sets.update(given)
         else:
             sets["custom"] = given

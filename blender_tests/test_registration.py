@@ -70,13 +70,74 @@ class RegistrationTest(unittest.TestCase):
         from sketch_transfer import bridge, engine
         core = engine.options_defaults()
         ours = bridge.inputs._options(support.empty_scene().sketch_transfer)
-        for key in ("hole", "map", "scale", "eq51", "eq52", "align", "weighting", "solver", "falloff"):
-            self.assertEqual(ours[key], core[key], key)
-        self.assertAlmostEqual(ours["window"], core["window"])
-        self.assertAlmostEqual(ours["far_field"], core["far_field"])
-        for key, value in core["smoothing"].items():
-            if value >= 0:  # negative: the core's built-in default (SPEC §5.2), checked above
-                self.assertAlmostEqual(ours["smoothing"][key], value, msg=key)
+        self.assertEqual(ours, core)  # every option, exactly (a property at its default sends the core's)
+
+
+# Saved by the add-on of commit 25cb7bb, before the option properties were generated from the core's
+# schema, with every option it had set away from its default (factory startup, objects removed).
+BEFORE_SCHEMA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "options-before-schema.blend")
+BEFORE_SCHEMA_VALUES = {
+    "window": 0.3, "hole": "KEEP_CENTROID", "mapping": "RMF", "scale_rule": "CROSS", "eq51": "LITERAL",
+    "eq52": "DEFORMED_CENTER", "align": "COVERED_ONLY", "falloff": False, "far_field": 0.5, "solver": "UMFPACK",
+    "weighting": "LITERAL", "smooth_weight": 0.002, "rigid_weight": 0.003, "length_weight": 0.004,
+    "data_weight": 250.0, "threads": 3,
+}
+
+
+class OptionPropertiesTest(unittest.TestCase):
+    """The option properties come from the core's schema; saved files keep their settings."""
+
+    def setUp(self):
+        support.require_core(self)
+        support.register()
+
+    def assert_values(self, s, values):
+        for name, value in values.items():
+            if isinstance(value, float):
+                self.assertAlmostEqual(getattr(s, name), value, places=6, msg=name)
+            else:
+                self.assertEqual(getattr(s, name), value, name)
+
+    def test_one_property_per_schema_option(self):
+        from sketch_transfer import engine, properties
+        s = support.empty_scene().sketch_transfer
+        for row in engine.options_schema():
+            name = properties.option_property_name(row["name"])
+            prop = s.bl_rna.properties[name]
+            self.assertEqual(prop.name, row["label"], name)
+            if row["type"] == "choice":
+                self.assertEqual([(i.identifier, i.value) for i in prop.enum_items],
+                                 [(properties.choice_identifier(row["name"], c["name"]), c["value"])
+                                  for c in row["choices"]], name)
+
+    def test_a_file_saved_before_the_schema_keeps_its_options(self):
+        bpy.ops.wm.open_mainfile(filepath=BEFORE_SCHEMA)
+        self.assert_values(bpy.context.scene.sketch_transfer, BEFORE_SCHEMA_VALUES)
+
+    def test_save_and_reopen_every_option(self):
+        import tempfile
+        from sketch_transfer import engine, properties
+        s = support.empty_scene().sketch_transfer
+        changed = {}
+        for row in engine.options_schema():  # a value other than the default, in range
+            name = properties.option_property_name(row["name"])
+            if row["type"] == "choice":
+                other = next(c for c in row["choices"] if c["name"] != row["default"])
+                value = properties.choice_identifier(row["name"], other["name"])
+            elif row["type"] == "boolean":
+                value = not row["default"]
+            elif row["type"] == "integer":
+                value = row["default"] + 1
+            else:
+                value = row["default"] + 0.0625 if row["max"] is None else (row["default"] + row["min"]) / 2 + 0.0625
+            setattr(s, name, value)
+            changed[name] = value
+        with tempfile.TemporaryDirectory() as folder:
+            path = os.path.join(folder, "options.blend")
+            bpy.ops.wm.save_as_mainfile(filepath=path)
+            bpy.ops.wm.read_homefile(use_empty=True)
+            bpy.ops.wm.open_mainfile(filepath=path)
+        self.assert_values(bpy.context.scene.sketch_transfer, changed)
 
 
 class PairListTest(unittest.TestCase):

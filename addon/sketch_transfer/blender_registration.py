@@ -13,6 +13,7 @@ classes = properties.classes + operators.classes + ui.classes
 
 
 def register():
+    properties.add_option_properties()  # from the core's option schema, before the group registers
     for cls in classes:
         bpy.utils.register_class(cls)
     properties.register_properties()

@@ -478,7 +478,7 @@ def _parser():
     run.add_argument("--force", action="store_true", help="replace DIR whatever it holds (only once the run succeeded)")
     run.add_argument("--range", type=farm.parse_range, metavar="A:B",
                      help="write only output frames A .. B-1, byte-identical to a whole run (docs/farm.md)")
-    check = sub.add_parser("check", help="validate a job file and read its meshes (needs no compiled core)")
+    check = sub.add_parser("check", help="validate a job file (its options through the compiled core, as run does) and read its meshes")
     check.add_argument("job", metavar="JOB.json")
     check.add_argument("--quiet", action="store_true")
     demo = sub.add_parser("demo", help="a transfer between two generated tubes")

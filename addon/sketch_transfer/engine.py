@@ -31,18 +31,9 @@ Pair dict (every key but the two sketches is optional)::
                    (missing: options.region_blend)
     name           optional label, used only in messages and reports
 
-Option keys (all optional; defaults are the core's, see :func:`options_defaults`)::
-
-    window, hole ('paper' | 'keep-centroid'), map ('paper' | 'rmf'),
-    scale ('cube-root' | 'literal' | 'cross'), eq51 ('displacement' | 'literal'),
-    eq52 (True | False | 'rest' | 'deformed' | 'off'; True = 'rest'),
-    align ('paper' | 'covered-only' | 'anchor-first' | 'off'), rho_min, extrapolation_limit,
-    roi_connected (bool), falloff (bool), far_field (0..1, 0 = exact weights),
-    solver ('none' | 'umfpack' | 'cholmod'), weighting ('literal' | 'normalized'),
-    smoothing ({smooth, rigid, length, data}), neighbourhood_radius (None / 0 = automatic),
-    el_rotated (bool), force_rotation (bool), threads (int >= 0, 0 = one per core),
-    regions ('radius' | 'split'), region_blend (0..10), region_margin (0..10),
-    fill ('auto' | 'rest' | 'follow')
+Options (all optional) are defined once, by the core's option schema (csrc/src/options.c, exported as
+:func:`options_schema`); docs/job-format.md's table is generated from it. :func:`normalize_options`
+has the core check them and only puts the caller's field path into its messages.
 """
 
 import json
@@ -64,32 +55,18 @@ __all__ = [
     "contour_correspond",
     "contour_bipyramid",
     "SKETCH_MODES",
-    "OPTION_CHOICES",
+    "options_schema",
+    "option_keys",
+    "option_choices",
 ]
 
 SKETCH_MODES = ("as-is", "surface", "inside")
-
-# Enumerated options: the values the core accepts, in the order the documentation lists them.
-OPTION_CHOICES = {
-    "hole": ("paper", "keep-centroid"),
-    "map": ("paper", "rmf"),
-    "scale": ("cube-root", "literal", "cross"),
-    "eq51": ("displacement", "literal"),
-    "eq52": ("rest", "deformed", "off"),
-    "align": ("paper", "covered-only", "anchor-first", "off"),
-    "solver": ("none", "umfpack", "cholmod"),
-    "weighting": ("literal", "normalized"),
-    "regions": ("radius", "split"),
-    "fill": ("auto", "rest", "follow"),
-}
 
 SMOOTHING_KEYS = ("smooth", "rigid", "length", "data")
 PAIR_KEYS = ("source", "source_sketch", "target_sketch", "source_radius", "target_radius", "source_planes",
              "target_planes", "weight", "scale", "rotation", "keys", "smoothing", "blend", "name")
 SKETCH_KEYS = ("points", "mode", "view", "origins")
-OPTION_KEYS = ("window", "hole", "map", "scale", "eq51", "eq52", "align", "rho_min", "extrapolation_limit",
-               "roi_connected", "falloff", "far_field", "solver", "weighting", "smoothing", "neighbourhood_radius", "el_rotated",
-               "force_rotation", "threads", "regions", "region_blend", "region_margin", "fill")
+
 
 
 class EngineError(Exception):
@@ -146,6 +123,32 @@ def core_available():
 def options_defaults():
     """The core's default options as a dict of the option keys (enums as strings)."""
     return _core().options_defaults()
+
+
+_schema = None
+
+
+def options_schema():
+    """The core's option schema: a tuple of one dict per option, in documentation order, with
+    ``name`` (``"smoothing.data"`` for a member of an object option), ``type`` ('number', 'integer',
+    'boolean', 'choice'), ``default``, ``min``/``max`` (None: unbounded) with ``min_open``/``max_open``,
+    ``auto`` (the value null / "auto" stands for, or None), ``choices`` (each with name, value, label,
+    doc), ``true_choice``/``false_choice``, ``unit``, ``label``, ``doc``, ``section`` and ``since``."""
+    global _schema
+    if _schema is None:
+        _schema = _core().options_schema()
+    return _schema
+
+
+def option_keys():
+    """The keys an options dict may have, in documentation order ("smoothing" once for its members)."""
+    return tuple(dict.fromkeys(row["name"].split(".")[0] for row in options_schema()))
+
+
+def option_choices():
+    """{option name: its choice names in documentation order} for the choice options."""
+    return {row["name"]: tuple(c["name"] for c in row["choices"])
+            for row in options_schema() if row["type"] == "choice"}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -521,41 +524,19 @@ def normalize_pair(pair, index, source_count, path=None):
 
 
 def normalize_options(options, path="options"):
-    """Validates an options dict and returns the dict the core takes (only the keys given)."""
+    """Validates an options dict and returns the dict the core takes (only the keys given).
+
+    The core checks it against its option schema (the one place where types, ranges and choices
+    live); this only puts ``path`` in place of "options" in the message."""
     if options is None:
         return {}
-    _dict(options, path, OPTION_KEYS)
-    out = {}
-    for key, v in options.items():
-        p = f"{path}.{key}"
-        if key == "eq52":
-            if isinstance(v, bool):
-                out[key] = "rest" if v else "off"
-            elif isinstance(v, str) and v in OPTION_CHOICES[key]:
-                out[key] = v
-            else:
-                _fail(p, f"expected true, false, 'rest', 'deformed' or 'off', got {_show(v)}")
-        elif key in OPTION_CHOICES:
-            out[key] = _choice(v, p, OPTION_CHOICES[key])
-        elif key == "window":
-            out[key] = 0.0 if v is None else _number(v, p, low=0.0)
-        elif key == "rho_min":
-            out[key] = _number(v, p, low=0.0, high=1.0)
-        elif key == "extrapolation_limit":
-            out[key] = _number(v, p, low=1.0)
-        elif key == "far_field":
-            out[key] = _number(v, p, low=0.0, high=1.0)
-        elif key in ("region_blend", "region_margin"):
-            out[key] = _number(v, p, low=0.0, high=10.0)
-        elif key == "neighbourhood_radius":
-            out[key] = 0.0 if v is None or v == "auto" else _number(v, p, low=0.0)
-        elif key in ("roi_connected", "falloff", "el_rotated", "force_rotation"):
-            out[key] = _boolean(v, p)
-        elif key == "threads":
-            out[key] = _integer(v, p, low=0, high=1024)
-        elif key == "smoothing":
-            out[key] = _smoothing(v, p)
-    return out
+    try:
+        return _core().options_check(options)
+    except (ValueError, TypeError) as e:
+        field, _, sentence = str(e).partition(": ")
+        if field == "options" or field.startswith("options."):
+            field = path + field[len("options"):]
+        raise EngineError(f"{field}: {sentence}", stage="input", status="argument", field=field) from None
 
 
 # ------------------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ store the result. ``bridge`` turns them into the engine's inputs.
 """
 
 import colorsys
+import struct
 
 import bpy
 from bpy.props import (
@@ -21,7 +22,7 @@ from bpy.props import (
 )
 from bpy.types import PropertyGroup
 
-from . import blender_versions
+from . import blender_versions, engine
 
 STROKE_KINDS = (
     ("LAYER", "Grease Pencil", "The newest stroke on a layer of a grease-pencil object"),
@@ -169,13 +170,6 @@ class SKETCH_TRANSFER_PG_pair(PropertyGroup):
     serial: IntProperty(default=0, options={"HIDDEN"})
 
 
-SOLVERS = (
-    ("NONE", "None", "No smoothing: the averaged deformation is the result"),
-    ("UMFPACK", "UMFPACK", "Sparse LU (the paper's solver)"),
-    ("CHOLMOD", "CHOLMOD", "Sparse Cholesky, factored once (faster, same result)"),
-)
-
-
 class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     """Everything the add-on needs to bind and bake one target in a scene."""
 
@@ -187,61 +181,8 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     sketch_object: PointerProperty(name="Sketches", type=bpy.types.Object,
                                    description="Grease-pencil object the Draw buttons draw into")
 
-    # Global options of the transfer (SPEC: DEFAULT first).
-    window: FloatProperty(name="Window", default=0.18, min=0.0, max=1.0,
-                          description="Width of the local window along the target stroke, as a "
-                          "fraction of its length (0: the whole region)")
-    hole: EnumProperty(name="Hole Rule", default="PAPER", items=(
-        ("PAPER", "Paper", "Virtual vertex at infinity with a safeguard"),
-        ("KEEP_CENTROID", "Keep Centroid", "Hole centroid as a real vertex (exact for rigid motion)"),
-    ))
-    mapping: EnumProperty(name="Mapping", default="PAPER", items=(
-        ("PAPER", "Paper", "Translate offsets along the strokes"),
-        ("RMF", "Rotation-Minimizing Frames", "Turn offsets with frames that follow the strokes"),
-    ))
-    scale_rule: EnumProperty(name="Automatic Scale", default="CUBE_ROOT", items=(
-        ("CUBE_ROOT", "Cube Root", "Cube root of the region volume ratio"),
-        ("LITERAL", "Volume Ratio", "The volume ratio itself"),
-        ("CROSS", "Cross Section", "From the two minor axes only"),
-    ))
-    eq51: EnumProperty(name="Length Scaling", default="DISPLACEMENT", items=(
-        ("DISPLACEMENT", "Displacement", "Scale motion by the stroke length ratio"),
-        ("LITERAL", "Literal", "The paper's formula as printed"),
-    ))
-    eq52: EnumProperty(name="Keep Size", default="REST_CENTER", items=(
-        ("OFF", "Off", "Do not restore the region's mean radius"),
-        ("REST_CENTER", "Rest Centre", "Restore the mean radius about the rest centroid"),
-        ("DEFORMED_CENTER", "Deformed Centre", "Restore the mean radius about the deformed centroid"),
-    ))
-    align: EnumProperty(name="Alignment", default="ANCHOR_FIRST", items=(
-        ("OFF", "Off", "Do not move regions to meet"),
-        ("PAPER", "Paper", "Smallest region first"),
-        ("COVERED_ONLY", "Covered Only", "Average only over boundary vertices other regions cover"),
-        ("ANCHOR_FIRST", "Anchor First", "Outward from the largest region"),
-    ))
-    falloff: BoolProperty(name="Falloff", default=True,
-                          description="Fade each pair's weight with the distance to its target stroke, so "
-                          "overlapping regions blend instead of switching at their borders")
-    far_field: FloatProperty(name="Far Field", default=0.25, min=0.0, max=1.0, step=5, precision=2,
-                             description="Compress the weights of distant source vertices into one affine term "
-                             "per cluster (0: exact weights). Larger is faster and less accurate; 0.25 keeps "
-                             "the result within about 0.15% of the model size on the horse-to-camel example")
-    # Smoothing: the core's defaults, which measurement chose over the paper's UMFPACK and literal weights.
-    solver: EnumProperty(name="Solver", items=SOLVERS, default="CHOLMOD")
-    weighting: EnumProperty(name="Weighting", default="NORMALIZED", items=(
-        ("LITERAL", "Literal", "Weights inside the norms, as in the paper"),
-        ("NORMALIZED", "Normalized", "Weights on squared norms, target scaled to unit size"),
-    ))
-    smooth_weight: FloatProperty(name="Smoothness", default=0.0005, min=0.0, precision=5,
-                                 description="Weight of the smoothness energy E_s")
-    rigid_weight: FloatProperty(name="Rigidity", default=0.0005, min=0.0, precision=5,
-                                description="Weight of the rigidity energy E_r")
-    length_weight: FloatProperty(name="Edge Length", default=0.001, min=0.0, precision=5,
-                                 description="Weight of the edge-length energy E_l")
-    data_weight: FloatProperty(name="Data", default=500.0, min=0.0,
-                               description="Weight of the data energy E_d (keep above 0)")
-    threads: IntProperty(name="Threads", default=0, min=0, max=256,
-                         description="Worker threads (0: one per core)")
+    # The global options of the transfer are added by add_option_properties() at registration,
+    # one property per row of the core's option schema.
 
     # Frames.
     rest_frame: IntProperty(name="Rest Frame", default=1,
@@ -267,6 +208,97 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="",
                                description="Where the .pc2 point cache is written (empty: next to "
                                "the .blend file, named after the target)")
+
+
+# ------------------------------------------------------------------------------------------------
+# Option properties, generated from the core's option schema (csrc/src/options.c)
+# ------------------------------------------------------------------------------------------------
+
+# Property names and enum identifiers from before the schema, kept so that saved .blend files and
+# scripts keep working. An option added later needs no entry: its property is named after it
+# ("a.b" -> "a_b") and its identifiers are its choice names in capitals ("keep-centroid" ->
+# "KEEP_CENTROID"). Blender stores an enum as its number, which is the core's enum value.
+_PROPERTY_NAMES = {
+    "map": "mapping",
+    "scale": "scale_rule",
+    "smoothing.smooth": "smooth_weight",
+    "smoothing.rigid": "rigid_weight",
+    "smoothing.length": "length_weight",
+    "smoothing.data": "data_weight",
+}
+_IDENTIFIERS = {("eq52", "rest"): "REST_CENTER", ("eq52", "deformed"): "DEFORMED_CENTER"}
+
+
+def option_property_name(option):
+    """The settings property of schema option ``option`` ("map" -> "mapping")."""
+    return _PROPERTY_NAMES.get(option, option.replace(".", "_"))
+
+
+def choice_identifier(option, choice):
+    """The EnumProperty identifier of a choice ("keep-centroid" -> "KEEP_CENTROID")."""
+    return _IDENTIFIERS.get((option, choice), choice.upper().replace("-", "_"))
+
+
+def option_rows():
+    """The core's option schema rows, or () when the core does not load (the panel says so)."""
+    try:
+        return engine.options_schema()
+    except engine.CoreUnavailableError:
+        return ()
+
+
+def _float32_below(x):
+    """The largest single-precision float below x (Blender stores FloatProperty in 32 bits)."""
+    bits = struct.unpack("<I", struct.pack("<f", x))[0]
+    return struct.unpack("<f", struct.pack("<I", bits - 1 if x > 0 else bits + 1))[0]
+
+
+def _option_property(row):
+    name, doc = row["label"], row["doc"] + (f" ({row['unit']})" if row["unit"] else "")
+    if row["type"] == "choice":
+        items = [(choice_identifier(row["name"], c["name"]), c["label"], c["doc"], "", c["value"])
+                 for c in row["choices"]]
+        return EnumProperty(name=name, description=doc, items=items,
+                            default=choice_identifier(row["name"], row["default"]))
+    if row["type"] == "boolean":
+        return BoolProperty(name=name, description=doc, default=row["default"])
+    bounds = {}
+    if row["min"] is not None:
+        bounds["min"] = row["min"]
+    if row["max"] is not None:
+        bounds["max"] = _float32_below(row["max"]) if row["max_open"] else row["max"]
+    if row["type"] == "integer":
+        return IntProperty(name=name, description=doc, default=row["default"],
+                           **{k: int(v) for k, v in bounds.items()})
+    text = repr(row["default"])
+    decimals = len(text.split(".")[1]) if "." in text and "e" not in text else 2
+    return FloatProperty(name=name, description=doc, default=row["default"], precision=max(2, decimals),
+                         **bounds)
+
+
+def add_option_properties():
+    """Puts one property per schema option on the settings group; call before registering it."""
+    for row in option_rows():
+        SKETCH_TRANSFER_PG_settings.__annotations__[option_property_name(row["name"])] = _option_property(row)
+
+
+def _float32(x):
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def options_from_settings(settings):
+    """The engine's options dict for the scene settings: every schema option, nested like a job file."""
+    out = {}
+    for row in engine.options_schema():
+        value = getattr(settings, option_property_name(row["name"]))
+        if row["type"] == "choice":
+            value = next(c["name"] for c in row["choices"] if choice_identifier(row["name"], c["name"]) == value)
+        elif row["type"] == "number":
+            # A property at its default holds the default rounded to 32 bits: pass the core's exact one.
+            value = row["default"] if value == _float32(row["default"]) else float(value)
+        group, _, member = row["name"].rpartition(".")
+        (out.setdefault(group, {}) if group else out)[member] = value
+    return out
 
 
 classes = (

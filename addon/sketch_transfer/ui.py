@@ -3,7 +3,7 @@
 
 from bpy.types import Panel, UIList
 
-from . import blender_versions, bridge
+from . import blender_versions, bridge, properties
 
 
 def _settings(context):
@@ -163,7 +163,15 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         col.operator("sketch_transfer.key_remove", icon="REMOVE", text="")
 
 
+def _option_props(section):
+    """(property name, schema row) of the options of one schema section, in schema order."""
+    return [(properties.option_property_name(row["name"]), row) for row in properties.option_rows()
+            if row["section"] == section]
+
+
 class SKETCH_TRANSFER_PT_options(_SidebarPanel, Panel):
+    """Drawn from the core's option schema: an option added there appears here by itself."""
+
     bl_label = "Options"
     bl_parent_id = "SKETCH_TRANSFER_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
@@ -173,15 +181,32 @@ class SKETCH_TRANSFER_PT_options(_SidebarPanel, Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         s = _settings(context)
-        for name in ("window", "hole", "mapping", "scale_rule", "eq51", "eq52", "align", "falloff", "far_field"):
+        if not properties.option_rows():
+            layout.label(text="The compiled core does not load: no options", icon="ERROR")
+            return
+        for name, _row in _option_props("general"):
             layout.prop(s, name)
         col = layout.column(heading="Smoothing")
-        col.prop(s, "solver")
-        sub = col.column()
-        sub.active = s.solver != "NONE"
-        for name in ("weighting", "smooth_weight", "rigid_weight", "length_weight", "data_weight"):
+        sub = col
+        for name, _row in _option_props("smoothing"):
             sub.prop(s, name)
-        layout.prop(s, "threads")
+            if name == "solver":  # the other smoothing options do nothing without a solver
+                sub = col.column()
+                sub.active = s.solver != "NONE"
+
+
+class SKETCH_TRANSFER_PT_options_advanced(_SidebarPanel, Panel):
+    bl_label = "Advanced"
+    bl_parent_id = "SKETCH_TRANSFER_PT_options"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        s = _settings(context)
+        for name, _row in _option_props("advanced"):
+            layout.prop(s, name)
 
 
 class SKETCH_TRANSFER_PT_frames(_SidebarPanel, Panel):
@@ -234,6 +259,7 @@ classes = (
     SKETCH_TRANSFER_PT_pairs,
     SKETCH_TRANSFER_PT_pair,
     SKETCH_TRANSFER_PT_options,
+    SKETCH_TRANSFER_PT_options_advanced,
     SKETCH_TRANSFER_PT_frames,
     SKETCH_TRANSFER_PT_output,
 )

@@ -130,8 +130,8 @@ typedef struct sat_key {
   double scale;           /* s (> 0) */
 } sat_key;
 
-/* Smoothing energy weights (SPEC §5.2): W^S, W^R, W^L, W^d. A negative component means "use the
- * global value" (in a pair) or "use the built-in default" (in the options). */
+/* Smoothing energy weights (SPEC §5.2): W^S, W^R, W^L, W^d. In a pair, a negative component means
+ * "use the global value" (options.smoothing, whose defaults are in the option schema). */
 typedef struct sat_smoothing {
   double smooth;
   double rigid;
@@ -230,9 +230,10 @@ typedef enum sat_fill_rule {
  * non-zero to cancel; the operation then fails with SAT_ERROR_CANCELLED and frees what it took. */
 typedef int (*sat_progress_fn)(void *user, const char *stage, double fraction);
 
+/* The ranges, defaults and documentation of these fields are the option schema's (options.c). */
 typedef struct sat_options {
   double window;               /* local window r as a fraction of the target sketch length (0.18);
-                                  <= 0: the whole ROI */
+                                  0: the whole ROI */
   sat_hole_rule hole;
   sat_map_rule map;
   sat_scale_rule scale_rule;
@@ -253,8 +254,8 @@ typedef struct sat_options {
                                   cluster). 0: the exact matrix. Default 0.25 (docs/benchmarks.md) */
   sat_solver solver;
   sat_weighting weighting;
-  sat_smoothing smoothing;     /* global energy weights; negative components: built-in defaults */
-  double neighbourhood_radius; /* l of SPEC §5.1; <= 0: 0.5 x mean edge length (mesh) or 6-NN distance
+  sat_smoothing smoothing;     /* global energy weights (>= 0) */
+  double neighbourhood_radius; /* l of SPEC §5.1; 0: 0.5 x mean edge length (mesh) or 6-NN distance
                                   (cloud), plus the 1-ring on meshes (SPEC's 2 h: measured slower, no
                                   better on real meshes; docs/smoothing.md) */
   int el_rotated;              /* E_l against rotated rest edges (OPTION, SPEC §5.2) */
@@ -270,10 +271,65 @@ typedef struct sat_options {
   void *progress_user;
 } sat_options;
 
-/* Fills the defaults: the paper's method (the DEFAULT column of SPEC), except where measurement on real
- * data chose better (docs/smoothing.md): CHOLMOD, normalized smoothing weights, l = 0.5 h, falloff
- * blending and anchor-first alignment. */
+/* Fills the defaults from the option schema (sat_option_schema): the paper's method (the DEFAULT
+ * column of SPEC), except where measurement on real data chose better (docs/smoothing.md): CHOLMOD,
+ * normalized smoothing weights, l = 0.5 h, falloff blending and anchor-first alignment. */
 void sat_options_defaults(sat_options *options);
+
+/* ------------------------------------------------------------------------------------------------
+ * The option schema: one row per option, the single place that defines its name, type, default,
+ * range or choices, unit and documentation. sat_options_defaults and sat_options_check read it; the
+ * Python module exports it (_sat.options_schema()), and the job-file reader, the add-on's properties
+ * and UI and the tables in docs/ are derived from that export. docs/architecture.md says how to add
+ * an option.
+ * --------------------------------------------------------------------------------------------- */
+
+typedef enum sat_option_type {
+  SAT_OPTION_NUMBER = 0,   /* double field; finite */
+  SAT_OPTION_INTEGER = 1,  /* int field */
+  SAT_OPTION_BOOLEAN = 2,  /* int field, 0 or 1 */
+  SAT_OPTION_CHOICE = 3    /* int-sized enum field, one of `choices` */
+} sat_option_type;
+
+enum {
+  SAT_OPTION_MIN_OPEN = 1u << 0, /* the range excludes `min` */
+  SAT_OPTION_MAX_OPEN = 1u << 1, /* the range excludes `max` */
+  SAT_OPTION_AUTO = 1u << 2      /* a job may write null or "auto" for `auto_value` (a number option) */
+};
+
+typedef struct sat_option_choice {
+  const char *name;        /* the job-file string */
+  int value;               /* the enum value stored in sat_options */
+  const char *label;       /* short title for user interfaces */
+  const char *doc;         /* one line */
+} sat_option_choice;
+
+typedef struct sat_option_spec {
+  const char *name;        /* job-file key; "group.member" for a member of an object option ("smoothing.data") */
+  sat_option_type type;
+  size_t offset;           /* offsetof(sat_options, the field) */
+  double default_value;    /* number, integer, boolean (0/1) or the choice's enum value */
+  double min, max;         /* number and integer range; -HUGE_VAL / HUGE_VAL: unbounded */
+  unsigned flags;          /* SAT_OPTION_MIN_OPEN | SAT_OPTION_MAX_OPEN | SAT_OPTION_AUTO */
+  double auto_value;       /* with SAT_OPTION_AUTO: the stored value that means "automatic" */
+  const sat_option_choice *choices; /* SAT_OPTION_CHOICE: terminated by a NULL name */
+  const char *true_choice; /* a choice option that also takes true / false: the choices they mean */
+  const char *false_choice;
+  const char *unit;        /* "" when the value has none */
+  const char *label;       /* short title for user interfaces */
+  const char *doc;         /* one line: what it does */
+  const char *section;     /* "general", "smoothing" or "advanced" (user interfaces group by it) */
+  const char *since;       /* job format version that introduced it: "1", or "1 (YYYY-MM-DD)" for an
+                              optional field added to format 1 later (docs/job-format.md) */
+} sat_option_spec;
+
+/* The schema rows, in documentation order; *r_count receives their number. Static data. */
+const sat_option_spec *sat_option_schema(size_t *r_count);
+
+/* Checks every option against its schema row (type, range, choice) and the rules across options.
+ * The message starts with the option's name as a job file writes it: "options.rho_min: expected a
+ * number in [0, 1), got 1". sat_transfer_create calls it. */
+sat_status sat_options_check(const sat_options *options, sat_error *err);
 
 /* Fills a pair with defaults: source 0, no sketches, radii auto, no planes, weight 1, scale auto,
  * rotation I, no keys, smoothing from the options. The caller then sets the sketches. */

@@ -1,5 +1,6 @@
 /*
- * module.c — the CPython extension `_sat`: the only file of the project that includes Python.h.
+ * module.c — the CPython extension `_sat`; with module_options.c (the option schema's parsing and
+ * export) the only files of the project that include Python.h.
  *
  * Wraps the public C API of csrc/include/sat.h (sat_transfer_*, sat_contour_*) for the bpy-free
  * Python layer (addon/sketch_transfer/engine.py is its only importer). Built against the limited
@@ -30,6 +31,7 @@
 #include <string.h>
 
 #include "sat.h"
+#include "module_options.h"
 
 /* ------------------------------------------------------------------------------------------------
  * Module state
@@ -432,15 +434,6 @@ static int get_long(PyObject *obj, const char *what, long lo, long hi, long *r) 
   return 0;
 }
 
-static int get_bool(PyObject *obj, const char *what, int *r) {
-  if (!PyBool_Check(obj)) {
-    raise_type(what, "True or False", obj);
-    return -1;
-  }
-  *r = obj == Py_True;
-  return 0;
-}
-
 /* A list or tuple of exactly `count` numbers. */
 static int get_doubles(PyObject *obj, const char *what, Py_ssize_t count, double *r) {
   if (!PyList_Check(obj) && !PyTuple_Check(obj)) {
@@ -529,34 +522,8 @@ static int get_enum(PyObject *obj, const char *what, const enum_entry *table, in
   return -1;
 }
 
-static const char *enum_name(const enum_entry *table, int value) {
-  for (const enum_entry *e = table; e->name; e++)
-    if (e->value == value) return e->name;
-  return "unknown";
-}
-
 static const enum_entry MODE_NAMES[] = {
     {"as-is", SAT_SKETCH_AS_IS}, {"surface", SAT_SKETCH_SURFACE}, {"inside", SAT_SKETCH_INSIDE}, {NULL, 0}};
-static const enum_entry HOLE_NAMES[] = {{"paper", SAT_HOLE_PAPER}, {"keep-centroid", SAT_HOLE_KEEP_CENTROID}, {NULL, 0}};
-static const enum_entry MAP_NAMES[] = {{"paper", SAT_MAP_PAPER}, {"rmf", SAT_MAP_RMF}, {NULL, 0}};
-static const enum_entry SCALE_NAMES[] = {
-    {"cube-root", SAT_SCALE_CUBE_ROOT}, {"literal", SAT_SCALE_LITERAL}, {"cross", SAT_SCALE_CROSS}, {NULL, 0}};
-static const enum_entry EQ51_NAMES[] = {{"displacement", SAT_EQ51_DISPLACEMENT}, {"literal", SAT_EQ51_LITERAL}, {NULL, 0}};
-static const enum_entry EQ52_NAMES[] = {
-    {"off", SAT_EQ52_OFF}, {"rest", SAT_EQ52_REST_CENTER}, {"deformed", SAT_EQ52_DEFORMED_CENTER}, {NULL, 0}};
-static const enum_entry ALIGN_NAMES[] = {{"paper", SAT_ALIGN_PAPER},
-                                         {"covered-only", SAT_ALIGN_COVERED_ONLY},
-                                         {"anchor-first", SAT_ALIGN_ANCHOR_FIRST},
-                                         {"off", SAT_ALIGN_OFF},
-                                         {NULL, 0}};
-static const enum_entry SOLVER_NAMES[] = {
-    {"none", SAT_SOLVER_NONE}, {"umfpack", SAT_SOLVER_UMFPACK}, {"cholmod", SAT_SOLVER_CHOLMOD}, {NULL, 0}};
-static const enum_entry WEIGHTING_NAMES[] = {
-    {"literal", SAT_WEIGHTING_LITERAL}, {"normalized", SAT_WEIGHTING_NORMALIZED}, {NULL, 0}};
-static const enum_entry REGIONS_NAMES[] = {{"radius", SAT_REGIONS_RADIUS}, {"split", SAT_REGIONS_SPLIT}, {NULL, 0}};
-static const enum_entry FILL_NAMES[] = {
-    {"auto", SAT_FILL_AUTO}, {"rest", SAT_FILL_REST}, {"follow", SAT_FILL_FOLLOW}, {NULL, 0}};
-
 /* ------------------------------------------------------------------------------------------------
  * Scratch blocks for one call (PyMem, allocated and freed with the GIL held)
  * --------------------------------------------------------------------------------------------- */
@@ -611,81 +578,6 @@ static int parse_smoothing(PyObject *obj, const char *what, sat_smoothing *r) {
     name_format(item_what, sizeof item_what, "%s.%s", what, SMOOTHING_KEYS[i]);
     if (get_double(v, item_what, fields[i]) < 0) return -1;
   }
-  return 0;
-}
-
-static const char *const OPTION_KEYS[] = {"window", "hole", "map", "scale", "eq51", "eq52", "align", "rho_min",
-                                          "extrapolation_limit", "roi_connected", "falloff", "far_field", "solver",
-                                          "weighting", "smoothing", "neighbourhood_radius", "el_rotated", "force_rotation",
-                                          "threads", "regions", "region_blend", "region_margin", "fill", NULL};
-
-static int parse_options(PyObject *obj, sat_options *o) {
-  sat_options_defaults(o);
-  if (obj == Py_None) return 0;
-  if (require_dict(obj, "options") < 0 || check_keys(obj, "options", OPTION_KEYS) < 0) return -1;
-  PyObject *v;
-  int e;
-  long l;
-#define OPT(name) ((v = PyDict_GetItemString(obj, name)) != NULL && v != Py_None)
-  if (OPT("window") && get_double(v, "options.window", &o->window) < 0) return -1;
-  if (OPT("hole")) {
-    if (get_enum(v, "options.hole", HOLE_NAMES, &e) < 0) return -1;
-    o->hole = (sat_hole_rule)e;
-  }
-  if (OPT("map")) {
-    if (get_enum(v, "options.map", MAP_NAMES, &e) < 0) return -1;
-    o->map = (sat_map_rule)e;
-  }
-  if (OPT("scale")) {
-    if (get_enum(v, "options.scale", SCALE_NAMES, &e) < 0) return -1;
-    o->scale_rule = (sat_scale_rule)e;
-  }
-  if (OPT("eq51")) {
-    if (get_enum(v, "options.eq51", EQ51_NAMES, &e) < 0) return -1;
-    o->eq51 = (sat_eq51_rule)e;
-  }
-  if (OPT("eq52")) {
-    if (get_enum(v, "options.eq52", EQ52_NAMES, &e) < 0) return -1;
-    o->eq52 = (sat_eq52_rule)e;
-  }
-  if (OPT("align")) {
-    if (get_enum(v, "options.align", ALIGN_NAMES, &e) < 0) return -1;
-    o->align = (sat_align_rule)e;
-  }
-  if (OPT("rho_min") && get_double(v, "options.rho_min", &o->rho_min) < 0) return -1;
-  if (OPT("extrapolation_limit") && get_double(v, "options.extrapolation_limit", &o->extrapolation_limit) < 0)
-    return -1;
-  if (OPT("roi_connected") && get_bool(v, "options.roi_connected", &o->roi_connected) < 0) return -1;
-  if (OPT("falloff") && get_bool(v, "options.falloff", &o->falloff) < 0) return -1;
-  if (OPT("far_field") && get_double(v, "options.far_field", &o->far_field) < 0) return -1;
-  if (OPT("solver")) {
-    if (get_enum(v, "options.solver", SOLVER_NAMES, &e) < 0) return -1;
-    o->solver = (sat_solver)e;
-  }
-  if (OPT("weighting")) {
-    if (get_enum(v, "options.weighting", WEIGHTING_NAMES, &e) < 0) return -1;
-    o->weighting = (sat_weighting)e;
-  }
-  if (OPT("smoothing") && parse_smoothing(v, "options.smoothing", &o->smoothing) < 0) return -1;
-  if (OPT("neighbourhood_radius") && get_double(v, "options.neighbourhood_radius", &o->neighbourhood_radius) < 0)
-    return -1;
-  if (OPT("el_rotated") && get_bool(v, "options.el_rotated", &o->el_rotated) < 0) return -1;
-  if (OPT("force_rotation") && get_bool(v, "options.force_rotation", &o->force_rotation) < 0) return -1;
-  if (OPT("threads")) {
-    if (get_long(v, "options.threads", 0, 1024, &l) < 0) return -1;
-    o->threads = (int)l;
-  }
-  if (OPT("regions")) {
-    if (get_enum(v, "options.regions", REGIONS_NAMES, &e) < 0) return -1;
-    o->regions = (sat_region_rule)e;
-  }
-  if (OPT("region_blend") && get_double(v, "options.region_blend", &o->region_blend) < 0) return -1;
-  if (OPT("region_margin") && get_double(v, "options.region_margin", &o->region_margin) < 0) return -1;
-  if (OPT("fill")) {
-    if (get_enum(v, "options.fill", FILL_NAMES, &e) < 0) return -1;
-    o->fill = (sat_fill_rule)e;
-  }
-#undef OPT
   return 0;
 }
 
@@ -1034,7 +926,7 @@ static PyObject *transfer_new(PyTypeObject *type, PyObject *args, PyObject *kwds
   self->pair_count = (size_t)pair_count;
 
   sat_options opts;
-  if (parse_options(options, &opts) < 0) goto cleanup;
+  if (sat_py_parse_options(options, &opts) < 0) goto cleanup;
   if (progress != Py_None) {
     Py_INCREF(progress);
     self->progress.callable = progress;
@@ -1718,31 +1610,6 @@ cleanup:
   return result;
 }
 
-static PyObject *smoothing_dict(const sat_smoothing *s) {
-  return Py_BuildValue("{s:d,s:d,s:d,s:d}", "smooth", s->smooth, "rigid", s->rigid, "length", s->length, "data",
-                       s->data);
-}
-
-static PyObject *module_options_defaults(PyObject *module, PyObject *unused) {
-  (void)module; (void)unused;
-  sat_options o;
-  sat_options_defaults(&o);
-  PyObject *smoothing = smoothing_dict(&o.smoothing);
-  if (!smoothing) return NULL;
-  return Py_BuildValue(
-      "{s:d,s:s,s:s,s:s,s:s,s:s,s:s,s:d,s:d,s:O,s:O,s:d,s:s,s:s,s:N,s:d,s:O,s:O,s:i,s:s,s:d,s:d,s:s}", "window", o.window, "hole",
-      enum_name(HOLE_NAMES, o.hole), "map", enum_name(MAP_NAMES, o.map), "scale",
-      enum_name(SCALE_NAMES, o.scale_rule), "eq51", enum_name(EQ51_NAMES, o.eq51), "eq52",
-      enum_name(EQ52_NAMES, o.eq52), "align", enum_name(ALIGN_NAMES, o.align), "rho_min", o.rho_min,
-      "extrapolation_limit", o.extrapolation_limit, "roi_connected", o.roi_connected ? Py_True : Py_False,
-      "falloff", o.falloff ? Py_True : Py_False, "far_field", o.far_field, "solver",
-      enum_name(SOLVER_NAMES, o.solver), "weighting", enum_name(WEIGHTING_NAMES, o.weighting), "smoothing",
-      smoothing, "neighbourhood_radius", o.neighbourhood_radius, "el_rotated", o.el_rotated ? Py_True : Py_False,
-      "force_rotation", o.force_rotation ? Py_True : Py_False, "threads", o.threads, "regions",
-      enum_name(REGIONS_NAMES, o.regions), "region_blend", o.region_blend, "region_margin", o.region_margin, "fill",
-      enum_name(FILL_NAMES, o.fill));
-}
-
 static PyMethodDef module_methods[] = {
     {"transform_points", (PyCFunction)module_transform_points, METH_VARARGS,
      "transform_points(points, matrix, out)\n--\n\nout = M p for flat xyz points (float32 or float64 buffers "
@@ -1756,8 +1623,13 @@ static PyMethodDef module_methods[] = {
     {"contour_bipyramid", (PyCFunction)(void (*)(void))module_contour_bipyramid, METH_VARARGS | METH_KEYWORDS,
      "contour_bipyramid(points, h)\n--\n\nClosed bipyramid cage of one contour (float64 xy buffer, n points): "
      "returns (positions bytes, (n + 2) x 3 float64; triangles bytes, 2n x 3 int32)."},
-    {"options_defaults", module_options_defaults, METH_NOARGS,
+    {"options_defaults", sat_py_options_defaults, METH_NOARGS,
      "options_defaults()\n--\n\nThe core's default options (sat_options_defaults) as a dict."},
+    {"options_schema", sat_py_options_schema, METH_NOARGS,
+     "options_schema()\n--\n\nThe option schema (csrc/src/options.c): a tuple of one dict per option."},
+    {"options_check", sat_py_options_check, METH_O,
+     "options_check(options)\n--\n\nParses and checks an options dict as Transfer() does; returns the given "
+     "keys normalized (floats, choice names), or raises ValueError / TypeError naming the option."},
     {NULL, NULL, 0, NULL}};
 
 /* ------------------------------------------------------------------------------------------------

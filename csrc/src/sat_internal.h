@@ -4,6 +4,7 @@
  *
  * One file per pipeline stage:
  *   alloc.c     allocator hook, error helpers, timing
+ *   options.c   the option schema, sat_options_defaults, sat_options_check
  *   mesh.c      validation, edges, 1-rings, vertex areas, mean edge length, boundary loops
  *   spatial.c   BVH over triangles, kd-tree over points, the picker (rays against meshes and clouds)
  *   sketch.c    sketch projection, cleaning, cubic B-spline, uniform resampling, nearest point (SPEC §2.1–2.3)

@@ -16,12 +16,8 @@
 #include <stdio.h>
 #include <string.h>
 
-/* Defaults that the paper leaves open (SPEC §2.4, §3.3, §5.2). */
+/* A default that the paper leaves open (SPEC §2.4); the options' defaults are in options.c. */
 #define DEFAULT_RADIUS_FACTOR 0.25
-#define DEFAULT_SMOOTH 0.0005
-#define DEFAULT_RIGID 0.0005
-#define DEFAULT_LENGTH 0.001
-#define DEFAULT_DATA 500.0
 
 typedef struct pair_state {
   size_t source;
@@ -91,39 +87,6 @@ struct sat_transfer {
 };
 
 /* ------------------------------------------------------------------------------------------------ */
-
-void sat_options_defaults(sat_options *o) {
-  memset(o, 0, sizeof *o);
-  o->window = 0.18;
-  o->hole = SAT_HOLE_PAPER;
-  o->map = SAT_MAP_PAPER;
-  o->scale_rule = SAT_SCALE_CUBE_ROOT;
-  o->eq51 = SAT_EQ51_DISPLACEMENT;
-  o->eq52 = SAT_EQ52_REST_CENTER;
-  /* Measured (docs/smoothing.md): with smoothing, falloff blending and anchor-first alignment stitch
-   * better than the paper's constant weights and smallest-first order (worst seam 1.40 vs 1.94). */
-  o->align = SAT_ALIGN_ANCHOR_FIRST;
-  o->falloff = 1;
-  o->far_field = 0.25;
-  o->rho_min = 0.1;
-  o->extrapolation_limit = 5.0;
-  o->roi_connected = 0;
-  /* Measured on horse gallop -> camel, 8 pairs (docs/smoothing.md): with the paper's literal weights
-   * smoothing moves nothing (worst seam edge stretched 12x before and after); normalized weights close
-   * the seams (1.8x); CHOLMOD is faster than UMFPACK at the same result. */
-  o->solver = SAT_SOLVER_CHOLMOD;
-  o->weighting = SAT_WEIGHTING_NORMALIZED;
-  o->smoothing.smooth = -1.0;
-  o->smoothing.rigid = -1.0;
-  o->smoothing.length = -1.0;
-  o->smoothing.data = -1.0;
-  o->neighbourhood_radius = 0.0;
-  o->threads = 0;
-  o->regions = SAT_REGIONS_RADIUS;
-  o->region_blend = 0.1;
-  o->region_margin = 0.1;
-  o->fill = SAT_FILL_AUTO;
-}
 
 void sat_pair_defaults(sat_pair *p) {
   memset(p, 0, sizeof *p);
@@ -281,37 +244,6 @@ static sat_status check_pair(const sat_pair *p, size_t k, size_t source_count, s
   if (!isfinite(p->blend) || p->blend > 10.0)
     return sat_fail(err, SAT_ERROR_ARGUMENT, "regions", (long)k,
                     "pair %zu: the blend width must be finite and at most 10 sketch lengths, got %g", k, p->blend);
-  return SAT_OK;
-}
-
-static sat_status check_options(const sat_options *o, sat_error *err) {
-  if (!isfinite(o->window))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: the window is not a finite number");
-  if ((unsigned)o->hole > SAT_HOLE_KEEP_CENTROID || (unsigned)o->map > SAT_MAP_RMF ||
-      (unsigned)o->scale_rule > SAT_SCALE_CROSS || (unsigned)o->eq51 > SAT_EQ51_LITERAL ||
-      (unsigned)o->eq52 > SAT_EQ52_DEFORMED_CENTER || (unsigned)o->align > SAT_ALIGN_ANCHOR_FIRST ||
-      (unsigned)o->solver > SAT_SOLVER_CHOLMOD || (unsigned)o->weighting > SAT_WEIGHTING_NORMALIZED)
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: an option has a value outside its enumeration");
-  if (!(o->rho_min >= 0.0 && o->rho_min < 1.0))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: rho_min must lie in [0, 1), got %g", o->rho_min);
-  if (!(o->extrapolation_limit >= 1.0))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: extrapolation_limit must be at least 1, got %g",
-                    o->extrapolation_limit);
-  if (!isfinite(o->neighbourhood_radius))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: the neighbourhood radius is not finite");
-  if ((unsigned)o->regions > SAT_REGIONS_SPLIT || (unsigned)o->fill > SAT_FILL_FOLLOW)
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: regions or fill has a value outside its enumeration");
-  if (!(o->region_blend >= 0.0 && o->region_blend <= 10.0) || !(o->region_margin >= 0.0 && o->region_margin <= 10.0))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "regions", -1,
-                    "options: region_blend and region_margin must lie in [0, 10] sketch lengths, got %g and %g",
-                    o->region_blend, o->region_margin);
-  if (!(o->far_field >= 0.0 && o->far_field <= 1.0))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "options: far_field must lie in [0, 1] (0: exact), got %g",
-                    o->far_field);
-  const double *sw = &o->smoothing.smooth;
-  for (int i = 0; i < 4; i++)
-    if (!isfinite(sw[i]))
-      return sat_fail(err, SAT_ERROR_ARGUMENT, "smooth", -1, "options: a smoothing weight is not finite");
   return SAT_OK;
 }
 
@@ -764,11 +696,9 @@ cleanup:
   return st;
 }
 
-static double pick(double pair_value, double global_value, double fallback) {
-  if (pair_value >= 0.0) return pair_value;
-  if (global_value >= 0.0) return global_value;
-  return fallback;
-}
+/* A pair's energy weight, or the global one where the pair's is negative (sat_options_check has
+ * made the global ones non-negative). */
+static double pick(double pair_value, double global_value) { return pair_value >= 0.0 ? pair_value : global_value; }
 
 /* A7: per-vertex energy weights (SPEC §5.2, T8) and the smoother (assembly + factorization once). */
 static sat_status build_smoother(sat_transfer *t, const sat_pair *pairs, const sat_mesh *target, double spacing,
@@ -783,13 +713,12 @@ static sat_status build_smoother(sat_transfer *t, const sat_pair *pairs, const s
     goto cleanup;
   }
   const sat_smoothing *g = &t->options.smoothing;
-  const double gdef[4] = {pick(-1, g->smooth, DEFAULT_SMOOTH), pick(-1, g->rigid, DEFAULT_RIGID),
-                          pick(-1, g->length, DEFAULT_LENGTH), pick(-1, g->data, DEFAULT_DATA)};
+  const double gdef[4] = {g->smooth, g->rigid, g->length, g->data};
   for (size_t k = 0; k < t->pair_count; k++) {
     const pair_state *p = &t->pairs[k];
     const sat_smoothing *ps = &pairs[k].smoothing;
-    const double pw[4] = {pick(ps->smooth, g->smooth, DEFAULT_SMOOTH), pick(ps->rigid, g->rigid, DEFAULT_RIGID),
-                          pick(ps->length, g->length, DEFAULT_LENGTH), pick(ps->data, g->data, DEFAULT_DATA)};
+    const double pw[4] = {pick(ps->smooth, g->smooth), pick(ps->rigid, g->rigid), pick(ps->length, g->length),
+                          pick(ps->data, g->data)};
     for (size_t r = 0; r < p->troi_count; r++) {
       const size_t v = (size_t)p->troi[r];
       for (int z = 0; z < 4; z++) w[4 * v + z] += p->weight * pw[z];
@@ -943,7 +872,7 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   sat_options opt;
   if (options) opt = *options;
   else sat_options_defaults(&opt);
-  sat_status st = check_options(&opt, err);
+  sat_status st = sat_options_check(&opt, err);
   if (st != SAT_OK) return st;
   st = sat_mesh_validate(target, "target", err);
   if (st != SAT_OK) return st;

@@ -5,21 +5,9 @@ each pair's numbers, and the cheap signature of all of them that tells a stale b
 
 from mathutils import Euler
 
-from .. import blender_versions
+from .. import blender_versions, properties
 from .errors import BridgeError
 from .meshdata import _co, _digest, _matrix_tuple
-
-
-_OPTION_VALUES = {
-    "hole": {"PAPER": "paper", "KEEP_CENTROID": "keep-centroid"},
-    "map": {"PAPER": "paper", "RMF": "rmf"},
-    "scale": {"CUBE_ROOT": "cube-root", "LITERAL": "literal", "CROSS": "cross"},
-    "eq51": {"DISPLACEMENT": "displacement", "LITERAL": "literal"},
-    "eq52": {"OFF": "off", "REST_CENTER": "rest", "DEFORMED_CENTER": "deformed"},
-    "align": {"OFF": "off", "PAPER": "paper", "COVERED_ONLY": "covered-only", "ANCHOR_FIRST": "anchor-first"},
-    "solver": {"NONE": "none", "UMFPACK": "umfpack", "CHOLMOD": "cholmod"},
-    "weighting": {"LITERAL": "literal", "NORMALIZED": "normalized"},
-}
 
 
 def settings_of(scene):
@@ -88,22 +76,8 @@ def read_stroke(scene, pair, which):
 
 
 def _options(settings):
-    return {
-        "window": settings.window,
-        "hole": _OPTION_VALUES["hole"][settings.hole],
-        "map": _OPTION_VALUES["map"][settings.mapping],
-        "scale": _OPTION_VALUES["scale"][settings.scale_rule],
-        "eq51": _OPTION_VALUES["eq51"][settings.eq51],
-        "eq52": _OPTION_VALUES["eq52"][settings.eq52],
-        "align": _OPTION_VALUES["align"][settings.align],
-        "falloff": settings.falloff,
-        "far_field": settings.far_field,
-        "solver": _OPTION_VALUES["solver"][settings.solver],
-        "weighting": _OPTION_VALUES["weighting"][settings.weighting],
-        "smoothing": {"smooth": settings.smooth_weight, "rigid": settings.rigid_weight,
-                      "length": settings.length_weight, "data": settings.data_weight},
-        "threads": settings.threads,
-    }
+    """Every option of the core's schema, from the settings (properties.options_from_settings)."""
+    return properties.options_from_settings(settings)
 
 
 def _plane(empty):

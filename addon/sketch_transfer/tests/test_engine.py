@@ -267,8 +267,8 @@ class ModuleBuffers(unittest.TestCase):
         d = self.core.options_defaults()
         self.assertEqual(d["window"], 0.18)
         self.assertEqual(d["eq52"], "rest")
-        self.assertEqual(set(d), set(engine.OPTION_KEYS))
-        for key, choices in engine.OPTION_CHOICES.items():
+        self.assertEqual(tuple(d), engine.option_keys())
+        for key, choices in engine.option_choices().items():
             self.assertIn(d[key], choices)
         # A filled 6 x 4 rectangle in a 10 x 8 image: its contour surrounds the pixel centres.
         w, h = 10, 8

@@ -456,7 +456,7 @@ class EngineValidation(unittest.TestCase):
             engine.normalize_options({"roi_connected": 1})
         self.assertEqual(str(ctx.exception), "options.roi_connected: expected true or false, got 1")
         self.assertEqual(engine.normalize_options({"far_field": 0}), {"far_field": 0.0})
-        for bad, message in ((1.5, "expected a number <= 1, got 1.5"), (-0.1, "expected a number >= 0, got -0.1"),
+        for bad, message in ((1.5, "expected a number in [0, 1], got 1.5"), (-0.1, "expected a number in [0, 1], got -0.1"),
                              ("auto", "expected a number, got 'auto'")):
             with self.assertRaises(engine.EngineError) as ctx:
                 engine.normalize_options({"far_field": bad})

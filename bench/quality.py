@@ -75,7 +75,7 @@ class LoadedCase:
         self.target = engine.Mesh(t.positions, t.triangles)
         self.sources = [engine.Mesh(self.loaded.rest(s).positions, self.loaded.rest(s).triangles)
                         for s in range(len(self.job.sources))]
-        self.diagonal = qm.diagonal(t.positions)
+        self.diagonal = case.diagonal or qm.diagonal(t.positions)
         if t.triangles is not None and len(t.triangles):
             self.edges = qm.edges_of(t.triangles)
             self.graph = "mesh edges"

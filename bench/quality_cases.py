@@ -53,12 +53,13 @@ class Case:
     target positions per key frame; `reference` = (case name, scale, rotation 9, shift) when the output must be
     the similar image of another case's output under the same options."""
 
-    def __init__(self, name, job, description, truth=None, reference=None):
+    def __init__(self, name, job, description, truth=None, reference=None, diagonal=None):
         self.name = name
         self.job = job
         self.description = description
         self.truth = truth
         self.reference = reference
+        self.diagonal = diagonal  # the length the percentages refer to; None: the target's bounding-box diagonal
 
 
 def _rotation(axis, degrees):
@@ -250,8 +251,10 @@ def similar_horse(cache=None, base=None):
 
     def truth(keyframes):
         return [qm.similar(g, s, r, t) for g in base_truth(keyframes)]
+    # percentages of s x the remesh's diagonal: the bounding box of a rotated mesh is not the rotated box
     return Case("similar", job, f"the remesh case under a similarity (scale {s}, {SIMILARITY['degrees']:g} deg "
-                                "about y, shifted; pair rotation given)", truth=truth, reference=("remesh", s, r, t))
+                                "about y, shifted; pair rotation given)", truth=truth, reference=("remesh", s, r, t),
+                diagonal=s * qm.diagonal(remesh.positions))
 
 
 def horse_camel(cache=None):

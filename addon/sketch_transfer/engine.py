@@ -41,6 +41,8 @@ import math
 import time
 from array import array
 
+from . import limits
+
 __all__ = [
     "EngineError",
     "CoreUnavailableError",
@@ -353,7 +355,7 @@ def _dict(v, path, allowed, index=-1):
     for key in v:
         if key not in allowed:
             listed = ", ".join(repr(a) for a in allowed)
-            _fail(f"{path}.{key}", f"unknown key (known keys here: {listed})", index)
+            _fail(f"{path}.{limits.clip(key)}", f"unknown key (known keys here: {listed})", index)
     return v
 
 
@@ -699,13 +701,18 @@ def transform_points(points, rows, typecode="d"):
     return out
 
 
-def contour_trace(pixels, width, height, threshold=128):
+def contour_trace(pixels, width, height, threshold=128, max_points=None):
     """Outer contour of the largest foreground region of a width x height 8-bit image (row-major,
-    y down; foreground = value >= threshold) as a list of (x, y) pixel positions."""
+    y down; foreground = value >= threshold) as a list of (x, y) pixel positions. ``max_points``:
+    refuse (EngineError) a contour of more points, before its room is allocated."""
     width = _integer(width, "width", low=1)
     height = _integer(height, "height", low=1)
     threshold = _integer(threshold, "threshold", low=0, high=255)
-    return _core_call(_core().contour_trace, pixels, width, height, threshold)
+    limit = -1 if max_points is None else _integer(max_points, "max_points", low=0)
+    try:
+        return _core_call(_core().contour_trace, pixels, width, height, threshold, limit)
+    except ValueError as e:  # the module's size checks and the max_points refusal
+        raise EngineError(str(e), stage="contour", status="argument") from None
 
 
 def _xy_flat(contour, what):

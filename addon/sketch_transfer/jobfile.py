@@ -26,7 +26,7 @@ import time
 import string
 from array import array
 
-from . import engine, objio, pngread, sources2d
+from . import engine, limits, objio, pngread, sources2d
 
 __all__ = ["FORMAT", "JobError", "Job", "Source", "SourceFrames", "LoadedJob", "load_job", "parse_job",
            "load_meshes", "LIMITS"]
@@ -66,7 +66,9 @@ class JobError(ValueError):
     """An invalid job: ``str(e)`` is one line starting with the field path; ``field`` is that path."""
 
     def __init__(self, message, field=None):
-        super().__init__(message)
+        # the last guard of "one readable line": values are cut where they are quoted, this cuts
+        # whatever a message still carries (a 10 MB name, a path)
+        super().__init__(limits.clip(message, 1000))
         self.field = field
 
 
@@ -181,13 +183,15 @@ def _no_duplicates(pairs):
     seen = {}
     for key, value in pairs:
         if key in seen:
-            raise JobError(f"duplicate key {key!r} in one object (JSON keys must be unique)", key)
+            raise JobError(f"duplicate key {limits.short_repr(key)} in one object (JSON keys must be unique)",
+                           limits.clip(key))
         seen[key] = value
     return seen
 
 
 def load_job(path):
     """Reads and validates a job file. Raises JobError (one line) or nothing."""
+    limits.check_file_size(path, limits.MAX_JOB_BYTES, "the job file", JobError)
     try:
         with open(path, "rb") as f:
             raw = f.read()
@@ -207,6 +211,8 @@ def load_job(path):
         raise JobError(f"{path}: {e}", e.field) from None
     except RecursionError:
         raise JobError(f"{path}: invalid JSON: nested too deeply") from None
+    except ValueError as e:  # an integer of more than 4300 digits (Python's int_max_str_digits)
+        raise JobError(f"{path}: invalid JSON: {limits.clip(e)}") from None
     job = parse_job(data, os.path.dirname(os.path.abspath(path)))
     job.path = os.path.abspath(path)
     return job
@@ -222,6 +228,7 @@ def _require_dict(v, path, allowed):
     for key in v:
         if key not in allowed:
             listed = ", ".join(repr(a) for a in allowed)
+            key = limits.clip(key)  # a 10 MB key is named by its first 80 characters
             _fail(f"{path}.{key}" if path else key, f"unknown key (known keys here: {listed})")
     return v
 
@@ -331,7 +338,7 @@ def _check_source_keys(src, path, kind):
         if owners:
             _fail(f"{path}.{key}", f"{key!r} is for {owners[0]!r} sources only, not {kind!r}")
         listed = ", ".join(repr(a) for a in allowed)
-        _fail(f"{path}.{key}", f"unknown key (known keys here: {listed})")
+        _fail(f"{path}.{limits.clip(key)}", f"unknown key (known keys here: {listed})")
 
 
 def _pattern_files(value, path, base_dir, extension):

@@ -17,6 +17,8 @@ import os
 import re
 from array import array
 
+from . import limits
+
 __all__ = ["ObjError", "ObjMesh", "read_obj", "write_obj", "count_vertices"]
 
 _MINUS_ONE = (-1).__add__
@@ -99,9 +101,11 @@ def _line_number(lines, wanted_index, keyword):
     return 0
 
 
-def read_obj(path):
+def read_obj(path, max_bytes=limits.MAX_OBJ_BYTES):
     """Reads an OBJ file into an ObjMesh. Raises ObjError (a ValueError) naming the file and line, or
-    OSError if the file cannot be read."""
+    OSError if the file cannot be read. A file larger than ``max_bytes`` is refused before it is read
+    (parsing holds the text and its tokens: about 5 times the file, docs/reliability.md)."""
+    limits.check_file_size(path, max_bytes, "the OBJ file", ObjError)
     with open(path, "rb") as f:
         data = f.read()
     return parse_obj(data, path)
@@ -176,11 +180,12 @@ def parse_obj(data, path="<obj>"):
         lines = data.split(b"\n")
         for i, line in enumerate(vlines):
             try:
-                [float(t) for t in line.split()[:3]]
+                # every token: with 3 tokens per line on average, a 4th on one line was read as a coordinate
+                [float(t) for t in (line.split() if coords is tokens else line.split()[:3])]
             except ValueError:
                 raise ObjError(f"{path}:{_line_number(lines, i, b'v')}: not a number in "
-                               f"{line.decode('utf-8', 'replace').strip()!r}") from None
-        raise
+                               f"{_quote(line)}") from None
+        raise ObjError(f"{path}: a vertex coordinate is not a number") from None
     if not all(map(math.isfinite, positions)):
         bad = next(i for i, c in enumerate(positions) if not math.isfinite(c)) // 3
         lines = data.split(b"\n")
@@ -212,13 +217,21 @@ def parse_obj(data, path="<obj>"):
     try:
         raw = array("i", map(int, ftokens))
     except (ValueError, OverflowError):
+        # int() parses any length (an index past 2^63 too); array('i') then overflows: find the line
         lines = data.split(b"\n")
         for i, line in enumerate(block.split(b"\n")):
-            try:
-                [int(t) for t in line.split()]
-            except (ValueError, OverflowError):
-                raise ObjError(f"{path}:{_line_number(lines, i, b'f')}: not a vertex index in "
-                               f"{flines[i].decode('utf-8', 'replace').strip()!r}") from None
+            for t in line.split():
+                if len(t) > 12:  # also keeps int() off Python's 4300-digit limit
+                    raise ObjError(f"{path}:{_line_number(lines, i, b'f')}: vertex index {_quote(t, 24)} is out "
+                                   f"of range (at most {limits.MAX_INDEX:,})") from None
+                try:
+                    v = int(t)
+                except ValueError:
+                    raise ObjError(f"{path}:{_line_number(lines, i, b'f')}: not a vertex index in "
+                                   f"{_quote(flines[i])}") from None
+                if not -limits.MAX_INDEX <= v <= limits.MAX_INDEX:
+                    raise ObjError(f"{path}:{_line_number(lines, i, b'f')}: vertex index {v} is out of range "
+                                   f"(at most {limits.MAX_INDEX:,})") from None
         raise
     fcounts = None
     if min(raw) <= 0:
@@ -280,6 +293,11 @@ def parse_obj(data, path="<obj>"):
     return mesh
 
 
+def _quote(raw, limit=limits.MESSAGE_VALUE):
+    """A line or token of the file for a message: decoded, stripped, quoted, cut to ``limit``."""
+    return limits.short_repr(raw[:4 * limit].decode("utf-8", "replace").strip(), limit)
+
+
 def _drop_degenerate(mesh, triangles):
     """The triangles without those repeating a vertex (counted in mesh.dropped_triangles); None if
     nothing is left."""
@@ -309,6 +327,7 @@ def _raise_index(path, lines, one_based, sizes, vertex_count):
 
 def count_vertices(path):
     """Number of v lines of an OBJ file (a quick check without parsing the numbers)."""
+    limits.check_file_size(path, limits.MAX_OBJ_BYTES, "the OBJ file", ObjError)
     with open(path, "rb") as f:
         data = f.read()
     return data.count(b"\nv ") + (1 if data.startswith(b"v ") else 0)

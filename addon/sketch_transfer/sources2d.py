@@ -30,7 +30,9 @@ import re
 import xml.etree.ElementTree as ET
 from array import array
 
-from . import pngread
+from . import limits, pngread
+
+_r = limits.short_repr  # a user's value in a message: repr, cut to 80 characters
 
 __all__ = [
     "CONTOUR_FORMAT",
@@ -77,8 +79,12 @@ def _closed_length(points):
     return sum(math.dist(points[i], points[(i + 1) % n]) for i in range(n))
 
 
-def _clean_contour(points, what):
-    """Float pairs, consecutive duplicates and a repeated closing point removed, at least 3 left."""
+def _clean_contour(points, what, max_points=limits.MAX_CONTOUR_POINTS):
+    """Float pairs, consecutive duplicates and a repeated closing point removed, at least 3 left,
+    at most max_points."""
+    if len(points) > max_points:
+        raise SourceError(f"{what}: the contour has {len(points):,} points, more than the limit of "
+                          f"{max_points:,} points per contour")
     out = []
     for k, p in enumerate(points):
         try:
@@ -109,7 +115,7 @@ def _frame_files(pattern, base_dir, extension):
         files = glob.glob(path)
     files = [f for f in files if os.path.isfile(f)]
     if not files:
-        raise SourceError(f"no {extension} files match {pattern!r} (looked in {path})")
+        raise SourceError(f"no {extension} files match {_r(pattern)} (looked in {path})")
     return sorted(files, key=lambda f: _natural_key(os.path.basename(f)))
 
 
@@ -117,7 +123,7 @@ def _frame_files(pattern, base_dir, extension):
 # (a) Contour JSON
 # --------------------------------------------------------------------------------------------------
 
-def load_contours_json(path):
+def load_contours_json(path, max_bytes=limits.MAX_CONTOUR_JSON_BYTES):
     """Reads contour JSON. Returns ``(contours, image_size)``: a list of frames, each a list of
     ``(x, y)`` tuples, and ``(W, H)`` or ``None``.
 
@@ -125,6 +131,7 @@ def load_contours_json(path):
     whose frames are taken in (natural) order of their keys, and the own form
     ``{"format": "sketch-transfer-contours/1", "frames": [[[x, y], ...], ...]}`` (optionally with
     ``"image_size_wh"``)."""
+    limits.check_file_size(path, max_bytes, "the contour file", SourceError)
     try:
         with open(path, encoding="utf-8") as f:
             doc = json.load(f)
@@ -132,16 +139,22 @@ def load_contours_json(path):
         raise SourceError(f"cannot read contour file {path}: {e.strerror}") from None
     except json.JSONDecodeError as e:
         raise SourceError(f"{path} is not valid JSON (line {e.lineno}: {e.msg})") from None
+    except UnicodeDecodeError as e:
+        raise SourceError(f"{path} is not UTF-8 text (byte {e.start})") from None
+    except RecursionError:
+        raise SourceError(f"{path} is not valid JSON here: nested too deeply") from None
+    except ValueError as e:  # e.g. an integer of more than 4300 digits (Python's int_max_str_digits)
+        raise SourceError(f"{path} is not valid JSON here ({limits.clip(e)})") from None
     if not isinstance(doc, dict) or "frames" not in doc:
         raise SourceError(f"{path} has no \"frames\"; expected {{\"format\": \"{CONTOUR_FORMAT}\", "
                           "\"frames\": [[[x, y], ...], ...]}")
     fmt = doc.get("format")
     if fmt is not None and fmt != CONTOUR_FORMAT:
-        raise SourceError(f"{path} has format {fmt!r}; this version reads {CONTOUR_FORMAT!r}")
+        raise SourceError(f"{path} has format {_r(fmt)}; this version reads {_r(CONTOUR_FORMAT)}")
     frames = doc["frames"]
     if isinstance(frames, dict):
         names = sorted(frames, key=_natural_key)
-        raw = [(f"{path}, frame {name!r}", frames[name]) for name in names]
+        raw = [(f"{path}, frame {_r(name)}", frames[name]) for name in names]
     elif isinstance(frames, list):
         raw = [(f"{path}, frame {k}", c) for k, c in enumerate(frames)]
     else:
@@ -158,7 +171,10 @@ def load_contours_json(path):
     if size is not None:
         if not (isinstance(size, list) and len(size) == 2):
             raise SourceError(f"{path}: \"image_size_wh\" must be [width, height]")
-        image_size = (int(size[0]), int(size[1]))
+        if not all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= limits.MAX_INDEX for v in size):
+            raise SourceError(f"{path}: \"image_size_wh\" must be two integers in [1, {limits.MAX_INDEX}], "
+                              f"not {_r(size)}")
+        image_size = (size[0], size[1])
     return contours, image_size
 
 
@@ -177,35 +193,38 @@ def save_contours_json(path, contours, image_size=None):
 # (b) PNG masks
 # --------------------------------------------------------------------------------------------------
 
-def load_mask_contours(pattern, base_dir=".", threshold=128, channel="luminance"):
+def load_mask_contours(pattern, base_dir=".", threshold=128, channel="luminance", *,
+                       max_pixels=limits.MAX_MASK_PIXELS, max_points=limits.MAX_CONTOUR_POINTS, decoder="auto"):
     """Traces the outer contour of the largest 4-connected region (value >= threshold) of every
     mask in a folder or glob, in natural file order. Returns ``(contours, image_size, files)``.
-    Needs the compiled module (``engine.contour_trace``)."""
+    Needs the compiled module (``engine.contour_trace``). A mask of more than ``max_pixels`` pixels
+    is refused from its header, a contour of more than ``max_points`` points before it is built."""
     from . import engine
 
     if not (isinstance(threshold, int) and 0 <= threshold <= 255):
-        raise SourceError(f"the mask threshold is {threshold!r}; it must be an integer 0..255")
+        raise SourceError(f"the mask threshold is {_r(threshold)}; it must be an integer 0..255")
     files = _frame_files(pattern, base_dir, ".png")
     contours = []
     size = None
     for k, path in enumerate(files):
         try:
-            w, h, pixels = pngread.read_png(path, channel)
+            w, h, pixels = pngread.read_png(path, channel, decoder=decoder, max_pixels=max_pixels)
         except OSError as e:
             raise SourceError(f"cannot read mask {path}: {e.strerror}") from None
-        except pngread.PNGError as e:
-            raise SourceError(f"mask {k} ({path}): {e}") from None
+        except pngread.PNGError as e:  # its message starts with the file
+            raise SourceError(f"mask {k}: {e}") from None
         if size is None:
             size = (w, h)
         elif size != (w, h):
             raise SourceError(f"mask {k} ({path}) is {w} x {h}, but mask 0 is {size[0]} x {size[1]}")
         try:
-            traced = engine.contour_trace(pixels, w, h, threshold)
+            traced = engine.contour_trace(pixels, w, h, threshold, max_points)
         except engine.CoreUnavailableError:
             raise
         except engine.EngineError as e:  # the core's sentence names the problem; add the frame
             raise SourceError(f"mask {k} ({os.path.basename(path)}): {e}") from e
-        contours.append(_clean_contour(traced, f"mask {k} ({path})"))
+        del pixels  # one mask at a time
+        contours.append(_clean_contour(traced, f"mask {k} ({path})", max_points))
     return contours, size, files
 
 
@@ -241,8 +260,10 @@ def parse_transform(text):
     while pos < len(text.rstrip()):
         match = item.match(text, pos)
         if not match:
-            raise SourceError(f"cannot parse the transform {text!r} near {text[pos:pos + 20]!r}")
+            raise SourceError(f"cannot parse the transform {_r(text)} near {_r(text[pos:pos + 20])}")
         name, args = match.group(1), [float(v) for v in _NUMBER.findall(match.group(2))]
+        if not all(map(math.isfinite, args)):
+            raise SourceError(f"the transform {_r(text)} has a number that overflows")
         pos = match.end()
         n = len(args)
         if name == "matrix" and n == 6:
@@ -263,7 +284,7 @@ def parse_transform(text):
         elif name == "skewY" and n == 1:
             t = (1.0, math.tan(math.radians(args[0])), 0.0, 1.0, 0.0, 0.0)
         else:
-            raise SourceError(f"unsupported transform {name}() with {n} arguments in {text!r}")
+            raise SourceError(f"unsupported transform {name}() with {n} arguments in {_r(text)}")
         m = _compose(m, t)
     return m
 
@@ -299,7 +320,10 @@ class _PathScanner:
         if not m:
             raise SourceError(f"path data: expected a number at character {self.pos} of {self._near()}")
         self.pos = m.end()
-        return float(m.group())
+        v = float(m.group())
+        if not math.isfinite(v):
+            raise SourceError(f"path data: the number at character {m.start()} overflows ({_r(m.group())})")
+        return v
 
     def flag(self):
         self._skip()
@@ -312,29 +336,38 @@ class _PathScanner:
         return repr(self.d[max(0, self.pos - 10):self.pos + 10])
 
 
-def _flatten_cubic(p0, p1, p2, p3, tol, out, depth=0):
+def _flatten_cubic(p0, p1, p2, p3, tol, out, depth=0, budget=None):
     """Appends the polyline of a cubic Bézier (without p0) by de Casteljau subdivision until both
-    inner control points lie within tol of the chord (the curve then does, by the convex hull)."""
-    (x0, y0), (x3, y3) = p0, p3
-    dx, dy = x3 - x0, y3 - y0
-    chord = math.hypot(dx, dy)
-
-    def off(p):
+    inner control points lie within tol of the chord (the curve then does, by the convex hull), at
+    most 18 halvings deep. Iterative (an explicit stack, left halves first: the order of the
+    recursive definition); stops once more than ``budget`` points were appended, if given, so a
+    tiny tolerance costs the caller's limit, not 2^18 points per curve."""
+    hypot, dist = math.hypot, math.dist
+    stack = [(p0, p1, p2, p3, depth)]
+    limit = None if budget is None else len(out) + budget
+    while stack:
+        p0, p1, p2, p3, depth = stack.pop()
+        (x0, y0), (x3, y3) = p0, p3
+        dx, dy = x3 - x0, y3 - y0
+        chord = hypot(dx, dy)
         if chord == 0.0:
-            return math.dist(p, p0)
-        return abs((p[0] - x0) * dy - (p[1] - y0) * dx) / chord
-
-    if depth >= 18 or max(off(p1), off(p2)) <= tol:
-        out.append(p3)
-        return
-    m01 = ((p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2)
-    m12 = ((p1[0] + p2[0]) / 2, (p1[1] + p2[1]) / 2)
-    m23 = ((p2[0] + p3[0]) / 2, (p2[1] + p3[1]) / 2)
-    a = ((m01[0] + m12[0]) / 2, (m01[1] + m12[1]) / 2)
-    b = ((m12[0] + m23[0]) / 2, (m12[1] + m23[1]) / 2)
-    mid = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
-    _flatten_cubic(p0, m01, a, mid, tol, out, depth + 1)
-    _flatten_cubic(mid, b, m23, p3, tol, out, depth + 1)
+            off = max(dist(p1, p0), dist(p2, p0))
+        else:
+            off = max(abs((p1[0] - x0) * dy - (p1[1] - y0) * dx),
+                      abs((p2[0] - x0) * dy - (p2[1] - y0) * dx)) / chord
+        if depth >= 18 or off <= tol:
+            out.append(p3)
+            if limit is not None and len(out) > limit:
+                return
+            continue
+        m01 = ((p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2)
+        m12 = ((p1[0] + p2[0]) / 2, (p1[1] + p2[1]) / 2)
+        m23 = ((p2[0] + p3[0]) / 2, (p2[1] + p3[1]) / 2)
+        a = ((m01[0] + m12[0]) / 2, (m01[1] + m12[1]) / 2)
+        b = ((m12[0] + m23[0]) / 2, (m12[1] + m23[1]) / 2)
+        mid = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
+        stack.append((mid, b, m23, p3, depth + 1))
+        stack.append((p0, m01, a, mid, depth + 1))
 
 
 def _arc_points(x1, y1, rx, ry, phi_deg, large, sweep, x2, y2, tol, scale):
@@ -366,6 +399,8 @@ def _arc_points(x1, y1, rx, ry, phi_deg, large, sweep, x2, y2, tol, scale):
 
     t1 = angle(1.0, 0.0, (xp - cxp) / rx, (yp - cyp) / ry)
     dt = angle((xp - cxp) / rx, (yp - cyp) / ry, (-xp - cxp) / rx, (-yp - cyp) / ry)
+    if not (math.isfinite(t1) and math.isfinite(dt)):
+        return [(x2, y2)]  # overflowed radii (finite but huge coordinates): a straight line
     if not sweep and dt > 0:
         dt -= 2 * math.pi
     elif sweep and dt < 0:
@@ -390,12 +425,13 @@ def _matrix_gain(m):
     return math.sqrt(max(0.0, (s + math.sqrt(max(0.0, s * s - 4 * det * det))) / 2))
 
 
-def parse_path(d, tolerance=0.25, matrix=_IDENTITY):
+def parse_path(d, tolerance=0.25, matrix=_IDENTITY, max_points=limits.MAX_CONTOUR_POINTS):
     """Flattens SVG path data into subpaths ``[(points, closed), ...]``, each point already mapped
     by ``matrix``. Curves (C, S, Q, T) are flattened in the mapped coordinates (affine maps keep
     Béziers Béziers) to within ``tolerance``; arcs (A) are sampled so that their sagitta after the
-    map stays below it."""
+    map stays below it. More than ``max_points`` points in all is refused."""
     sc = _PathScanner(d)
+    total = 0
     subpaths = []
     current = []
     closed = False
@@ -407,7 +443,8 @@ def parse_path(d, tolerance=0.25, matrix=_IDENTITY):
     utol = tolerance
 
     def finish():
-        nonlocal current, closed
+        nonlocal current, closed, total
+        total += len(current)
         if len(current) > 1 or (current and closed):
             subpaths.append((current, closed))
         current = []
@@ -419,7 +456,8 @@ def parse_path(d, tolerance=0.25, matrix=_IDENTITY):
     def emit_cubic(c1, c2, end):
         p0 = _apply(matrix, x, y)
         pts = []
-        _flatten_cubic(p0, _apply(matrix, *c1), _apply(matrix, *c2), _apply(matrix, *end), utol, pts)
+        _flatten_cubic(p0, _apply(matrix, *c1), _apply(matrix, *c2), _apply(matrix, *end), utol, pts,
+                       budget=max_points - total - len(current))
         current.extend(pts)
 
     while not sc.at_end():
@@ -432,7 +470,7 @@ def parse_path(d, tolerance=0.25, matrix=_IDENTITY):
             if not sc.has_number():
                 raise SourceError(f"path data: unexpected character at {sc.pos} of {sc._near()}")
         elif letter not in "MmLlHhVvCcSsQqTtAaZz":
-            raise SourceError(f"path data: unknown command {letter!r}")
+            raise SourceError(f"path data: unknown command {_r(letter)}")
         rel = letter.islower()
         up = letter.upper()
         ox, oy = (x, y) if rel else (0.0, 0.0)
@@ -497,12 +535,19 @@ def parse_path(d, tolerance=0.25, matrix=_IDENTITY):
             x, y = end
             last_cubic = last_quad = None
         cmd = letter
+        if total + len(current) > max_points:  # checked per command: a cubic adds at most 2^18
+            raise SourceError(f"path data: more than the limit of {max_points:,} points per contour "
+                              f"(flattened at tolerance {tolerance:g})")
     finish()
     return subpaths
 
 
-def _points_attribute(text):
-    values = [float(v) for v in _NUMBER.findall(text or "")]
+def _points_attribute(text, max_points=limits.MAX_CONTOUR_POINTS):
+    values = []
+    for match in _NUMBER.finditer(text or ""):
+        if len(values) >= 2 * max_points + 2:
+            raise SourceError(f"a points attribute has more than the limit of {max_points:,} points per contour")
+        values.append(float(match.group()))
     if len(values) % 2:
         values.pop()  # SVG: an odd coordinate count drops the last one
     return [(values[i], values[i + 1]) for i in range(0, len(values), 2)]
@@ -513,8 +558,8 @@ def _length_attribute(el, name, default=0.0):
     if text is None:
         return default
     m = _NUMBER.match(text.strip())
-    if not m:
-        raise SourceError(f"<{_tag(el)}> attribute {name}={text!r} is not a number")
+    if not m or not math.isfinite(float(m.group())):
+        raise SourceError(f"<{_r(_tag(el))}> attribute {name}={_r(text)} is not a finite number")
     return float(m.group())
 
 
@@ -531,16 +576,16 @@ _NOT_RENDERED = {"defs", "clipPath", "mask", "symbol", "marker", "pattern", "met
                  "desc", "style", "script", "linearGradient", "radialGradient", "filter"}
 
 
-def _shape_contour(el, matrix, tolerance):
+def _shape_contour(el, matrix, tolerance, max_points=limits.MAX_CONTOUR_POINTS):
     """The first closed polyline of one shape element (mapped by matrix), or None."""
     tag = _tag(el)
     if tag == "path":
-        for pts, closed in parse_path(el.get("d", ""), tolerance, matrix):
+        for pts, closed in parse_path(el.get("d", ""), tolerance, matrix, max_points):
             if closed or (len(pts) > 2 and math.dist(pts[0], pts[-1]) <= 1e-9 * (1 + abs(pts[0][0]) + abs(pts[0][1]))):
                 return pts
         return None
     if tag in ("polygon", "polyline"):
-        pts = [_apply(matrix, x, y) for x, y in _points_attribute(el.get("points"))]
+        pts = [_apply(matrix, x, y) for x, y in _points_attribute(el.get("points"), max_points)]
         if tag == "polyline" and not (len(pts) > 2 and pts[0] == pts[-1]):
             return None
         return pts
@@ -562,43 +607,58 @@ def _shape_contour(el, matrix, tolerance):
     return None
 
 
-def svg_contour(text, tolerance=0.25, what="SVG"):
+def svg_contour(text, tolerance=0.25, what="SVG", max_elements=limits.MAX_SVG_ELEMENTS,
+                max_points=limits.MAX_CONTOUR_POINTS):
     """The first closed shape of an SVG document, in document order, as a list of ``(x, y)`` in
     the root's user units (transforms of the shape and its ancestors applied; the root viewBox is
     not). A shape is closed when it is a ``<polygon>``, ``<rect>``, ``<circle>`` or ``<ellipse>``,
     a ``<polyline>`` ending at its first point, or a ``<path>`` subpath ending in Z (or back at its
-    start point). Curves are flattened to within ``tolerance`` user units."""
+    start point). Curves are flattened to within ``tolerance`` user units.
+
+    The elements are walked with an explicit stack (any nesting depth; 200,000 nested groups
+    take a second), at most ``max_elements`` of them; a contour of more than ``max_points`` points
+    is refused."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as e:
-        raise SourceError(f"{what} is not valid XML ({e})") from None
+        raise SourceError(f"{what} is not valid XML ({limits.clip(e)})") from None
+    except RecursionError:  # not expected from expat, kept so that no input gives a traceback
+        raise SourceError(f"{what} is nested too deeply to parse") from None
 
-    def walk(el, matrix):
-        tag = _tag(el)
-        if tag in _NOT_RENDERED:
-            return None
-        m = _compose(matrix, parse_transform(el.get("transform")))
-        pts = _shape_contour(el, m, tolerance)
-        if pts is not None:
-            return pts
-        for child in el:
-            found = walk(child, m)
-            if found is not None:
-                return found
+    def contour():
+        stack = [(root, _IDENTITY)]  # pre-order, children pushed in reverse: document order
+        visited = 0
+        while stack:
+            el, matrix = stack.pop()
+            visited += 1
+            if visited > max_elements:
+                raise SourceError(f"more than the limit of {max_elements:,} elements were read before a closed "
+                                  "shape was found")
+            if _tag(el) in _NOT_RENDERED:
+                continue
+            m = _compose(matrix, parse_transform(el.get("transform")))
+            pts = _shape_contour(el, m, tolerance, max_points)
+            if pts is not None:
+                return pts
+            stack.extend((child, m) for child in reversed(el))
         return None
 
-    pts = walk(root, _IDENTITY)
+    try:
+        pts = contour()
+    except SourceError as e:  # the path, transform and attribute parsers do not know the file
+        raise SourceError(f"{what}: {e}") from None
     if pts is None:
         raise SourceError(f"{what} has no closed path, polygon or closed polyline")
-    return _clean_contour(pts, what)
+    return _clean_contour(pts, what, max_points)
 
 
-def load_svg_contours(pattern, base_dir=".", tolerance=0.25):
-    """One contour per SVG file of a folder or glob, in natural file order.
-    Returns ``(contours, files)``."""
+def load_svg_contours(pattern, base_dir=".", tolerance=0.25, max_bytes=limits.MAX_SVG_BYTES):
+    """One contour per SVG file of a folder or glob, in natural file order; files larger than
+    ``max_bytes`` are refused before they are read. Returns ``(contours, files)``."""
     files = _frame_files(pattern, base_dir, ".svg")
     contours = []
     for k, path in enumerate(files):
+        limits.check_file_size(path, max_bytes, f"SVG frame {k}:", SourceError)
         try:
             with open(path, "rb") as f:
                 text = f.read()
@@ -616,9 +676,9 @@ def _vec3(value, what):
     try:
         v = tuple(float(c) for c in value)
     except (TypeError, ValueError):
-        raise SourceError(f"{what} must be a list of 3 numbers, not {value!r}") from None
+        raise SourceError(f"{what} must be a list of 3 numbers, not {_r(value)}") from None
     if len(v) != 3 or not all(math.isfinite(c) for c in v):
-        raise SourceError(f"{what} must be 3 finite numbers, not {value!r}")
+        raise SourceError(f"{what} must be 3 finite numbers, not {_r(value)}")
     return v
 
 
@@ -638,9 +698,9 @@ class Plane:
         try:
             self.scale = float(scale)
         except (TypeError, ValueError):
-            raise SourceError(f"plane scale must be a number, not {scale!r}") from None
+            raise SourceError(f"plane scale must be a number, not {_r(scale)}") from None
         if not (math.isfinite(self.scale) and self.scale > 0):
-            raise SourceError(f"plane scale is {scale!r}; it must be a finite number greater than 0")
+            raise SourceError(f"plane scale is {_r(scale)}; it must be a finite number greater than 0")
         ax, ay, az = self.x_axis
         bx, by, bz = self.y_axis
         n = (ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)
@@ -660,10 +720,10 @@ class Plane:
         if d is None:
             return cls()
         if not isinstance(d, dict):
-            raise SourceError(f"\"plane\" must be an object, not {d!r}")
+            raise SourceError(f"\"plane\" must be an object, not {_r(d)}")
         unknown = set(d) - {"origin", "x_axis", "y_axis", "scale"}
         if unknown:
-            raise SourceError(f"\"plane\" has unknown keys {sorted(unknown)}; use origin, x_axis, "
+            raise SourceError(f"\"plane\" has unknown keys {_r(sorted(unknown))}; use origin, x_axis, "
                               "y_axis and scale")
         default = cls()
         return cls(d.get("origin", default.origin), d.get("x_axis", default.x_axis),
@@ -730,12 +790,12 @@ def resolve_markers(contours, marker=0):
         keys = {"top": lambda p: (p[1], p[0]), "bottom": lambda p: (-p[1], p[0]),
                 "left": lambda p: (p[0], p[1]), "right": lambda p: (-p[0], p[1])}
         if marker not in keys:
-            raise SourceError(f"marker {marker!r} is unknown; use a vertex index, {{\"near\": [x, y]}}, "
+            raise SourceError(f"marker {_r(marker)} is unknown; use a vertex index, {{\"near\": [x, y]}}, "
                               "a list of indices, or top/bottom/left/right")
         return [min(range(len(c)), key=lambda i, c=c: keys[marker](c[i])) for c in contours]
     if isinstance(marker, (list, tuple)):
         if not all(isinstance(v, int) and not isinstance(v, bool) for v in marker):
-            raise SourceError(f"a marker list must hold one vertex index per frame, not {marker!r}")
+            raise SourceError(f"a marker list must hold one vertex index per frame, not {_r(marker)}")
         if len(marker) != count:
             raise SourceError(f"the marker list has {len(marker)} entries, but the source has "
                               f"{count} frames")
@@ -747,17 +807,17 @@ def resolve_markers(contours, marker=0):
     if isinstance(marker, dict):
         near = marker.get("near")
         if set(marker) != {"near"} or not isinstance(near, (list, tuple)) or len(near) != 2:
-            raise SourceError(f"a point marker is written {{\"near\": [x, y]}}, not {marker!r}")
+            raise SourceError(f"a point marker is written {{\"near\": [x, y]}}, not {_r(marker)}")
         try:
             first = _nearest(contours[0], (float(near[0]), float(near[1])))
         except (TypeError, ValueError):
-            raise SourceError(f"a point marker needs two numbers, not {near!r}") from None
+            raise SourceError(f"a point marker needs two numbers, not {_r(near)}") from None
     elif isinstance(marker, int) and not isinstance(marker, bool):
         if not 0 <= marker < len(contours[0]):
             raise SourceError(f"the marker is vertex {marker}, but frame 0 has {len(contours[0])} points")
         first = marker
     else:
-        raise SourceError(f"marker {marker!r} must be a vertex index, {{\"near\": [x, y]}}, a list "
+        raise SourceError(f"marker {_r(marker)} must be a vertex index, {{\"near\": [x, y]}}, a list "
                           "of indices or a side name")
     markers = [first]
     g_prev = _centroid(contours[0])
@@ -800,7 +860,7 @@ class Source2D:
         return len(self.frames)
 
     def __repr__(self):
-        return (f"Source2D({self.name!r}, {self.frame_count} frames, {self.vertex_count} vertices, "
+        return (f"Source2D({_r(self.name)}, {self.frame_count} frames, {self.vertex_count} vertices, "
                 f"apex height {self.apex_height:.6g})")
 
 
@@ -817,21 +877,21 @@ def build_bipyramids(contours, marker=0, plane=None, apex_height=None, points=No
     from . import engine
 
     if not contours:
-        raise SourceError(f"source {name!r} has 0 frames; a 2D source needs at least 1")
-    contours = [_clean_contour(c, f"source {name!r}, frame {f}") for f, c in enumerate(contours)]
+        raise SourceError(f"source {_r(name)} has 0 frames; a 2D source needs at least 1")
+    contours = [_clean_contour(c, f"source {_r(name)}, frame {f}") for f, c in enumerate(contours)]
     if not isinstance(plane, Plane):
         plane = Plane.from_dict(plane)
     markers = resolve_markers(contours, marker)
     if points is not None:
         if not (isinstance(points, int) and not isinstance(points, bool) and points >= 3):
-            raise SourceError(f"\"points\" is {points!r}; it must be an integer of at least 3")
+            raise SourceError(f"\"points\" is {_r(points)}; it must be an integer of at least 3")
         m0 = markers[0]
         first = contours[0][m0:] + contours[0][:m0]
         contours = [resample_closed(first, points)] + contours[1:]
         markers = [0] + markers[1:]
     for f, c in enumerate(contours):
         if signed_area(c) == 0.0:
-            raise SourceError(f"source {name!r}, frame {f}: the contour encloses no area")
+            raise SourceError(f"source {_r(name)}, frame {f}: the contour encloses no area")
     corresponded = [list(zip(flat[0::2], flat[1::2])) for flat in engine.contour_correspond(contours, markers)]
 
     if apex_height is None:
@@ -842,9 +902,9 @@ def build_bipyramids(contours, marker=0, plane=None, apex_height=None, points=No
         try:
             apex_height = float(apex_height)
         except (TypeError, ValueError):
-            raise SourceError(f"\"apex_height\" is {apex_height!r}; it must be a number") from None
+            raise SourceError(f"\"apex_height\" is {_r(apex_height)}; it must be a number") from None
     if not (math.isfinite(apex_height) and apex_height > 0):
-        raise SourceError(f"source {name!r}: the apex height is {apex_height!r}; it must be a finite "
+        raise SourceError(f"source {_r(name)}: the apex height is {_r(apex_height)}; it must be a finite "
                           "number greater than 0")
 
     frames = []
@@ -855,7 +915,7 @@ def build_bipyramids(contours, marker=0, plane=None, apex_height=None, points=No
         if triangles is None:
             triangles = array("i", cage.triangles)
         elif cage.triangles != triangles:
-            raise SourceError(f"source {name!r}, frame {f}: the bipyramid triangles differ from "
+            raise SourceError(f"source {_r(name)}, frame {f}: the bipyramid triangles differ from "
                               "frame 0's")
         out = array("d", [0.0]) * len(positions)
         for i in range(len(positions) // 3):
@@ -878,14 +938,14 @@ def load_2d_source(spec, base_dir="."):
     paths are taken from ``base_dir``. Masks are resampled to 200 points unless ``"points"`` says
     otherwise (``null`` keeps every traced vertex, one per boundary pixel edge)."""
     if not isinstance(spec, dict):
-        raise SourceError(f"a 2D source must be an object, not {spec!r}")
+        raise SourceError(f"a 2D source must be an object, not {_r(spec)}")
     name = spec.get("name", "2d")
     unknown = set(spec) - _SOURCE_KEYS
     if unknown:
-        raise SourceError(f"source {name!r} has unknown keys {sorted(unknown)}")
+        raise SourceError(f"source {_r(name)} has unknown keys {_r(sorted(unknown))}")
     kinds = [k for k in ("contours", "masks", "svg") if k in spec]
     if len(kinds) != 1:
-        raise SourceError(f"source {name!r} needs exactly one of \"contours\", \"masks\" or \"svg\", "
+        raise SourceError(f"source {_r(name)} needs exactly one of \"contours\", \"masks\" or \"svg\", "
                           f"not {len(kinds)}")
     kind = kinds[0]
     image_size = None
@@ -903,7 +963,7 @@ def load_2d_source(spec, base_dir="."):
     else:
         tolerance = spec.get("tolerance", 0.25)
         if not (isinstance(tolerance, (int, float)) and tolerance > 0):
-            raise SourceError(f"source {name!r}: \"tolerance\" is {tolerance!r}; it must be > 0")
+            raise SourceError(f"source {_r(name)}: \"tolerance\" is {_r(tolerance)}; it must be > 0")
         contours, files = load_svg_contours(spec["svg"], base_dir, float(tolerance))
     source = build_bipyramids(contours, spec.get("marker", 0), spec.get("plane"), spec.get("apex_height"),
                               points, name)

@@ -1418,11 +1418,12 @@ done:
 }
 
 static PyObject *module_contour_trace(PyObject *module, PyObject *args, PyObject *kwds) {
-  static char *kwlist[] = {"pixels", "width", "height", "threshold", NULL};
+  static char *kwlist[] = {"pixels", "width", "height", "threshold", "max_points", NULL};
   PyObject *pixels;
-  Py_ssize_t width, height;
+  Py_ssize_t width, height, limit = -1;
   int threshold = 128;
-  if (!PyArg_ParseTupleAndKeywords(args, kwds, "Onn|i:contour_trace", kwlist, &pixels, &width, &height, &threshold))
+  if (!PyArg_ParseTupleAndKeywords(args, kwds, "Onn|in:contour_trace", kwlist, &pixels, &width, &height, &threshold,
+                                   &limit))
     return NULL;
   module_state *st = state_of_module(module);
   if (width < 1 || height < 1 || width > (1 << 20) || height > (1 << 20)) {
@@ -1441,26 +1442,45 @@ static PyObject *module_contour_trace(PyObject *module, PyObject *args, PyObject
   Py_ssize_t items;
   if (buffer_get(&buffers, pixels, KIND_BYTE, 0, "pixels", 0, width * height, &data, &items) < 0) goto cleanup;
   /* Marching squares places at most one contour point on each edge between neighbouring pixel
-   * centres, including the one-pixel background border it pads the image with. */
-  size_t max_points = 2 * ((size_t)width + 2) * ((size_t)height + 2) + 16;
-  points = (double *)PyMem_Malloc(max_points * 2 * sizeof(double));
-  if (!points) {
-    PyErr_NoMemory();
-    goto cleanup;
-  }
+   * centres, including the one-pixel background border it pads the image with: 2 (W + 2)(H + 2)
+   * points at worst. That bound is 32 bytes per pixel (2 GB for a 64 MP mask), so the first try
+   * has room for a few perimeters (any blob-like mask), and only a ragged one is traced a second
+   * time with exactly the room the first try reported; max_points >= 0 refuses larger contours
+   * before their room is allocated (docs/reliability.md). */
+  size_t worst = 2 * ((size_t)width + 2) * ((size_t)height + 2) + 16;
+  size_t room = 8 * ((size_t)width + (size_t)height) + 64;
+  if (room > worst) room = worst;
+  if (limit >= 0 && room > (size_t)limit) room = (size_t)limit;
   sat_error err;
-  sat_error_init(&err);
-  sat_status status;
+  sat_status status = SAT_OK;
   size_t count = 0;
-  Py_BEGIN_ALLOW_THREADS
-  status = sat_contour_trace((const uint8_t *)data, (size_t)width, (size_t)height, (uint8_t)threshold, points,
-                             max_points, &count, &err);
-  Py_END_ALLOW_THREADS
+  for (int attempt = 0; attempt < 2; attempt++) {
+    points = (double *)PyMem_Malloc((room > 0 ? room : 1) * 2 * sizeof(double));
+    if (!points) {
+      PyErr_NoMemory();
+      goto cleanup;
+    }
+    sat_error_init(&err);
+    count = 0;
+    Py_BEGIN_ALLOW_THREADS
+    status = sat_contour_trace((const uint8_t *)data, (size_t)width, (size_t)height, (uint8_t)threshold, points,
+                               room, &count, &err);
+    Py_END_ALLOW_THREADS
+    if (status == SAT_OK || count <= room) break; /* done, or an error other than "no room" */
+    PyMem_Free(points);
+    points = NULL;
+    if (limit >= 0 && count > (size_t)limit) {
+      PyErr_Format(PyExc_ValueError, "the traced contour has %zu points, more than the limit of %zd points per contour",
+                   count, limit);
+      goto cleanup;
+    }
+    room = count;
+  }
   if (status != SAT_OK) {
     raise_status(st, status, &err, NULL);
     goto cleanup;
   }
-  if (count > max_points) count = max_points;
+  if (count > room) count = room;
   result = PyList_New((Py_ssize_t)count);
   if (!result) goto cleanup;
   for (size_t i = 0; i < count; i++) {
@@ -1615,8 +1635,9 @@ static PyMethodDef module_methods[] = {
      "transform_points(points, matrix, out)\n--\n\nout = M p for flat xyz points (float32 or float64 buffers "
      "of equal length; out may be points), M the 12 numbers of a 3 x 4 row-major matrix."},
     {"contour_trace", (PyCFunction)(void (*)(void))module_contour_trace, METH_VARARGS | METH_KEYWORDS,
-     "contour_trace(pixels, width, height, threshold=128)\n--\n\nOuter contour of the largest foreground "
-     "region of a width x height byte image (row-major, y down), as a list of (x, y) pixel positions."},
+     "contour_trace(pixels, width, height, threshold=128, max_points=-1)\n--\n\nOuter contour of the largest "
+     "foreground region of a width x height byte image (row-major, y down), as a list of (x, y) pixel positions; "
+     "ValueError if it has more than max_points points (when max_points >= 0)."},
     {"contour_correspond", (PyCFunction)(void (*)(void))module_contour_correspond, METH_VARARGS | METH_KEYWORDS,
      "contour_correspond(contours, markers)\n--\n\nBrings closed 2D contours (a list of float64 xy buffers) into "
      "correspondence with frame 0, starting at markers[f]; returns bytes of frames x n0 x 2 float64."},

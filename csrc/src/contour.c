@@ -97,7 +97,7 @@ sat_status sat_contour_trace(const uint8_t *pixels, size_t width, size_t height,
                              double *r_points, size_t max_points, size_t *r_count, sat_error *err) {
   sat_status status = SAT_OK;
   int32_t *label = NULL;
-  size_t *stack = NULL;
+  uint32_t *stack = NULL; /* pixel indices < INT32_MAX (checked below): 4 bytes per pixel, not 8 */
   size_t pixel_count = 0;
 
   sat_error_clear(err);
@@ -134,7 +134,7 @@ sat_status sat_contour_trace(const uint8_t *pixels, size_t width, size_t height,
     int32_t id = ++components;
     size_t top = 0, size = 0;
     label[seed] = id;
-    stack[top++] = seed;
+    stack[top++] = (uint32_t)seed;
     while (top > 0) {
       size_t k = stack[--top];
       size_t x = k % width, y = k / width;
@@ -148,7 +148,7 @@ sat_status sat_contour_trace(const uint8_t *pixels, size_t width, size_t height,
       for (int i = 0; i < nn; i++) {
         if (pixels[nb[i]] >= threshold && label[nb[i]] == 0) {
           label[nb[i]] = id;
-          stack[top++] = nb[i];
+          stack[top++] = (uint32_t)nb[i];
         }
       }
     }

@@ -91,7 +91,7 @@ def read_png(path, channel="luminance", *, decoder="auto", max_pixels=limits.MAX
 def decode_png(data, channel="luminance", *, decoder="auto", max_pixels=limits.MAX_MASK_PIXELS):
     """Decodes PNG ``data`` (bytes) into ``(width, height, pixels)``.
 
-    ``pixels`` is a bytes-like object (a ``bytearray``) of ``width * height`` 8-bit values, row-major,
+    ``pixels`` is a bytes-like object (``bytes`` or ``bytearray``) of ``width * height`` 8-bit values, row-major,
     first row at the top. ``channel`` selects what each byte holds:
 
     * ``"luminance"`` — grey for greyscale images; otherwise Rec. 601 luma
@@ -373,18 +373,18 @@ def _decode_pillow(f, h, channel):
                 if colour == 3:
                     if mode != "P":
                         raise PNGError(f"Pillow decoded the palette image as mode {mode}")
-                    data = im.tobytes()
-                    return bytearray(_palette_selector(h, channel, lambda row: row)(data))
+                    return _palette_selector(h, channel, lambda row: row)(im.tobytes())
                 if colour in (0, 4):
-                    grey = im.getchannel(0).tobytes() if mode in ("L", "LA") else im.convert("L").tobytes()
                     if channel == "alpha":
-                        return bytearray(im.getchannel("A").tobytes() if colour == 4 else b"\xff" * (width * height))
-                    return bytearray(grey)
+                        return im.getchannel("A").tobytes() if colour == 4 else b"\xff" * (width * height)
+                    if mode == "L":
+                        return im.tobytes()  # one copy of Pillow's buffer: 2x the result at the peak
+                    return (im.getchannel(0) if mode == "LA" else im.convert("L")).tobytes()
                 bands = {"red": "R", "green": "G", "blue": "B", "alpha": "A"}
                 if channel == "alpha" and colour == 2:
-                    return bytearray(b"\xff" * (width * height))
+                    return b"\xff" * (width * height)
                 if channel in bands:
-                    return bytearray(im.getchannel(bands[channel]).tobytes())
+                    return im.getchannel(bands[channel]).tobytes()
                 r, g, b = (im.getchannel(c).tobytes() for c in "RGB")
                 out = bytearray(width * height)
                 for y in range(height):  # the own luma, row by row, to stay bit-identical

@@ -159,17 +159,20 @@ def _ensure_action(key, name):
 
 
 def write_bake(ob, mode, times, frames, spacing, cache_path=None):
-    """Replaces the previous bake on ``ob`` with ``frames`` (target-local array('f') per time)."""
-    clear_bake(ob)
+    """Replaces the previous bake on ``ob`` with ``frames`` (target-local array('f') per time).
+    What can fail (the checks, the point cache on a full disk) comes before the previous bake is
+    cleared, so a failure leaves the object as it was."""
     n = len(ob.data.vertices)
     for f in frames:
         if len(f) != 3 * n:
             raise BridgeError("The result has %d vertices but the target '%s' has %d." % (len(f) // 3, ob.name, n))
+    if mode == "CACHE":
+        write_pc2(bpy.path.abspath(cache_path), frames, times[0], spacing)
+    clear_bake(ob)
     rec = {"mode": mode, "keys": [], "basis": "", "action": "", "action_created": False, "anim_created": False,
            "fcurves": [], "modifier": "", "cache": "", "times": list(times)}
     if mode == "CACHE":
         path = cache_path
-        write_pc2(bpy.path.abspath(path), frames, times[0], spacing)
         mod = ob.modifiers.new(CACHE_MODIFIER, "MESH_CACHE")
         mod.cache_format = "PC2"
         mod.filepath = path

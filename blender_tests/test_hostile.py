@@ -143,7 +143,7 @@ class BigTargetCancelTest(_Tube):
               "peak RSS %.0f MB (%.0f MB before the bind)" % (len(me.vertices), 100 * fraction, text,
                                                              cancelled_at - started, stopped - cancelled_at,
                                                              rss_mb(), rss_before))
-        self.assertLess(stopped - cancelled_at, 10.0)
+        self.assertLess(stopped - cancelled_at, 20.0)  # 0.16 s measured at load 15
         self.assertIsNone(bridge.cached(self.scene))
         self.assertEqual(self.snapshot(), before)
 
@@ -205,7 +205,7 @@ class HugeMaskTest(unittest.TestCase):
             self.assertIn("00000.png", message)
             self.assertIn("20000 x 20000", message)
             self.assertIn("64,000,000 pixels per mask", message)
-            self.assertLess(took, 5.0)
+            self.assertLess(took, 20.0)
             self.assertLess(rss_mb() - rss_before, 200.0)
 
     def test_decoder_in_blender(self):

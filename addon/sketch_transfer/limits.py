@@ -21,7 +21,7 @@ __all__ = ["MAX_JOB_BYTES", "MAX_OBJ_BYTES", "MAX_SVG_BYTES", "MAX_PNG_BYTES", "
 
 # File sizes, checked with os.stat before a file is read.
 MAX_JOB_BYTES = 16 << 20            # a job is written by a person or a small script
-MAX_OBJ_BYTES = 1 << 30             # about 15 M vertices of "v x y z" text; reading peaks at ~5x (docs)
+MAX_OBJ_BYTES = 256 << 20           # about 2.5 M vertices; reading peaks at ~8.5x the file (docs)
 MAX_SVG_BYTES = 16 << 20            # one frame of a hand-drawn or exported SVG animation
 MAX_PNG_BYTES = 256 << 20           # compressed; the decoded size is bounded by MAX_MASK_PIXELS
 MAX_CONTOUR_JSON_BYTES = 256 << 20  # a contour file holds every frame of a 2D source

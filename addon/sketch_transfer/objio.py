@@ -104,7 +104,7 @@ def _line_number(lines, wanted_index, keyword):
 def read_obj(path, max_bytes=limits.MAX_OBJ_BYTES):
     """Reads an OBJ file into an ObjMesh. Raises ObjError (a ValueError) naming the file and line, or
     OSError if the file cannot be read. A file larger than ``max_bytes`` is refused before it is read
-    (parsing holds the text and its tokens: about 5 times the file, docs/reliability.md)."""
+    (parsing holds the text and its tokens: about 8.5 times the file, docs/reliability.md)."""
     limits.check_file_size(path, max_bytes, "the OBJ file", ObjError)
     with open(path, "rb") as f:
         data = f.read()

@@ -373,19 +373,19 @@ def _decode_pillow(f, h, channel):
                 if colour == 3:
                     if mode != "P":
                         raise PNGError(f"Pillow decoded the palette image as mode {mode}")
-                    return _palette_selector(h, channel, lambda row: row)(im.tobytes())
+                    return _palette_selector(h, channel, lambda row: row)(_tobytes(im))
                 if colour in (0, 4):
                     if channel == "alpha":
-                        return im.getchannel("A").tobytes() if colour == 4 else b"\xff" * (width * height)
+                        return _tobytes(im.getchannel("A")) if colour == 4 else b"\xff" * (width * height)
                     if mode == "L":
-                        return im.tobytes()  # one copy of Pillow's buffer: 2x the result at the peak
-                    return (im.getchannel(0) if mode == "LA" else im.convert("L")).tobytes()
+                        return _tobytes(im)
+                    return _tobytes(im.getchannel(0) if mode == "LA" else im.convert("L"))
                 bands = {"red": "R", "green": "G", "blue": "B", "alpha": "A"}
                 if channel == "alpha" and colour == 2:
                     return b"\xff" * (width * height)
                 if channel in bands:
-                    return im.getchannel(bands[channel]).tobytes()
-                r, g, b = (im.getchannel(c).tobytes() for c in "RGB")
+                    return _tobytes(im.getchannel(bands[channel]))
+                r, g, b = (_tobytes(im.getchannel(c)) for c in "RGB")
                 out = bytearray(width * height)
                 for y in range(height):  # the own luma, row by row, to stay bit-identical
                     s = slice(y * width, (y + 1) * width)
@@ -397,6 +397,17 @@ def _decode_pillow(f, h, channel):
         raise
     except Exception as e:  # noqa: BLE001 - Pillow raises OSError, SyntaxError, ValueError, zlib.error...
         raise PNGError(f"Pillow cannot decode the image ({limits.clip(e)})") from None
+
+
+def _tobytes(im, band=256):
+    """The bytes of a one-band 8-bit Pillow image, copied band by band into one bytearray: Pillow's
+    own tobytes() joins a list of chunks, which holds the result twice at its peak."""
+    width, height = im.size
+    out = bytearray(width * height)
+    for y in range(0, height, band):
+        y1 = min(y + band, height)
+        out[y * width:y1 * width] = im.crop((0, y, width, y1)).tobytes()
+    return out
 
 
 def _unfilter_row(kind, line, prev, bpp, y):

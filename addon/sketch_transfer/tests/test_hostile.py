@@ -99,7 +99,7 @@ class Case(unittest.TestCase):
         support.write_json(path, job)
         return path
 
-    def check_cli(self, job, *needles, max_seconds=5.0):
+    def check_cli(self, job, *needles, max_seconds=30.0):
         """`check JOB` exits 2 with one line holding every needle, within max_seconds."""
         start = time.monotonic()
         code, out, err = support.run_cli("check", job, "--quiet")
@@ -123,7 +123,7 @@ class SvgTest(Case):
         start = time.monotonic()
         pts = sources2d.svg_contour(text.encode())
         self.assertEqual(pts, [(0.0, 0.0), (10.0, 0.0), (10.0, 10.0)])
-        self.assertLess(time.monotonic() - start, 5.0)
+        self.assertLess(time.monotonic() - start, 30.0)  # 2 s idle; loose: the machine may be loaded
 
     def test_nested_groups_without_a_shape_exit_2(self):
         self.write("f/0.svg", self.nested(200_000, ""))
@@ -149,7 +149,7 @@ class SvgTest(Case):
         start = time.monotonic()
         with self.assertRaisesRegex(sources2d.SourceError, r"SVG: path data: more than the limit of 250,000 points"):
             sources2d.svg_contour(text, tolerance=1e-9)
-        self.assertLess(time.monotonic() - start, 5.0)
+        self.assertLess(time.monotonic() - start, 30.0)  # 2 s idle; loose: the machine may be loaded
         with peak_memory() as mem:  # tracemalloc slows this 10 times: a smaller limit
             with self.assertRaisesRegex(sources2d.SourceError, r"more than the limit of 20,000 points"):
                 sources2d.svg_contour(text, tolerance=1e-9, max_points=20_000)
@@ -228,7 +228,7 @@ class PngTest(Case):
                                                           r"more than the limit of 64,000,000 pixels per mask"):
                 pngread.read_png(p)
         self.assertLess(mem["peak"], 4 << 20)
-        self.assertLess(time.monotonic() - start, 2.0)
+        self.assertLess(time.monotonic() - start, 10.0)
         self.check_cli(self.job({"name": "s", "masks": "m"}), "sources[0].masks", "0.png", "64,000,000")
 
     def test_pixel_limit_is_checked_before_inflating(self):

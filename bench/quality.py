@@ -33,6 +33,7 @@ bounding-box diagonal unless said otherwise):
 
 import argparse
 import json
+from array import array
 import math
 import os
 import sys
@@ -66,10 +67,13 @@ class LoadedCase:
     """A case's job, parsed and loaded once, with what every option set reuses: the target's edges, the source's
     own distortion, the ground truth."""
 
-    def __init__(self, case):
+    def __init__(self, case, cache=None, every=1):
         self.case = case
         start = time.perf_counter()
-        self.job = jobfile.parse_job(case.job, quality_cases.REPO)
+        data = case.job
+        if every > 1:  # --every: a quick look at every n-th key frame (the numbers are not those of the full run)
+            data = dict(data, keyframes=jobfile.parse_job(data, quality_cases.REPO).keyframes[::every])
+        self.job = jobfile.parse_job(data, quality_cases.REPO)
         self.loaded = jobfile.load_meshes(self.job)
         t = self.loaded.target
         self.target = engine.Mesh(t.positions, t.triangles)
@@ -80,7 +84,7 @@ class LoadedCase:
             self.edges = qm.edges_of(t.triangles)
             self.graph = "mesh edges"
         else:
-            self.edges = qm.knn_edges(t.positions, 6)
+            self.edges = _cached_knn(t.positions, cache)
             self.graph = "6-NN graph"
         self.source_frames = [[self.loaded.source_frames[s][f].positions for f in self.job.keyframes]
                               for s in range(len(self.job.sources))]
@@ -100,6 +104,26 @@ class LoadedCase:
                                            "per_frame": per_frame, "sticking_out": stick})
         self.truth = case.truth(self.job.keyframes) if case.truth else None
         self.seconds = time.perf_counter() - start
+
+
+def _cached_knn(positions, cache, k=6):
+    """The k-NN graph of a point cloud, kept in the cache folder by a hash of the positions (it takes longer to
+    build in Python than the transfer takes)."""
+    import hashlib
+    key = hashlib.sha256(positions.tobytes() if hasattr(positions, "tobytes") else bytes(str(list(positions)),
+                                                                                         "ascii")).hexdigest()[:16]
+    path = os.path.join(cache, f"knn{k}-{key}.json") if cache else None
+    if path and os.path.exists(path):
+        with open(path, encoding="utf-8") as f:
+            u, v = json.load(f)
+        return array("i", u), array("i", v)
+    edges = qm.knn_edges(positions, k)
+    if path:
+        os.makedirs(cache, exist_ok=True)
+        with open(path + ".partial", "w", encoding="utf-8") as f:
+            json.dump([list(edges[0]), list(edges[1])], f)
+        os.replace(path + ".partial", path)
+    return edges
 
 
 def _mean(values):
@@ -359,6 +383,8 @@ def main(argv=None):
     ap.add_argument("--json", metavar="OUT", help="write every number to OUT")
     ap.add_argument("--markdown", metavar="OUT", help="write the tables as Markdown to OUT")
     ap.add_argument("--save", metavar="DIR", help="write the output frames as DIR/CASE/SET/frame_NNNN.obj")
+    ap.add_argument("--every", type=int, default=1, metavar="N",
+                    help="only every N-th key frame (a quick look; not comparable with full runs)")
     ap.add_argument("--cache", metavar="DIR", help="cache of derived meshes (default $SAT_QUALITY_CACHE or "
                                                    "build/quality)")
     args = ap.parse_args(argv)
@@ -396,7 +422,7 @@ def main(argv=None):
         if built is None:
             print(f"quality: case {n}: its example job is missing; skipped", file=sys.stderr)
             continue
-        lc = LoadedCase(built)
+        lc = LoadedCase(built, cache, args.every)
         cases[n] = lc
         print(f"quality: {n}: {built.description}; {lc.target.vertex_count} target vertices, "
               f"{len(lc.job.keyframes)} key frames, loaded in {lc.seconds:.1f} s", file=sys.stderr, flush=True)
@@ -435,6 +461,8 @@ def main(argv=None):
             print(format_goals(rows))
     seconds = time.perf_counter() - t_start
     load_end = os.getloadavg()
+    if args.every > 1:
+        print(f"\nquality: every {args.every}th key frame only: not comparable with a full run")
     print(f"\nquality: {len(cases)} cases x {len(sets)} option sets in {seconds:.0f} s; load average "
           f"{load_start[0]:.1f} at the start, {load_end[0]:.1f} at the end ({os.cpu_count()} cores)")
     for path in (args.markdown, args.json):

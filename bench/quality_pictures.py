@@ -49,7 +49,7 @@ def main(argv=None):
         else:
             case = quality_cases.CASES[name](cache)
         built[name] = case
-        lc = quality.LoadedCase(case)
+        lc = quality.LoadedCase(case, cache)
         index = lc.job.keyframes.index(frame)
         rotate = None
         if name in ("horse-cyberware", "pointcloud"):

@@ -56,6 +56,11 @@ OPTION_SETS = {
     "exact-eq52-off": {"hole": "keep-centroid", "align": "off", "window": 0, "solver": "none", "eq52": "off"},
     # #14: regions split between the strokes along the surface, uncovered vertices following (fill: auto)
     "split": {"regions": "split"},
+    "radius": {"regions": "radius"},
+    # #13: the gradient-domain transfer
+    "gradient": {"transfer": "gradient"},
+    # the paths of the defaults before #13 and #14 (options this build does not know are left out: see main())
+    "old-default": {"regions": "radius", "transfer": "mvc"},
 }
 
 ERROR_THRESHOLD = 0.01     # of the diagonal: a vertex is "off" when its error exceeds this in some frame
@@ -104,6 +109,13 @@ class LoadedCase:
                                            "per_frame": per_frame, "sticking_out": stick})
         self.truth = case.truth(self.job.keyframes) if case.truth else None
         self.seconds = time.perf_counter() - start
+
+
+def _option_keys():
+    """The option keys this build of the engine knows (option_keys() since the option schema, OPTION_KEYS before)."""
+    if hasattr(engine, "option_keys"):
+        return engine.option_keys()
+    return engine.OPTION_KEYS
 
 
 def _cached_knn(positions, cache, k=6):
@@ -404,6 +416,8 @@ def main(argv=None):
         if s not in OPTION_SETS:
             ap.error(f"unknown option set {s!r} (known: {', '.join(OPTION_SETS)})")
         sets[s] = OPTION_SETS[s]
+        if s == "old-default":  # before #13 / #14 landed, their options are unknown and their paths the only ones
+            sets[s] = {k: v for k, v in sets[s].items() if k in _option_keys()}
     if args.options:
         given = json.loads(args.options)
         if not isinstance(given, dict):

@@ -34,6 +34,8 @@ def main(argv=None):
     ap.add_argument("--width", type=int, default=1100)
     args = ap.parse_args(argv)
     sets = {s: quality.OPTION_SETS[s] for s in args.sets}
+    if "old-default" in sets:
+        sets["old-default"] = {k: v for k, v in sets["old-default"].items() if k in quality._option_keys()}
     if args.options:
         sets.update(json.loads(args.options))
     cache = quality_cases.default_cache()

@@ -194,7 +194,7 @@ def load_job(path):
     limits.check_file_size(path, limits.MAX_JOB_BYTES, "the job file", JobError)
     try:
         with open(path, "rb") as f:
-            raw = f.read()
+            raw = limits.read_limited(f, limits.MAX_JOB_BYTES, "the job file", path, JobError)
     except FileNotFoundError:
         raise JobError(f"{path}: job file not found") from None
     except OSError as e:

@@ -17,7 +17,7 @@ import os
 
 __all__ = ["MAX_JOB_BYTES", "MAX_OBJ_BYTES", "MAX_SVG_BYTES", "MAX_PNG_BYTES", "MAX_CONTOUR_JSON_BYTES",
            "MAX_MASK_PIXELS", "MAX_CONTOUR_POINTS", "MAX_SVG_ELEMENTS", "MAX_INDEX", "MESSAGE_VALUE",
-           "clip", "short_repr", "check_file_size", "mib"]
+           "clip", "short_repr", "check_file_size", "read_limited", "mib"]
 
 # File sizes, checked with os.stat before a file is read.
 MAX_JOB_BYTES = 16 << 20            # a job is written by a person or a small script
@@ -73,3 +73,12 @@ def check_file_size(path, limit, what, error):
         return
     if size > limit:
         raise error(f"{what} {clip(path)} is {mib(size)}, more than the limit of {mib(limit)} for such files")
+
+
+def read_limited(f, limit, what, path, error):
+    """``f.read()`` of at most ``limit`` bytes (characters in text mode): a device, a pipe or a file
+    growing while it is read (whose os.stat size said nothing) is refused like a large file."""
+    data = f.read(limit + 1)
+    if len(data) > limit:
+        raise error(f"{what} {clip(path)} holds more than the limit of {mib(limit)} for such files")
+    return data

@@ -107,7 +107,7 @@ def read_obj(path, max_bytes=limits.MAX_OBJ_BYTES):
     (parsing holds the text and its tokens: about 8.5 times the file, docs/reliability.md)."""
     limits.check_file_size(path, max_bytes, "the OBJ file", ObjError)
     with open(path, "rb") as f:
-        data = f.read()
+        data = limits.read_limited(f, max_bytes, "the OBJ file", path, ObjError)
     return parse_obj(data, path)
 
 

@@ -83,7 +83,7 @@ def read_png(path, channel="luminance", *, decoder="auto", max_pixels=limits.MAX
     limits.check_file_size(path, max_bytes, "the PNG file", PNGError)
     with open(path, "rb") as f:
         try:
-            return _decode(f, channel, decoder, max_pixels)
+            return _decode(f, channel, decoder, max_pixels, max_bytes)
         except PNGError as e:
             raise PNGError(f"{limits.clip(path)}: {e}") from None
 
@@ -107,7 +107,7 @@ def decode_png(data, channel="luminance", *, decoder="auto", max_pixels=limits.M
     return _decode(io.BytesIO(bytes(data)), channel, decoder, max_pixels)
 
 
-def read_header(f):
+def read_header(f, max_bytes=limits.MAX_PNG_BYTES):
     """Walks the chunks of an open PNG file up to IEND, checking every CRC, without inflating
     anything; returns a header with width, height, depth, colour, interlace, palette, trns and the
     (offset, length) of every IDAT chunk. Memory: one piece of 256 KiB at a time."""
@@ -117,6 +117,8 @@ def read_header(f):
     idat = []
     pos = 8
     while True:
+        if pos > max_bytes:  # a pipe or device of endless chunks
+            raise PNGError(f"no IEND chunk within the limit of {limits.mib(max_bytes)} for such files")
         head = f.read(8)
         if len(head) < 8:
             raise PNGError("the file ends before its IEND chunk")
@@ -176,12 +178,12 @@ def read_header(f):
     return h
 
 
-def _decode(f, channel, decoder, max_pixels):
+def _decode(f, channel, decoder, max_pixels, max_bytes=limits.MAX_PNG_BYTES):
     if channel not in CHANNELS:
         raise PNGError(f"unknown channel {limits.short_repr(channel)}; use one of {', '.join(CHANNELS)}")
     if decoder not in DECODERS:
         raise PNGError(f"unknown decoder {limits.short_repr(decoder)}; use one of {', '.join(DECODERS)}")
-    h = read_header(f)
+    h = read_header(f, max_bytes)
     width, height, colour = h.width, h.height, h.colour
     if width * height > max_pixels:
         raise PNGError(f"the image is {width} x {height} = {width * height:,} pixels, more than the limit "

@@ -134,7 +134,7 @@ def load_contours_json(path, max_bytes=limits.MAX_CONTOUR_JSON_BYTES):
     limits.check_file_size(path, max_bytes, "the contour file", SourceError)
     try:
         with open(path, encoding="utf-8") as f:
-            doc = json.load(f)
+            doc = json.loads(limits.read_limited(f, max_bytes, "the contour file", path, SourceError))
     except OSError as e:
         raise SourceError(f"cannot read contour file {path}: {e.strerror}") from None
     except json.JSONDecodeError as e:
@@ -661,7 +661,7 @@ def load_svg_contours(pattern, base_dir=".", tolerance=0.25, max_bytes=limits.MA
         limits.check_file_size(path, max_bytes, f"SVG frame {k}:", SourceError)
         try:
             with open(path, "rb") as f:
-                text = f.read()
+                text = limits.read_limited(f, max_bytes, f"SVG frame {k}:", path, SourceError)
         except OSError as e:
             raise SourceError(f"cannot read SVG frame {k} ({path}): {e.strerror}") from None
         contours.append(svg_contour(text, tolerance, f"SVG frame {k} ({path})"))

@@ -11,6 +11,7 @@ fails them.
 """
 
 import contextlib
+import io
 import os
 import resource
 import signal
@@ -259,6 +260,10 @@ class PngTest(Case):
         p = self.write("m/0.png", blank_png(10, 10) + b"\0" * 4000)
         with self.assertRaisesRegex(pngread.PNGError, r"the PNG file .*0\.png is 3\.97 KiB, more than the limit of 1 KiB for such files"):
             pngread.read_png(p, max_bytes=1024)
+        # endless ancillary chunks (a pipe): the chunk walk stops at the limit too
+        endless = blank_png(4, 4)[:33] + _chunk(b"tEXt", b"a" * 100) * 50
+        with self.assertRaisesRegex(pngread.PNGError, "no IEND chunk within the limit of 1.95 KiB"):
+            pngread.read_header(io.BytesIO(endless), 2000)
 
     def test_both_decoders_agree_on_damage(self):
         # a stream shorter than the header says: Pillow alone would fill it with black rows
@@ -312,6 +317,17 @@ class JobTest(Case):
     def test_integers_beyond_python_s_digit_limit(self):
         p = self.write("job.json", '{"format": "sketch-transfer-job/1", "inbetweens": ' + "9" * 5000 + "}")
         self.check_cli(p, "job.json: invalid JSON", "4300 digits")
+
+    @unittest.skipUnless(os.path.exists("/dev/zero"), "no /dev/zero")
+    def test_endless_files_are_read_to_the_limit_only(self):
+        # os.stat says 0 bytes for a device: the reads themselves stop at the limit
+        self.check_cli("/dev/zero", "the job file /dev/zero holds more than the limit of 16 MiB")
+        with self.assertRaisesRegex(objio.ObjError, "/dev/zero holds more than the limit of 1 KiB"):
+            objio.read_obj("/dev/zero", max_bytes=1024)
+        with self.assertRaisesRegex(sources2d.SourceError, "/dev/zero holds more than the limit of 1 KiB"):
+            sources2d.load_contours_json("/dev/zero", max_bytes=1024)
+        with self.assertRaisesRegex(pngread.PNGError, "signature"):
+            pngread.read_png("/dev/zero")
 
     def test_job_file_size_limit(self):
         p = self.job({"name": "s", "contours": "c.json"}, comment="c" * 5000)

@@ -25,7 +25,7 @@ import tempfile
 import time
 from array import array
 
-from . import engine, farm, jobfile, objio
+from . import engine, farm, jobfile, limits, objio
 
 PROG = "sketch-transfer"
 REPORT_FORMAT = "sketch-transfer-report/1"
@@ -456,12 +456,16 @@ def demo_job(frames=24):
 # ------------------------------------------------------------------------------------------------
 
 def _positive_int(text):
+    # digits beyond 12 are refused before int(): a 10 MB argument neither converts nor is echoed whole
     try:
+        if len(text.strip()) > 12:
+            raise ValueError
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {v}")
+        raise argparse.ArgumentTypeError(f"expected a whole number in [1, {limits.MAX_INDEX}], got "
+                                         f"{limits.short_repr(text)}") from None
+    if not 1 <= v <= limits.MAX_INDEX:
+        raise argparse.ArgumentTypeError(f"expected a whole number in [1, {limits.MAX_INDEX}], got {v}")
     return v
 
 

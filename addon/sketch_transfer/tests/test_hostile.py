@@ -318,6 +318,16 @@ class JobTest(Case):
         p = self.write("job.json", '{"format": "sketch-transfer-job/1", "inbetweens": ' + "9" * 5000 + "}")
         self.check_cli(p, "job.json: invalid JSON", "4300 digits")
 
+    def test_cli_arguments(self):
+        for frames in ("9" * 100_000, "2147483648", "0"):
+            with self.subTest(frames=frames[:12]):
+                code, _out, err = support.run_cli("demo", "--out", self.path("o"), "--frames", frames)
+                self.assertEqual(code, 2)
+                last = err.strip().splitlines()[-1]  # argparse prints its usage line first
+                self.assertIn("--frames: expected a whole number in [1, 2147483647]", last)
+                self.assertLess(len(last), 300)
+        self.assertFalse(os.path.exists(self.path("o")))
+
     @unittest.skipUnless(os.path.exists("/dev/zero"), "no /dev/zero")
     def test_endless_files_are_read_to_the_limit_only(self):
         # os.stat says 0 bytes for a device: the reads themselves stop at the limit

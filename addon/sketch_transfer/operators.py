@@ -443,9 +443,11 @@ class SKETCH_TRANSFER_OT_bind(_JobOperator, Operator):
         bound = summary["bound"]
         info = bound.info
         if summary["rebound"]:
-            self.report({"INFO"}, "Bound: %d of %d target vertices covered by %d pair(s)."
+            following = info.get("followed_vertex_count", 0) + info.get("rigid_vertex_count", 0)
+            self.report({"INFO"}, "Bound: %d of %d target vertices covered by %d pair(s)%s."
                         % (info.get("covered_vertex_count", 0), info.get("target_vertex_count", 0),
-                           info.get("pair_count", 0)))
+                           info.get("pair_count", 0),
+                           "; %d uncovered ones follow their neighbours" % following if following else ""))
         else:
             self.report({"INFO"}, "The binding is up to date.")
 

@@ -56,6 +56,9 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
             status.label(text="Bound: %d of %d vertices covered" % (info.get("covered_vertex_count", 0),
                                                                     info.get("target_vertex_count", 0)),
                          icon="CHECKMARK")
+            following = info.get("followed_vertex_count", 0) + info.get("rigid_vertex_count", 0)
+            if following:
+                status.label(text="%d uncovered vertices follow their neighbours" % following, icon="INFO")
         else:
             status.label(text=reason, icon="INFO" if bridge.cached(scene) is None else "ERROR")
         error = bridge.preview_error(scene)

@@ -261,11 +261,12 @@ typedef struct sat_options {
   int el_rotated;              /* E_l against rotated rest edges (OPTION, SPEC §5.2) */
   int force_rotation;          /* polar factor always a rotation (OPTION, SPEC §5.3) */
   int threads;                 /* worker threads; 0: one per core */
-  sat_region_rule regions;     /* how a pair's regions are found (default SAT_REGIONS_RADIUS) */
+  sat_region_rule regions;     /* how a pair's regions are found (default SAT_REGIONS_SPLIT, measured
+                                  better: docs/quality.md; SAT_REGIONS_RADIUS is the paper's) */
   double region_blend;         /* split: blend band width, fraction of each sketch's length (0.1) */
   double region_margin;        /* split: a source region reaches this fraction of its sketch's length
                                   beyond its blend band, so its MVC cage covers the border of its
-                                  target region (0.1) */
+                                  target region (0: the band already does, measured) */
   sat_fill_rule fill;          /* uncovered target vertices (SAT_FILL_AUTO) */
   sat_progress_fn progress;    /* may be NULL */
   void *progress_user;

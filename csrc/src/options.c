@@ -158,15 +158,20 @@ static const sat_option_spec SCHEMA[] = {
     BOOLEAN("force_rotation", force_rotation, 0, "Force Rotation",
             "Polar factors always rotations, never reflections (SPEC §5.3)", "advanced", "1"),
     INTEGER("threads", threads, 0, 0, 1024, "threads", "Threads", "Worker threads; 0: one per core", "general", "1"),
-    /* Regions that follow the surface (issue #14, docs/algorithm.md); not yet the default. */
-    CHOICE("regions", regions, SAT_REGIONS_RADIUS, REGIONS_CHOICES, NULL, NULL, "Regions",
+    /* Regions that follow the surface (issue #14, docs/algorithm.md). Measured (bench/quality.py,
+     * docs/algorithm.md): the split binds cat -> lion with strokes alone (automatic radii: an empty
+     * neck ROI), covers every vertex (Cyberware scan 48,485 of 48,485 against 19,161), and beats the
+     * radius on the remeshed horse (mean error 0.53 % vs 0.62 % of the diagonal) and on horse ->
+     * camel without planes (edge distortion 10.6 % vs 13.3 %). A source margin beyond the blend band
+     * measured worse (0.1: 11.4 %), so it is 0: the band already extends each source region. */
+    CHOICE("regions", regions, SAT_REGIONS_SPLIT, REGIONS_CHOICES, NULL, NULL, "Regions",
            "How each pair's regions are found (docs/algorithm.md, regions that follow the surface)", "general",
            "1 (2026-12-18)"),
     NUMBER("region_blend", region_blend, 0.1, 0.0, 10.0, 0, 0.0, "fraction of each sketch's length", "Region Blend",
            "Regions \"split\": width of the blend band where two regions meet (per pair: blend); its weights "
            "replace the falloff",
            "general", "1 (2026-12-18)"),
-    NUMBER("region_margin", region_margin, 0.1, 0.0, 10.0, 0, 0.0, "fraction of each sketch's length",
+    NUMBER("region_margin", region_margin, 0.0, 0.0, 10.0, 0, 0.0, "fraction of each sketch's length",
            "Region Margin",
            "Regions \"split\": how far a source region reaches beyond its blend band, so that its MVC cage covers "
            "the border of its target region",

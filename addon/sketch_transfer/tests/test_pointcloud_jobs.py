@@ -189,7 +189,10 @@ class MeshAgainstPointCloud(unittest.TestCase):
                             f"{label}: {what} passes the bounds (median {med:.4f}, 95th percentile {p95:.4f})")
 
     def test_paper_defaults(self):
-        self.compare("defaults", {})
+        # the paper's regions (radius and planes): the mesh and the cloud then cover the same vertices; with the
+        # default split, explicit radii leave vertices that follow their neighbours over two different graphs
+        # (edges, 8-NN), which test_with_smoothing covers
+        self.compare("defaults", {"regions": "radius"})
 
     def test_with_smoothing(self):
         self.compare("smoothing", {"eq52": False})  # the default smoothing (normalized weights) is active

@@ -1028,7 +1028,10 @@ def _plane_empty(name, location, normal, collection):
 # strip of the bipyramid whose holes are weighted at infinity; with the centroid kept, the rim
 # stays at 0.414-0.488 m and within 0.6 degrees of spread. Tail, legs and point cloud are the same
 # either way (correlation with their sources 0.98-1.0).
-DEMO_OPTIONS = {"hole": "KEEP_CENTROID"}
+# Regions "Radius" (the paper's): the cart's box, shafts and axle are loose pieces that no stroke
+# reaches and that must stand still; with the default "Split" a piece no stroke reaches follows the
+# nearest covered one rigidly, here a turning wheel (1.45 m off, measured by test_demo).
+DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS"}
 
 # Scale keys along the tail's target stroke (SPEC §2.6): the wag grows towards the tip.
 TAIL_KEYS = [(0.0, 1.0, 1.0), (1.0, 1.0, 2.2)]   # (position along the stroke, weight, scale)

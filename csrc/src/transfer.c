@@ -424,7 +424,8 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   /* A2: source ROI on the rest frame */
   const int split = t->options.regions == SAT_REGIONS_SPLIT;
   st = build_roi(p, k, 0, src->rest_positions, sn, desc->source_planes, desc->source_plane_count, desc->source_radius,
-                 t->options.roi_connected, sadj, split ? &t->ssplit[p->source] : NULL, split ? t->slot[k] : 0, NULL,
+                 t->options.roi_connected, sadj, split && t->ssplit[p->source].ptr ? &t->ssplit[p->source] : NULL,
+                 split ? t->slot[k] : 0, NULL,
                  l_all, foot_all, err);
   if (st != SAT_OK) goto cleanup;
   /* kept apart from l_all / foot_all, which the target ROI reuses; indexed by source vertex */
@@ -813,7 +814,14 @@ static sat_status build_splits(sat_transfer *t, const sat_source *sources, const
     st = sat_kdtree_create(sm.positions, sm.vertex_count, &stree, err);
     if (st == SAT_OK) st = sat_graph_build(&sm, stree, &g, err);
     if (st == SAT_OK) {
-      st = sat_split_compute(&g, sm.positions, stree, strokes, m, &t->ssplit[s], err);
+      /* a 2D source's bipyramid (SPEC §7.3) has no surface to split along: every contour vertex is two
+       * edges from every other through an apex, and a share of the contour makes an open strip of a
+       * cage that is closed as a whole; such a source keeps the paper's ROI (measured on
+       * examples/horse-2d: the split source raised the worst error from 47 % to 58 %) */
+      size_t widest = 0;
+      for (size_t v = 0; v < g.n; v++)
+        if (g.ptr[v + 1] - g.ptr[v] > widest) widest = g.ptr[v + 1] - g.ptr[v];
+      if (3 * widest <= g.n) st = sat_split_compute(&g, sm.positions, stree, strokes, m, &t->ssplit[s], err);
       sat_graph_free(&g);
     }
     sat_kdtree_free(stree);

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Sketch Transfer benchmark suite (issue 7): stage timings, solvers, scaling, memory, Surface Deform.
+"""Sketch Transfer benchmark suite (issues 7 and 19): stage timings, solvers, scaling, memory, Surface Deform.
 
     PYTHONPATH=addon /usr/bin/python3 bench/run.py [--quick] [--out bench/results/DATE.json]
 
@@ -9,7 +9,8 @@ Cases (each in its own child process, so that its peak memory, ru_maxrss from wa
   - the 8-pair job on the camel midpoint-subdivided once (87,585 vertices) and twice (350,381; skipped
     by --quick), the same three solvers;
   - Blender's Surface Deform (bench/surface_deform.py, headless) on each of those targets.
-Each engine case binds `binds` times (median) and evaluates a warm-up key frame and then `frames`
+Each engine case binds `binds` times (the first, cold, bind is reported; the median of the others is
+kept as "bind_warm") and evaluates a warm-up key frame and then `frames`
 key frames (median); per frame = the core's frame call = deform + align + smooth, no file I/O.
 
 Writes the results as JSON (--out), a log-log plot of seconds against vertex count (--png, default
@@ -78,12 +79,13 @@ PAPER = [
      "smoothing": 49.00},
 ]
 
-GOALS = {
+GOALS = {  # issue 19
     "frame_24k_30": 0.016,  # s per key frame, ~24k vertices, 30 pairs
+    "frame_24k_8": 0.010,   # s per key frame, ~24k vertices, 8 pairs
     "bind_24k_30": 1.5,     # s
     "bind_400k": 30.0,      # s
     "memory_400k": 4.0,     # GB
-    "vs_surface_deform": 3.0,
+    "vs_surface_deform": 2.5,  # our 30-pair frame against Surface Deform's frame (the modifier's own work)
 }
 
 
@@ -309,7 +311,8 @@ def run_surface_deform(case, args, work, dumps):
         with open(out) as f:
             raw = json.load(f)
         result["raw"] = raw
-        result["summary"] = {"vertices": raw["vertices"], "bind": raw["bind_median"], "frame": raw["frame_median"],
+        result["summary"] = {"vertices": raw["vertices"], "bind": raw["bind_seconds"][0],
+                             "bind_warm": raw["bind_median"], "frame": raw["frame_median"],
                              "modifier": raw["modifier_median"], "frame_without_sd": raw["frame_without_sd_median"],
                              "readout": raw["readout_median"], "peak_mb": child["maxrss_kb"] / 1024,
                              "animation": raw["animation"] + (f" ({dumps[case['level']]['solver']})"
@@ -325,12 +328,16 @@ def median(values):
 
 def summarize_engine(raw, child):
     binds, frames = raw["binds"], raw["frames"]
-    stages_b = {s: median([b["stages"][s] for b in binds]) for s in binds[0]["stages"]}
+    # The first bind of the process is the one a user waits for (cold caches, fresh allocations, the
+    # page faults of first touch): it is the reported "bind". The median of the others is kept as
+    # "bind_warm" for comparing with older results, which reported the median of all binds.
+    stages_b = dict(binds[0]["stages"])
     stages_f = {s: median([f["stages"][s] for f in frames]) for s in frames[0]["stages"]} if frames else {}
     return {
         "vertices": raw["vertices"],
-        "bind": median([b["wall"] for b in binds]),
-        "bind_cpu": median([b["cpu"] for b in binds]),
+        "bind": binds[0]["wall"],
+        "bind_cpu": binds[0]["cpu"],
+        "bind_warm": median([b["wall"] for b in binds[1:]]) if len(binds) > 1 else None,
         "bind_runs": len(binds),
         "bind_stages": stages_b,
         "frame": median([f["wall"] for f in frames]),
@@ -389,7 +396,7 @@ def find_sd(results, level):
 
 def stage_table(results):
     headers = ["case", "vertices", "pairs", "solver", "sketch", "roi", "mapping", "weights", "setup", "factorize",
-               "bind", "bind cpu", "deform", "align", "smooth", "frame", "frame cpu", "peak MB", "runs b/f"]
+               "bind (cold)", "bind cpu", "bind warm", "deform", "align", "smooth", "frame", "frame cpu", "peak MB", "runs b/f"]
     rows = []
     for r in results:
         if r["kind"] != "engine":
@@ -406,7 +413,7 @@ def stage_table(results):
         b, f = s["bind_stages"], s["frame_stages"]
         rows.append([r["name"], s["vertices"], r["pairs"], r["solver"], fmt(b["sketch"]), fmt(b["roi"]),
                      fmt(b["mapping"]), fmt(b["weights"]), fmt(b["setup"]), fmt(b["factorize"]), fmt(s["bind"]),
-                     fmt(s["bind_cpu"]), fmt(f.get("deform")), fmt(f.get("align")), fmt(f.get("smooth")),
+                     fmt(s["bind_cpu"]), fmt(s.get("bind_warm")), fmt(f.get("deform")), fmt(f.get("align")), fmt(f.get("smooth")),
                      fmt(s["frame"]), fmt(s["frame_cpu"]), f"{s['peak_mb']:.0f}",
                      f"{s['bind_runs']}/{s['frame_runs']}"])
     return table(headers, rows)
@@ -479,7 +486,8 @@ def _top_stage(stages):
 
 
 def goals(results):
-    """MET / MISSED per goal of issue 7, judged on the default solver's wall-clock medians; the
+    """MET / MISSED per goal of issue 19 (issue 7's growth goals kept), judged on the default solver's
+    first (cold) bind and its per-frame wall-clock medians; the
     other solvers and the CPU seconds are listed beside it (the machine may be shared)."""
     out = []
 
@@ -580,35 +588,40 @@ def goals(results):
                 + (f"; without smoothing (none) the peak is {none['peak_mb'] / 1024:.1f} GB" if none else ""))
         elif d:
             reason_t = reason_m = "the default solver's bind did not finish (see its log)"
-        goal("~400k vertices: bind < 30 s", "MET" if ok_t else "MISSED", "; ".join(parts_t), reason_t)
-        goal("~400k vertices: memory < 4 GB", "MET" if ok_m else "MISSED", "; ".join(parts_m), reason_m)
+        goal("~400k vertices: bind <= 30 s", "MET" if ok_t else "MISSED", "; ".join(parts_t), reason_t)
+        goal("~400k vertices: peak memory <= 4 GB", "MET" if ok_m else "MISSED", "; ".join(parts_m), reason_m)
     else:
-        goal("~400k vertices: bind < 30 s", "NOT MEASURED", "-", "level 2 not run (--quick)")
-        goal("~400k vertices: memory < 4 GB", "NOT MEASURED", "-", "level 2 not run (--quick)")
+        goal("~400k vertices: bind <= 30 s", "NOT MEASURED", "-", "level 2 not run (--quick)")
+        goal("~400k vertices: peak memory <= 4 GB", "NOT MEASURED", "-", "level 2 not run (--quick)")
 
-    ratios = []
-    for lv in sorted({r["level"] for r in results}):
-        sd = find_sd(results, lv)
-        if not sd or sd["modifier"] <= 0:
-            continue
-        row = {s: find(results, lv, 8, s) for s in SOLVERS}
-        if row[DEFAULT_SOLVER]:
-            ratios.append((sd["vertices"], row, sd))
-    if ratios:
-        worst = max(row[DEFAULT_SOLVER]["frame"] / sd["modifier"] for _, row, sd in ratios)
-        text = []
-        for n, row, sd in ratios:
-            bits = [f"{s} {row[s]['frame'] / sd['modifier']:.1f}x" for s in SOLVERS if row[s]]
-            text.append(f"{n}: " + ", ".join(bits) + f" (SD modifier {_ms(sd['modifier'])})")
-        goal("per frame within 3x of Surface Deform", "MET" if worst <= GOALS["vs_surface_deform"] else "MISSED",
-             "; ".join(text),
-             "" if worst <= GOALS["vs_surface_deform"] else
-             "Surface Deform applies precomputed weights of a few target faces per vertex; our deform stage "
-             f"reads {weight_bytes(ratios[0][1][DEFAULT_SOLVER]['counts']) / ratios[0][0]:.0f} bytes of weights per "
-             "target vertex (the no-smoothing column), and the smoothing adds the polar decompositions and the "
-             "back-solves")
+    s8 = find(results, 0, 8, DEFAULT_SOLVER)
+    if s8:
+        f, fs = s8["frame"], s8["frame_stages"]
+        goal(f"per key frame <= 10 ms ({s8['vertices']} vertices, 8 pairs)",
+             "MET" if f <= GOALS["frame_24k_8"] else "MISSED",
+             f"{_ms(f)} wall, {_ms(s8['frame_cpu'])} CPU ({DEFAULT_SOLVER}: deform {_ms(fs['deform'])}, "
+             f"smooth {_ms(fs['smooth'])})",
+             "" if f <= GOALS["frame_24k_8"] else f"{_top_stage(fs)[0]} is {_top_stage(fs)[1] / f:.0%} of the frame")
     else:
-        goal("per frame within 3x of Surface Deform", "NOT MEASURED", "-", "no Surface Deform result")
+        goal("per key frame <= 10 ms (~24k vertices, 8 pairs)", "NOT MEASURED", "-", "case missing or failed")
+
+    # Issue 19: the 30-pair frame within 2.5x of Surface Deform's frame (frame_set with the modifier, the
+    # figure the issue quotes) in the same run; the ratio to the modifier's own work is given beside it.
+    sd = find_sd(results, 0)
+    if s30 and sd and sd["frame"] > 0:
+        r_frame, r_mod = s30["frame"] / sd["frame"], s30["frame"] / sd["modifier"] if sd["modifier"] > 0 else None
+        text = (f"30 pairs {_ms(s30['frame'])} = {r_frame:.1f}x SD frame_set ({_ms(sd['frame'])})"
+                + (f", {r_mod:.1f}x the SD modifier alone ({_ms(sd['modifier'])})" if r_mod else ""))
+        if s8:
+            text += f"; 8 pairs {s8['frame'] / sd['frame']:.1f}x"
+        goal("30-pair frame within 2.5x of Surface Deform's frame", "MET" if r_frame <= GOALS["vs_surface_deform"]
+             else "MISSED", text, "" if r_frame <= GOALS["vs_surface_deform"] else
+             "Surface Deform applies precomputed weights of a few target faces per vertex; our deform stage "
+             f"reads {weight_bytes(s30['counts']) / s30['vertices']:.0f} bytes of weights per target vertex, and "
+             "the smoothing adds the polar decompositions and the back-solves")
+    else:
+        goal("30-pair frame within 2.5x of Surface Deform's frame", "NOT MEASURED", "-",
+             "no Surface Deform result or no 30-pair case")
     return out
 
 
@@ -788,7 +801,7 @@ def print_tables(results, date):
     tables = {"stages": stage_table(results), "paper": paper_table(results),
               "surface_deform": surface_deform_table(results), "goals": goals_table(gs)}
     print(f"\nMeasured {date}")
-    print("Stages (median seconds; bind = one bind, frame = one key frame; cpu = process CPU seconds)")
+    print("Stages (seconds; bind = the first, cold, bind of the process, bind warm = median of the others, frame = one key frame; cpu = process CPU seconds)")
     print(tables["stages"])
     print()
     print("Against the paper's Table 2 (per key frame, 2.4 GHz, 2008) - ours: once at bind + per key frame")
@@ -797,7 +810,7 @@ def print_tables(results, date):
     print("Against Blender's Surface Deform (8-pair job; seconds)")
     print(tables["surface_deform"])
     print()
-    print("Goals (issue 7)")
+    print("Goals (issue 19; the growth goals from issue 7)")
     print(tables["goals"])
 
 

@@ -225,6 +225,13 @@ typedef enum sat_fill_rule {
                                   displacements; a component with no covered vertex moves rigidly
                                   with the nearest covered one */
 } sat_fill_rule;
+typedef enum sat_transfer_rule {
+  SAT_TRANSFER_MVC = 0,        /* the paper: MVC displacements, (5.1)/(5.2), alignment, average, smoothing */
+  SAT_TRANSFER_GRADIENT = 1    /* beyond the paper (SPEC §11.1): source deformation gradients carried through the
+                                  sketch map and integrated by a factor-once Poisson system, with a data term on
+                                  the MVC positions weighted by their reliability; triangle-mesh targets only
+                                  (a point cloud keeps the MVC path: sat_transfer_info.transfer says which ran) */
+} sat_transfer_rule;
 
 /* Progress: called from the calling thread with a stage name and a fraction in [0, 1]. Return
  * non-zero to cancel; the operation then fails with SAT_ERROR_CANCELLED and frees what it took. */
@@ -268,6 +275,17 @@ typedef struct sat_options {
                                   beyond its blend band, so its MVC cage covers the border of its
                                   target region (0: the band already does, measured) */
   sat_fill_rule fill;          /* uncovered target vertices (SAT_FILL_AUTO) */
+  sat_transfer_rule transfer;  /* which transfer runs (SAT_TRANSFER_MVC) */
+  /* SAT_TRANSFER_GRADIENT only (docs/algorithm.md): with a the vertex area and h the mean edge
+   * length, a target vertex within about gradient_sigma h of a pair's mapped source surface, where that
+   * pair's target coincides with its source, is pulled toward its surface-carried position with weight
+   * gradient_data exp(-(d / (gradient_sigma h))^2) a / h^2, and every vertex toward its MVC position
+   * with weight gradient_floor r a / h^2 (r: its rows' reliability, 0 for rejected or fallback rows).
+   * The solver is CHOLMOD unless options.solver is UMFPACK; the smoothing weights, eq52 and far_field
+   * are not used. */
+  double gradient_data;
+  double gradient_floor;
+  double gradient_sigma;
   sat_progress_fn progress;    /* may be NULL */
   void *progress_user;
 } sat_options;
@@ -396,6 +414,9 @@ typedef struct sat_transfer_info {
   size_t followed_vertex_count;  /* uncovered vertices that follow their neighbours (fill FOLLOW) */
   size_t rigid_component_count;  /* components no region reaches, moved rigidly (fill FOLLOW) */
   size_t rigid_vertex_count;     /* their vertices */
+  sat_transfer_rule transfer;    /* the transfer that runs (a point cloud runs SAT_TRANSFER_MVC) */
+  size_t gradient_incompatible;  /* gradient: target triangles whose correspondence has no compatible normal */
+  size_t gradient_uncovered;     /* gradient: target triangles no pair covers (the nearest pair's gradient) */
   double seconds[SAT_STAGE_COUNT]; /* wall-clock seconds spent per stage (per-frame stages summed) */
 } sat_transfer_info;
 

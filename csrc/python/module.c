@@ -1105,8 +1105,18 @@ static PyObject *transfer_info(PyObject *self_obj, PyObject *unused) {
       dict_set_size(d, "component_count", info.component_count) < 0 ||
       dict_set_size(d, "followed_vertex_count", info.followed_vertex_count) < 0 ||
       dict_set_size(d, "rigid_component_count", info.rigid_component_count) < 0 ||
-      dict_set_size(d, "rigid_vertex_count", info.rigid_vertex_count) < 0)
+      dict_set_size(d, "rigid_vertex_count", info.rigid_vertex_count) < 0 ||
+      dict_set_size(d, "gradient_incompatible", info.gradient_incompatible) < 0 ||
+      dict_set_size(d, "gradient_uncovered", info.gradient_uncovered) < 0)
     goto fail;
+  {
+    PyObject *name = PyUnicode_FromString(info.transfer == SAT_TRANSFER_GRADIENT ? "gradient" : "mvc");
+    if (!name || PyDict_SetItemString(d, "transfer", name) < 0) {
+      Py_XDECREF(name);
+      goto fail;
+    }
+    Py_DECREF(name);
+  }
   if (info.rigid_component_count) {
     /* the components no region reaches, each with the one it follows */
     PyObject *list = PyList_New(0);

@@ -26,6 +26,7 @@ _Static_assert(sizeof(sat_solver) == sizeof(int), "enum options are int-sized");
 _Static_assert(sizeof(sat_weighting) == sizeof(int), "enum options are int-sized");
 _Static_assert(sizeof(sat_region_rule) == sizeof(int), "enum options are int-sized");
 _Static_assert(sizeof(sat_fill_rule) == sizeof(int), "enum options are int-sized");
+_Static_assert(sizeof(sat_transfer_rule) == sizeof(int), "enum options are int-sized");
 
 static const sat_option_choice HOLE_CHOICES[] = {
     {"paper", SAT_HOLE_PAPER, "Paper", "Virtual vertex at infinity with a safeguard (SPEC §3.2)"},
@@ -85,6 +86,14 @@ static const sat_option_choice FILL_CHOICES[] = {
     {"follow", SAT_FILL_FOLLOW, "Follow",
      "They follow their covered neighbours (harmonic extension of the displacements); a component no region "
      "reaches moves rigidly with the nearest covered one"},
+    {NULL, 0, NULL, NULL}};
+
+static const sat_option_choice TRANSFER_CHOICES[] = {
+    {"mvc", SAT_TRANSFER_MVC, "MVC (Paper)",
+     "Mean value coordinates, alignment, average and smoothing, as in the paper"},
+    {"gradient", SAT_TRANSFER_GRADIENT, "Gradient",
+     "Carry the source triangles' deformation gradients through the sketches and integrate them (keeps the "
+     "target's own shape; a point cloud keeps MVC)"},
     {NULL, 0, NULL, NULL}};
 
 #define OFF(field) offsetof(sat_options, field)
@@ -178,6 +187,23 @@ static const sat_option_spec SCHEMA[] = {
            "advanced", "1 (2026-12-18)"),
     CHOICE("fill", fill, SAT_FILL_AUTO, FILL_CHOICES, NULL, NULL, "Fill", "Target vertices that no region covers",
            "general", "1 (2026-12-18)"),
+    /* Gradient-domain transfer (issue #13, docs/algorithm.md); not yet the default. */
+    CHOICE("transfer", transfer, SAT_TRANSFER_MVC, TRANSFER_CHOICES, NULL, NULL, "Transfer",
+           "Which transfer runs (docs/algorithm.md, gradient-domain transfer); \"gradient\" does not use the "
+           "smoothing options, eq52 or far_field; the report's transfer says which ran",
+           "general", "1 (2026-12-18)"),
+    NUMBER("gradient_data", gradient_data, 10.0, 0.0, INF, 0, 0.0, "", "Surface Weight",
+           "Transfer \"gradient\": pull of a vertex toward its surface-carried position where its pair's target "
+           "coincides with the mapped source (a copy), against the gradients",
+           "advanced", "1 (2026-12-18)"),
+    NUMBER("gradient_floor", gradient_floor, 0.001, 0.0, INF, SAT_OPTION_MIN_OPEN, 0.0, "", "Placement Weight",
+           "Transfer \"gradient\": pull toward the MVC positions (times each vertex's row reliability), which "
+           "fixes the global placement",
+           "advanced", "1 (2026-12-18)"),
+    NUMBER("gradient_sigma", gradient_sigma, 0.5, 0.0, INF, 0, 0.0, "mean edge lengths", "Surface Distance",
+           "Transfer \"gradient\": how near a target vertex must lie to a pair's mapped source surface to ride on "
+           "it; 0: never (pure gradients)",
+           "advanced", "1 (2026-12-18)"),
 };
 
 const sat_option_spec *sat_option_schema(size_t *r_count) {

@@ -20,6 +20,8 @@
  *   smooth.c    neighbourhoods, local affine maps, energies, normal matrix (SPEC §5.1–5.2, §5.4)
  *   solver.c    UMFPACK and CHOLMOD behind one factor-once handle (SPEC §5.6)
  *   interp.c    key-frame interpolation (SPEC §6)
+ *   gradient.c  gradient-domain transfer: deformation gradients through the sketch map, integrated
+ *               by a factor-once Poisson system with a data term (SPEC §11.1, beyond the paper)
  *   contour.c   2D contours, marching squares, bipyramids (SPEC §7)
  *   transfer.c  the bind and per-frame orchestration behind sat_transfer_*
  */
@@ -475,6 +477,8 @@ typedef struct sat_weights_input {
                                       (NULL: the cage positions) */
   double far_theta;                /* > 0: far-field compression with this opening ratio (farfield.c);
                                       0: the exact matrix */
+  double *abs_sum_out;             /* optional, query_count: sum |lambda| of each row as built (before
+                                      far-field compression), written during the build */
 } sat_weights_input;
 
 typedef struct sat_weights_stats {
@@ -632,6 +636,63 @@ void sat_average(const sat_part *parts, const sat_cover *cover, const double *X,
 
 /* interp.c: corrected eq. (12), SPEC §6: r = (1 - t) a + t b over count x 3 doubles. */
 void sat_interp_linear(const double *a, const double *b, size_t count, double t, double *r);
+
+/* ------------------------------------------------------------------------------------------------
+ * gradient.c: gradient-domain transfer (SPEC §11.1, Sumner & Popović 2004)
+ * --------------------------------------------------------------------------------------------- */
+
+/* One pair as the gradient stage sees it. Pointers are borrowed for the handle's lifetime. */
+typedef struct sat_gradient_pair {
+  size_t source;               /* which of the frame's source position arrays this pair reads */
+  const double *source_rest;   /* the source's rest positions, 3 per source vertex */
+  const double *mapped;        /* mapped source positions P^ (SPEC §2.5), 3 per source vertex (ROI read) */
+  const int32_t *triangles;    /* the source ROI triangles, triangle_count x 3 source vertex indices */
+  size_t triangle_count;
+  const double *rotation;      /* 9: the pair's R (paper map); NULL: I, or rot_vertex */
+  const double *rot_vertex;    /* rmf: 9 per source vertex (F_t F_s^T R), or NULL */
+  double scale;                /* s0 of the map: the mapped source's rest is scaled by s0 */
+  double length_ratio;         /* L_t / L_s: the displacement factor of (5.1) (SPEC T5) */
+} sat_gradient_pair;
+
+typedef struct sat_gradient_input {
+  const sat_mesh *rest;           /* target rest (a triangle mesh); its triangles are borrowed */
+  const sat_gradient_pair *pairs;
+  size_t pair_count;
+  const double *pair_weight;      /* pair_count x vertex_count: the cover's omega of pair k at vertex v
+                                     (0: the pair does not cover v) */
+  const double *pair_motion;      /* pair_count x vertex_count: key scale s (SPEC §2.6) at v; NULL: 1 */
+  const double *row_reliability;  /* pair_count x vertex_count in [0, 1]: how far pair k's MVC row of v
+                                     is to be trusted (0: rejected or fallback); NULL: 1 */
+  double spacing;                 /* h: the target's mean edge length */
+  double data_weight;             /* lambda: weight of a vertex on a pair's mapped source surface toward
+                                     its surface-carried position, relative to the gradient term
+                                     (lambda exp(-(d / (sigma h))^2) a_v / h^2, d its distance) */
+  double data_floor;              /* weight toward the MVC position (global placement), times the
+                                     rows' reliability (at least 0.01): floor r_v a_v / h^2 */
+  double sigma;                   /* the distance scale above, in mean edge lengths h; a triangle
+                                     whose corners all lie within sigma h of a pair's mapped surface
+                                     takes the gradient of their carried positions; <= 0: off */
+  double normal_cos;              /* correspondence: smallest cosine between target and source normal */
+  sat_solver solver;              /* CHOLMOD (default) or UMFPACK */
+  int threads;
+} sat_gradient_input;
+
+typedef struct sat_gradient sat_gradient;
+/* Correspondences, gradient operator, data weights, the normal matrix and its factorization. */
+sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err);
+void sat_gradient_free(sat_gradient *gradient);
+/* Positions x (vertex_count x 3) best matching this frame's carried gradients and the data term
+ * toward data_positions (vertex_count x 3, the MVC positions). source_positions[s]: source s's frame. */
+sat_status sat_gradient_solve(sat_gradient *gradient, const double *const *source_positions,
+                              const double *data_positions, double *r_x, sat_error *err);
+size_t sat_gradient_matrix_nonzeros(const sat_gradient *gradient);
+size_t sat_gradient_incompatible(const sat_gradient *gradient); /* correspondences without a compatible normal */
+size_t sat_gradient_uncovered(const sat_gradient *gradient);    /* target triangles with gradient I */
+size_t sat_gradient_carried(const sat_gradient *gradient);     /* target triangles carried on a mapped surface */
+/* This frame's blended target gradients (9 per target triangle, row-major) and the data weights per
+ * vertex (which = 0: toward the surface-carried position, 1: toward the MVC position), for tests. */
+const double *sat_gradient_target_gradients(const sat_gradient *gradient);
+const double *sat_gradient_data_weights(const sat_gradient *gradient, int which);
 
 /* ------------------------------------------------------------------------------------------------
  * contour.c: see the public header (sat_contour_*)

@@ -18,6 +18,8 @@
 
 /* A default that the paper leaves open (SPEC §2.4); the options' defaults are in options.c. */
 #define DEFAULT_RADIUS_FACTOR 0.25
+/* Gradient transfer (gradient.c): the smallest cosine between corresponding normals. */
+#define GRADIENT_NORMAL_COS 0.0
 
 typedef struct pair_state {
   size_t source;
@@ -50,6 +52,11 @@ typedef struct pair_state {
   size_t order;
   int32_t *boundary;
   double *dP;         /* rmf scratch: rotated displacements per source vertex */
+  /* gradient transfer only (NULL otherwise): kept from the bind for the gradient stage */
+  double *mapped;     /* mapped source positions, 3 per source vertex */
+  int32_t *roi_tris;  /* source ROI triangles */
+  size_t roi_tri_count;
+  double *abs_sum;    /* per target ROI row: sum |lambda| */
   const double *frame_dP; /* this frame's displacements the pair reads (source's, or dP above) */
 } pair_state;
 
@@ -70,6 +77,8 @@ struct sat_transfer {
   uint8_t *align_scratch;
   sat_cover cover;
   sat_smoother *smoother;
+  sat_gradient *gradient; /* the gradient transfer's stage (NULL on the MVC path) */
+  const double *const *frame_sources; /* this key frame's source positions (gradient stage) */
   double *vnew;           /* scratch: V^new */
   double *result;         /* scratch: output before it is copied out */
   size_t covered;
@@ -116,6 +125,9 @@ static void pair_state_free(pair_state *p) {
   sat_free(p->flags);
   sat_free(p->boundary);
   sat_free(p->dP);
+  sat_free(p->mapped);
+  sat_free(p->roi_tris);
+  sat_free(p->abs_sum);
 }
 
 void sat_transfer_free(sat_transfer *t) {
@@ -130,6 +142,7 @@ void sat_transfer_free(sat_transfer *t) {
   sat_free(t->align_scratch);
   sat_cover_free(&t->cover);
   sat_smoother_free(t->smoother);
+  sat_gradient_free(t->gradient);
   if (t->source_rest)
     for (size_t s = 0; s < t->source_count; s++) sat_free(t->source_rest[s]);
   if (t->source_dP)
@@ -409,6 +422,89 @@ static int pair_progress_fn(void *user, const char *stage, double f) {
   return progress(pp->options, "weights", ((double)pp->pair + f) / (double)pp->pair_count);
 }
 
+/* Rings of source triangles added around the source ROI for the gradient transfer. */
+#define GRADIENT_GROWTH_RINGS 2
+
+/* The gradient transfer carries target vertices on the mapped source surface, and a target ROI's
+ * border seldom matches its source ROI's: the source region it reads is the ROI grown by
+ * GRADIENT_GROWTH_RINGS rings of triangles, the added vertices mapped like the ROI's (SPEC §2.5).
+ * Writes p->roi_tris / roi_tri_count and, for the added vertices, mapped (and p->rot_vertex for rmf). */
+static sat_status grow_for_gradient(pair_state *p, size_t k, const sat_source *src, double *source_l,
+                                    double *source_foot, double *mapped, sat_error *err) {
+  const size_t sn = src->vertex_count;
+  sat_status st = SAT_OK;
+  uint8_t *mask = sat_malloc(sn);
+  int32_t *added = NULL;
+  double *added_mapped = NULL, *added_rot = NULL;
+  if (!mask) return sat_fail_oom(err, "transfer");
+  memcpy(mask, p->smask, sn);
+  for (int ring = 0; ring < GRADIENT_GROWTH_RINGS; ring++) {
+    uint8_t *next = sat_malloc(sn);
+    if (!next) {
+      st = sat_fail_oom(err, "transfer");
+      goto cleanup;
+    }
+    memcpy(next, mask, sn);
+    for (size_t f = 0; f < src->triangle_count; f++) {
+      const int32_t *tr = src->triangles + 3 * f;
+      if (mask[tr[0]] || mask[tr[1]] || mask[tr[2]]) next[tr[0]] = next[tr[1]] = next[tr[2]] = 1;
+    }
+    sat_free(mask);
+    mask = next;
+  }
+  size_t count = 0, tris = 0;
+  for (size_t v = 0; v < sn; v++)
+    if (mask[v] && !p->smask[v]) count++;
+  for (size_t f = 0; f < src->triangle_count; f++) {
+    const int32_t *tr = src->triangles + 3 * f;
+    if (mask[tr[0]] && mask[tr[1]] && mask[tr[2]]) tris++;
+  }
+  added = sat_malloc((count ? count : 1) * sizeof(int32_t));
+  added_mapped = sat_malloc(3 * (count ? count : 1) * sizeof(double));
+  added_rot = p->rot_vertex ? sat_malloc(9 * (count ? count : 1) * sizeof(double)) : NULL;
+  p->roi_tris = sat_malloc(3 * (tris ? tris : 1) * sizeof(int32_t));
+  if (!added || !added_mapped || (p->rot_vertex && !added_rot) || !p->roi_tris) {
+    st = sat_fail_oom(err, "transfer");
+    goto cleanup;
+  }
+  count = 0;
+  const sat_polyline sl = pair_line(p, 0), tl = pair_line(p, 1);
+  for (size_t v = 0; v < sn; v++) {
+    if (!mask[v] || p->smask[v]) continue;
+    sat_foot foot;
+    sat_polyline_nearest(&sl, src->rest_positions + 3 * v, &foot);
+    source_l[v] = foot.l;
+    memcpy(source_foot + 3 * v, foot.foot, 3 * sizeof(double));
+    added[count++] = (int32_t)v;
+  }
+  if (count) {
+    st = sat_map_vertices(src->rest_positions, added, count, source_l, source_foot, &sl, &tl, p->s0, p->rotation,
+                          p->rot_vertex ? SAT_MAP_RMF : SAT_MAP_PAPER, added_mapped, added_rot, err);
+    if (st != SAT_OK) goto cleanup;
+  }
+  for (size_t r = 0; r < count; r++) {
+    const size_t v = (size_t)added[r];
+    memcpy(mapped + 3 * v, added_mapped + 3 * r, 3 * sizeof(double));
+    if (added_rot) memcpy(p->rot_vertex + 9 * v, added_rot + 9 * r, 9 * sizeof(double));
+  }
+  tris = 0;
+  for (size_t f = 0; f < src->triangle_count; f++) {
+    const int32_t *tr = src->triangles + 3 * f;
+    if (mask[tr[0]] && mask[tr[1]] && mask[tr[2]]) {
+      memcpy(p->roi_tris + 3 * tris, tr, 3 * sizeof(int32_t));
+      tris++;
+    }
+  }
+  p->roi_tri_count = tris;
+  (void)k;
+cleanup:
+  sat_free(mask);
+  sat_free(added);
+  sat_free(added_mapped);
+  sat_free(added_rot);
+  return st;
+}
+
 /* A2–A5 for one pair. l_all / foot_all: scratch of max(vertex counts) (x3 for foot). */
 static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, const sat_source *src,
                             const sat_adjacency *sadj, const sat_adjacency *tadj, double *l_all, double *foot_all,
@@ -420,6 +516,7 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   double *query = NULL, *query_l = NULL;
   int32_t *roi_tris = NULL;
   double t0 = sat_now();
+  const int keep_for_gradient = t->options.transfer == SAT_TRANSFER_GRADIENT && t->tri_count > 0;
 
   /* A2: source ROI on the rest frame */
   const int split = t->options.regions == SAT_REGIONS_SPLIT;
@@ -545,13 +642,21 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
     in.rho_min = t->options.rho_min;
     in.extrapolation_limit = t->options.extrapolation_limit;
     in.threads = sat_thread_count(t->options.threads);
-    in.far_theta = t->options.far_field;
+    /* the gradient transfer promises similarity invariance to rounding; the far-field cluster tree
+     * splits along coordinate axes, so its approximation is not rotation covariant (a similar copy
+     * measured 1e-4 apart on the remeshed horse): the gradient transfer takes the exact rows */
+    in.far_theta = keep_for_gradient ? 0.0 : t->options.far_field;
     in.fit_positions = src->rest_positions;
     pair_progress pp = {&t->options, k, t->pair_count};
     in.progress = t->options.progress ? pair_progress_fn : NULL;
     in.progress_user = &pp;
     p->flags = sat_malloc(p->troi_count);
     if (!p->flags) goto oom;
+    if (keep_for_gradient) {
+      p->abs_sum = sat_malloc(p->troi_count * sizeof(double));
+      if (!p->abs_sum) goto oom;
+      in.abs_sum_out = p->abs_sum;
+    }
     sat_weights_stats stats;
     memset(&stats, 0, sizeof stats);
     st = sat_weights_build(&in, &p->W, p->flags, &stats, err);
@@ -560,6 +665,12 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
     p->rejected_rows = stats.rejected_rows;
   }
   t->info.seconds[SAT_STAGE_WEIGHTS] += sat_now() - t0;
+  if (keep_for_gradient) {
+    st = grow_for_gradient(p, k, src, source_l, source_foot, mapped, err);
+    if (st != SAT_OK) goto cleanup;
+    p->mapped = mapped;
+    mapped = NULL;
+  }
   goto cleanup;
 oom:
   st = sat_fail_oom(err, "transfer");
@@ -857,6 +968,71 @@ static sat_status build_fill(sat_transfer *t, const sat_kdtree *tree, sat_error 
   return SAT_OK;
 }
 
+/* Reliability of one MVC row for the gradient transfer's data term: 0 for a fallback or rejected
+ * row, 1 for a convex one (sum |lambda| = 1), falling as 1 / (sum |lambda|)^2 beyond. */
+static double row_reliability(uint8_t flags, double abs_sum) {
+  if (flags & (SAT_ROW_KEEP_CENTROID | SAT_ROW_SHEPARD | SAT_ROW_REJECTED)) return 0.0;
+  if (!(abs_sum > 1.0)) return 1.0;
+  return 1.0 / (abs_sum * abs_sum);
+}
+
+/* A7 of the gradient transfer: per pair and target vertex the cover's omega, the key scale and the
+ * row's reliability, then the gradient stage (correspondences, operator, factorization once). */
+static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double spacing, sat_error *err) {
+  const size_t n = t->n, K = t->pair_count;
+  sat_status st = SAT_OK;
+  double *omega = sat_calloc(K * n, sizeof(double));
+  double *motion = sat_calloc(K * n, sizeof(double));
+  double *rel = sat_calloc(K * n, sizeof(double));
+  sat_gradient_pair *gp = sat_calloc(K, sizeof(sat_gradient_pair));
+  if (!omega || !motion || !rel || !gp) {
+    st = sat_fail_oom(err, "gradient");
+    goto cleanup;
+  }
+  for (size_t v = 0; v < n; v++)
+    for (size_t e = t->cover.ptr[v]; e < t->cover.ptr[v + 1]; e++) {
+      const size_t k = (size_t)t->cover.part[e], r = (size_t)t->cover.row[e];
+      const pair_state *p = &t->pairs[k];
+      omega[k * n + v] = t->cover.omega[e];
+      motion[k * n + v] = p->kappa[r] / (p->length[1] / p->length[0]); /* the key scale s (SPEC §2.6) */
+      rel[k * n + v] = row_reliability(p->flags[r], p->abs_sum[r]);
+    }
+  for (size_t k = 0; k < K; k++) {
+    const pair_state *p = &t->pairs[k];
+    gp[k].source = p->source;
+    gp[k].source_rest = t->source_rest[p->source];
+    gp[k].mapped = p->mapped;
+    gp[k].triangles = p->roi_tris;
+    gp[k].triangle_count = p->roi_tri_count;
+    gp[k].rotation = p->rot_vertex ? NULL : p->rotation;
+    gp[k].rot_vertex = p->rot_vertex;
+    gp[k].scale = p->s0;
+    gp[k].length_ratio = p->length[1] / p->length[0];
+  }
+  sat_gradient_input in;
+  memset(&in, 0, sizeof in);
+  in.rest = target;
+  in.pairs = gp;
+  in.pair_count = K;
+  in.pair_weight = omega;
+  in.pair_motion = motion;
+  in.row_reliability = rel;
+  in.spacing = spacing;
+  in.data_weight = t->options.gradient_data;
+  in.data_floor = t->options.gradient_floor;
+  in.sigma = t->options.gradient_sigma;
+  in.normal_cos = GRADIENT_NORMAL_COS;
+  in.solver = t->options.solver;
+  in.threads = t->threads;
+  st = sat_gradient_create(&in, &t->gradient, err);
+cleanup:
+  sat_free(omega);
+  sat_free(motion);
+  sat_free(rel);
+  sat_free(gp);
+  return st;
+}
+
 sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
                                const sat_pair *pairs, size_t pair_count, const sat_options *options,
                                sat_transfer **r_transfer, sat_error *err) {
@@ -1053,7 +1229,20 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
 
   /* A7 */
-  if (opt.solver != SAT_SOLVER_NONE) {
+  if (opt.transfer == SAT_TRANSFER_GRADIENT && t->tri_count) {
+    ta = sat_now();
+    if (progress(&opt, "factorize", 0.0)) goto cancelled;
+    /* the gradient stage borrows the target's triangles from t->tris, which lives as long */
+    const sat_mesh own = {t->X, t->n, t->tris, t->tri_count};
+    st = build_gradient(t, &own, tspacing, err);
+    if (st != SAT_OK) goto fail;
+    t->info.seconds[SAT_STAGE_FACTORIZE] = sat_now() - ta;
+    t->info.matrix_nonzeros = sat_gradient_matrix_nonzeros(t->gradient);
+    t->info.gradient_incompatible = sat_gradient_incompatible(t->gradient);
+    t->info.gradient_uncovered = sat_gradient_uncovered(t->gradient);
+    t->info.transfer = SAT_TRANSFER_GRADIENT;
+    if (progress(&opt, "factorize", 1.0)) goto cancelled;
+  } else if (opt.solver != SAT_SOLVER_NONE) {
     ta = sat_now();
     if (progress(&opt, "factorize", 0.0)) goto cancelled;
     st = build_smoother(t, pairs, &tmesh, tspacing, err);
@@ -1112,7 +1301,10 @@ static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *e
   }
   t->info.seconds[SAT_STAGE_ALIGN] += sat_now() - t0;
   t0 = sat_now();
-  if (t->smoother) {
+  if (t->gradient) {
+    sat_status st = sat_gradient_solve(t->gradient, t->frame_sources, t->vnew, t->result, err);
+    if (st != SAT_OK) return st;
+  } else if (t->smoother) {
     sat_status st = sat_smoother_solve(t->smoother, t->vnew, t->result, err);
     if (st != SAT_OK) return st;
   } else {
@@ -1220,10 +1412,14 @@ sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_posit
         for (int i = 0; i < 3; i++) v[i] = base[i] + R[3 * i] * d[0] + R[3 * i + 1] * d[1] + R[3 * i + 2] * d[2];
       }
     }
-    sat_eq52_apply(&t->parts[k], t->options.eq52);
+    /* (5.2) keeps an MVC part from shrinking; the gradient transfer does not shrink, and (5.2)'s
+     * rescaling about the rest centroid would pull its placement term off a rigid motion */
+    if (!t->gradient) sat_eq52_apply(&t->parts[k], t->options.eq52);
   }
   t->info.seconds[SAT_STAGE_DEFORM] += sat_now() - t0;
+  t->frame_sources = source_positions;
   sat_status st = finish_frame(t, t->X, err);
+  t->frame_sources = NULL;
   if (st != SAT_OK) return st;
   memcpy(r_positions, t->result, 3 * t->n * sizeof(double));
   return SAT_OK;
@@ -1244,6 +1440,14 @@ sat_status sat_transfer_inbetween(sat_transfer *t, const double *key_a, const do
     if (!isfinite(blend[i]))
       return sat_fail(err, SAT_ERROR_ARGUMENT, "interp", (long)(i / 3), "key frame vertex %zu is not a finite number",
                       i / 3);
+  if (t->gradient) {
+    /* gradient transfer: the keys are already integrated; an in-between has no source gradients of
+     * its own, so it is the corrected eq. (12) blend itself */
+    t->info.seconds[SAT_STAGE_INTERP] += sat_now() - t0;
+    t->info.frames_evaluated++;
+    memcpy(r_positions, blend, 3 * t->n * sizeof(double));
+    return SAT_OK;
+  }
   for (size_t k = 0; k < t->pair_count; k++) {
     sat_part *part = &t->parts[k];
     for (size_t r = 0; r < part->count; r++) memcpy(part->V + 3 * r, blend + 3 * (size_t)part->vertex[r], 3 * sizeof(double));

@@ -732,6 +732,7 @@ static void run_range(void *user, size_t begin, size_t end, int thread) {
     uint8_t info = window_select(wk, jb, lc) ? SAT_ROW_GROWN : SAT_ROW_NORMAL;
     if (wk->nonmanifold) info |= ROW_NONMANIFOLD;
     row_compute(wk, in, in->query_positions + 3 * q, &info);
+    if (in->abs_sum_out) in->abs_sum_out[q] = lambda_abs_sum(wk);
     const size_t off = wk->out_len, far_off = wk->far_len;
     if (jb->tree) {
       if (emit_compressed(wk, jb, in->query_positions + 3 * q) != 0) {

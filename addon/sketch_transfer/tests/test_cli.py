@@ -71,7 +71,8 @@ class CliRuns(unittest.TestCase):
             report = json.load(f)
         self.assertEqual(report["format"], "sketch-transfer-report/1")
         self.assertEqual(set(report), {"format", "job", "seconds", "counts", "displacement", "options", "warnings",
-                                       "pairs", "frames"})
+                                       "pairs", "frames", "transfer"})
+        self.assertEqual(report["transfer"], "mvc")
         s = report["seconds"]
         for key in ("bind", "per_frame", "per_keyframe", "read", "write", "total"):
             self.assertGreaterEqual(s[key], 0.0, key)

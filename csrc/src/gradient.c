@@ -1,0 +1,916 @@
+/*
+ * gradient.c — gradient-domain transfer (beyond the paper, SPEC §11.1).
+ *
+ * Deformation transfer in the manner of Sumner & Popović, "Deformation Transfer for Triangle
+ * Meshes", SIGGRAPH 2004, with the correspondence taken from the sketches instead of markers:
+ *
+ *  - Source gradient of a triangle (v1, v2, v3), rest -> frame: with e1 = v2 - v1, e2 = v3 - v1 and
+ *    the fourth vertex's edge e4 = (e1 x e2) / sqrt(|e1 x e2|), V = [e1 e2 e4] at rest and V~ in the
+ *    frame, S = V~ V^-1 (SPEC §11.1; Sumner & Popović eq. 3-4).
+ *  - Carried through the pair's sketch map (SPEC §2.5): the mapped rest is the source rest turned by
+ *    R (paper map) or by F_t F_s^T R per vertex (rmf), so the target sees R S R^T. A key scale
+ *    s != 1 (SPEC §2.6) scales the motion: the rotation's angle and the stretch's deviation from I
+ *    are multiplied by s (exact, S itself, when s = 1).
+ *  - Correspondence (bind): each target triangle takes, per pair covering it, the mapped source ROI
+ *    triangle nearest to its centroid whose normal is compatible (n_t . n_s >= NORMAL_COS).
+ *  - Blend across pairs with the cover's omega (mean over the triangle's corners): polar-decompose
+ *    each M = Q P, average the rotations (polar factor of sum omega Q) and the stretches separately,
+ *    so that blending two rotations does not shrink the triangle (SPEC §11.1).
+ *  - Integrate: min_x sum_j a_j |grad_j x - T_j|^2 + sum_v w_v |x_v - y_v|^2, grad_j the in-plane
+ *    gradient of the piecewise-linear coordinate functions on the rest triangle j (area a_j): the 4th
+ *    vertex eliminated, this is the cotangent-Laplacian form (G^T M G + D) x = G^T M t + D y of SPEC
+ *    §11.1, its matrix a function of the rest only: factored once, three back-substitutions a frame.
+ *    y are the MVC positions (the paper's pipeline up to the multi-ROI average); w_v is large where
+ *    that vertex's MVC rows are reliable (on the mapped source surface, a convex row, no fallback)
+ *    and small elsewhere, so the answer is the MVC one where it is known to be right and the
+ *    gradients' elsewhere, and global placement comes from the data term.
+ *
+ * Every target triangle gets a bounded gradient (a source triangle's, or I where no pair covers
+ * it), so nothing extrapolates.
+ */
+#include "sat_internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#define STAGE "gradient"
+/* candidate mapped source triangles per target triangle (nearest by centroid) */
+#define CANDIDATES 24
+/* weight of a pair whose mapped surface is far from a target triangle, against 1 for one through it */
+#define NEAR_FLOOR 1e-3
+/* data weight (times a / h^2) of a vertex that no pair covers */
+#define UNCOVERED_DATA 1e-10
+/* distances equal to this relative precision count as a tie (nearest_triangle) */
+#define TIE_RELATIVE 1e-9
+/* normal agreement of a closest point: 0 below this cosine, 1 above the next */
+#define NORMAL_AGREE_LO 0.3
+#define NORMAL_AGREE_HI 0.6
+/* a pair's target coincides with its mapped source when the mean nearness exceeds COINCIDE_HI */
+#define COINCIDE_LO 0.5
+#define COINCIDE_HI 0.8
+
+struct sat_gradient {
+  size_t n;                 /* target vertices */
+  size_t tri_count;         /* target triangles */
+  const int32_t *tris;      /* borrowed from the caller of create for the handle's lifetime */
+  const double *X;          /* rest positions, borrowed likewise */
+  double *grad;             /* 9 per target triangle: the hat-function gradients g1 g2 g3 (rows) */
+  double *area;             /* per target triangle (0: degenerate, skipped) */
+  double *data_surface;     /* per vertex: weight of the surface-carried position */
+  double *data_mvc;         /* per vertex: weight of the MVC position */
+  size_t pair_count;
+  sat_gradient_pair *pairs; /* copies of the descriptions (pointers borrowed) */
+  /* per pair: the source ROI triangles used, their rest inverse V^-1 and rotation, this frame's M */
+  size_t *used_ptr;         /* pair_count + 1: ranges into the arrays below */
+  int32_t *used_tri;        /* index into the pair's ROI triangles */
+  double *used_vinv;        /* 9 per used triangle */
+  double *used_rot;         /* 9 per used triangle */
+  double *used_m;           /* 9 per used triangle: this frame's carried gradient */
+  /* surface entries: per target vertex, per pair covering it, its closest point on the mapped source
+   * surface: source corners, barycentrics, weight, motion factor s0 s, rotation, the point q */
+  size_t *sent_ptr;         /* n + 1 */
+  int32_t *sent_pair;
+  int32_t *sent_src;        /* 3 per entry */
+  double *sent_b;           /* 3 per entry */
+  double *sent_w;           /* normalized over the vertex's entries */
+  double *sent_kappa;       /* displacement factor of the data term: (L_t / L_s) s, as in (5.1) */
+  double *sent_gscale;      /* displacement factor of a carried triangle: s0 s, the scale of the mapped rest */
+  double *sent_rot;         /* 9 per entry */
+  double *sent_q;           /* 3 per entry */
+  double *sent_u;           /* 3 per entry: this frame's R (sum b_i dP_i), unscaled */
+  /* carried triangles: a target triangle whose corners all lie on a pair's mapped surface takes the
+   * gradient of its corners' carried positions */
+  size_t carried_count;
+  int32_t *car_sent;        /* 3 per carried triangle: the corners' surface entries */
+  double *car_qinv;         /* 9 per carried triangle: [q2 - q1, q3 - q1, n_q]^-1 */
+  /* per target triangle: entries (reference, omega, motion); reference >= 0: a used source
+   * triangle, < 0: carried triangle -(reference + 1) */
+  size_t *ent_ptr;          /* tri_count + 1 */
+  int32_t *ent_ref;
+  double *ent_w;
+  double *ent_motion;
+  double *target_grad;      /* 9 per target triangle: this frame's blended T_j */
+  double *rhs;              /* 3 n */
+  double *x;                /* 3 n */
+  sat_factor *factor;
+  size_t matrix_nonzeros;
+  size_t incompatible;      /* correspondences that fell back to the nearest triangle of any normal */
+  size_t uncovered;         /* target triangles no pair covers (given the nearest pair's gradient) */
+  const double *const *frame;
+  int threads;
+};
+
+/* ------------------------------------------------------------------------------------------------ */
+
+/* V = [e1 e2 e4] (columns) of a triangle; returns 0 when its area is 0. */
+static int edge_frame(const double *a, const double *b, const double *c, double r_v[9]) {
+  double e1[3], e2[3], nn[3];
+  sat_v3_sub(e1, b, a);
+  sat_v3_sub(e2, c, a);
+  sat_v3_cross(nn, e1, e2);
+  const double len = sat_v3_length(nn);
+  if (!(len > 0.0)) return 0;
+  const double inv = 1.0 / sqrt(len);
+  for (int i = 0; i < 3; i++) {
+    r_v[3 * i + 0] = e1[i];
+    r_v[3 * i + 1] = e2[i];
+    r_v[3 * i + 2] = nn[i] * inv;
+  }
+  return 1;
+}
+
+/* Squared distance from p to triangle (a, b, c) and the barycentric coordinates of the closest
+ * point (closest-point regions as in Ericson, Real-Time Collision Detection, 2005, §5.1.5). */
+static double closest_on_triangle(const double p[3], const double a[3], const double b[3], const double c[3],
+                                  double r_b[3]) {
+  double ab[3], ac[3], ap[3], bp[3], cp[3];
+  sat_v3_sub(ab, b, a);
+  sat_v3_sub(ac, c, a);
+  sat_v3_sub(ap, p, a);
+  double u = 0.0, v = 0.0, w = 0.0; /* weights of a, b, c */
+  const double d1 = sat_v3_dot(ab, ap), d2 = sat_v3_dot(ac, ap);
+  sat_v3_sub(bp, p, b);
+  const double d3 = sat_v3_dot(ab, bp), d4 = sat_v3_dot(ac, bp);
+  sat_v3_sub(cp, p, c);
+  const double d5 = sat_v3_dot(ab, cp), d6 = sat_v3_dot(ac, cp);
+  const double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
+  if (d1 <= 0.0 && d2 <= 0.0) {
+    u = 1.0;
+  } else if (d3 >= 0.0 && d4 <= d3) {
+    v = 1.0;
+  } else if (d6 >= 0.0 && d5 <= d6) {
+    w = 1.0;
+  } else if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+    v = d1 / (d1 - d3);
+    u = 1.0 - v;
+  } else if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+    w = d2 / (d2 - d6);
+    u = 1.0 - w;
+  } else if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
+    w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    v = 1.0 - w;
+  } else {
+    const double den = va + vb + vc;
+    if (den > 0.0) {
+      v = vb / den;
+      w = vc / den;
+      u = 1.0 - v - w;
+    } else {
+      u = 1.0; /* a degenerate triangle: its first corner */
+    }
+  }
+  r_b[0] = u;
+  r_b[1] = v;
+  r_b[2] = w;
+  double d[3];
+  for (int i = 0; i < 3; i++) d[i] = p[i] - (u * a[i] + v * b[i] + w * c[i]);
+  return sat_v3_dot(d, d);
+}
+
+static void unit_normal(const double *a, const double *b, const double *c, double r_n[3]) {
+  double e1[3], e2[3];
+  sat_v3_sub(e1, b, a);
+  sat_v3_sub(e2, c, a);
+  sat_v3_cross(r_n, e1, e2);
+  const double len = sat_v3_length(r_n);
+  if (len > 0.0)
+    for (int i = 0; i < 3; i++) r_n[i] /= len;
+}
+
+/* R = exp(s log Q) for a rotation Q (axis-angle with the angle scaled). */
+static void rotation_power(const double q[9], double s, double r[9]) {
+  const double c = fmax(-1.0, fmin(1.0, 0.5 * (q[0] + q[4] + q[8] - 1.0)));
+  const double angle = acos(c);
+  double axis[3] = {q[7] - q[5], q[2] - q[6], q[3] - q[1]};
+  double len = sat_v3_length(axis);
+  if (!(angle > 1e-12) || !(len > 1e-12)) {
+    if (angle > 3.0) {
+      /* near pi: the axis is the column of Q + I of largest norm */
+      double best = -1.0;
+      for (int j = 0; j < 3; j++) {
+        double col[3] = {q[j] + (j == 0), q[3 + j] + (j == 1), q[6 + j] + (j == 2)};
+        const double l = sat_v3_length(col);
+        if (l > best) {
+          best = l;
+          for (int i = 0; i < 3; i++) axis[i] = col[i];
+        }
+      }
+      len = best;
+    } else {
+      for (int i = 0; i < 9; i++) r[i] = (i % 4) == 0 ? 1.0 : 0.0;
+      return;
+    }
+  }
+  for (int i = 0; i < 3; i++) axis[i] /= len;
+  const double a = s * angle, ca = cos(a), sa = sin(a), t = 1.0 - ca;
+  const double x = axis[0], y = axis[1], z = axis[2];
+  r[0] = ca + x * x * t;     r[1] = x * y * t - z * sa; r[2] = x * z * t + y * sa;
+  r[3] = y * x * t + z * sa; r[4] = ca + y * y * t;     r[5] = y * z * t - x * sa;
+  r[6] = z * x * t - y * sa; r[7] = z * y * t + x * sa; r[8] = ca + z * z * t;
+}
+
+/* m <- Q^s (I + s (P - I)) with m = Q P its polar decomposition (a key scale s on the motion). */
+static void scale_motion(double m[9], double s) {
+  double q[9], qt[9], p[9], qs[9];
+  sat_polar_fast(m, 0, q);
+  sat_m3_transpose(q, qt);
+  sat_m3_mul(qt, m, p);
+  if (sat_m3_det(q) < 0.0) {
+    /* a reflected triangle has no fractional power; scale the matrix linearly about I instead */
+    for (int i = 0; i < 9; i++) m[i] = ((i % 4) == 0 ? 1.0 : 0.0) + s * (m[i] - ((i % 4) == 0 ? 1.0 : 0.0));
+    return;
+  }
+  rotation_power(q, s, qs);
+  for (int i = 0; i < 9; i++) p[i] = ((i % 4) == 0 ? 1.0 : 0.0) + s * (p[i] - ((i % 4) == 0 ? 1.0 : 0.0));
+  sat_m3_mul(qs, p, m);
+}
+
+void sat_gradient_free(sat_gradient *g) {
+  if (!g) return;
+  void *arrays[] = {g->grad, g->area, g->data_surface, g->data_mvc, g->pairs, g->used_ptr, g->used_tri,
+                    g->used_vinv, g->used_rot, g->used_m, g->sent_ptr, g->sent_pair, g->sent_src, g->sent_b,
+                    g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u, g->car_sent, g->car_qinv,
+                    g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->target_grad, g->rhs, g->x};
+  for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
+  sat_factor_free(g->factor);
+  sat_free(g);
+}
+
+/* Bind-time search structures of one pair: a kd-tree over its mapped ROI triangles' centroids. */
+typedef struct pair_search {
+  sat_kdtree *tree;
+  double *normal;           /* 3 per ROI triangle: unit normal of the mapped triangle */
+} pair_search;
+
+static void search_free(pair_search *ps) {
+  sat_kdtree_free(ps->tree);
+  sat_free(ps->normal);
+}
+
+static sat_status search_build(const sat_gradient_pair *p, pair_search *ps, sat_error *err) {
+  const size_t T = p->triangle_count;
+  double *cent = sat_malloc(3 * (T ? T : 1) * sizeof(double));
+  ps->normal = sat_malloc(3 * (T ? T : 1) * sizeof(double));
+  if (!cent || !ps->normal) {
+    sat_free(cent);
+    return sat_fail_oom(err, STAGE);
+  }
+  for (size_t f = 0; f < T; f++) {
+    const int32_t *tr = p->triangles + 3 * f;
+    const double *a = p->mapped + 3 * (size_t)tr[0], *b = p->mapped + 3 * (size_t)tr[1], *c = p->mapped + 3 * (size_t)tr[2];
+    for (int i = 0; i < 3; i++) cent[3 * f + i] = (a[i] + b[i] + c[i]) / 3.0;
+    unit_normal(a, b, c, ps->normal + 3 * f);
+  }
+  sat_status st = sat_kdtree_create(cent, T, &ps->tree, err);
+  sat_free(cent);
+  return st;
+}
+
+/* The mapped ROI triangle nearest to q among the candidates; only triangles whose normal makes a
+ * cosine >= min_cos with nt count, unless none does (*r_compatible = 0 then; min_cos < -1: no
+ * filter). Ties (a closest point on an edge or corner shared by several triangles, the common case
+ * off the surface) go to the triangle whose normal is closest to nt, so that the choice does not
+ * depend on rounding, and a similar copy of the input chooses alike. r_b (may be NULL): barycentrics
+ * of the closest point. Returns the triangle and *r_dist its distance. */
+static int32_t nearest_triangle(const sat_gradient_pair *p, const pair_search *ps, const double q[3],
+                                const double nt[3], double min_cos, double *r_dist, double *r_b, int *r_compatible) {
+  int32_t idx[CANDIDATES];
+  double d2[CANDIDATES], dd[CANDIDATES], bc[3 * CANDIDATES];
+  const size_t got = sat_kdtree_knn(ps->tree, q, CANDIDATES, idx, d2);
+  double best = INFINITY, best_any = INFINITY;
+  for (size_t e = 0; e < got; e++) {
+    const int32_t *sr = p->triangles + 3 * (size_t)idx[e];
+    dd[e] = closest_on_triangle(q, p->mapped + 3 * (size_t)sr[0], p->mapped + 3 * (size_t)sr[1],
+                                p->mapped + 3 * (size_t)sr[2], bc + 3 * e);
+    if (dd[e] < best_any) best_any = dd[e];
+    if ((min_cos < -1.0 || sat_v3_dot(nt, ps->normal + 3 * (size_t)idx[e]) >= min_cos) && dd[e] < best) best = dd[e];
+  }
+  const int compatible = best < INFINITY;
+  if (!compatible) best = best_any;
+  /* among the (near-)ties, the best-aligned normal */
+  const double tie = best * (1.0 + TIE_RELATIVE) + TIE_RELATIVE * TIE_RELATIVE * d2[got ? got - 1 : 0];
+  int32_t pick = -1;
+  size_t at = 0;
+  double align = -INFINITY;
+  for (size_t e = 0; e < got; e++) {
+    if (!(dd[e] <= tie)) continue;
+    const double c = sat_v3_dot(nt, ps->normal + 3 * (size_t)idx[e]);
+    if (compatible && min_cos >= -1.0 && c < min_cos) continue;
+    if (c > align || (c == align && idx[e] < pick)) {
+      align = c;
+      pick = idx[e];
+      at = e;
+    }
+  }
+  if (r_compatible) *r_compatible = compatible;
+  *r_dist = sqrt(dd[at]);
+  if (r_b) memcpy(r_b, bc + 3 * at, 3 * sizeof(double));
+  return pick;
+}
+
+/* The rotation that carries pair k's source triangle f: the pair's R, or (rmf) the nearest rotation
+ * to the mean of its corners' frames. */
+static void triangle_rotation(const sat_gradient_pair *p, const int32_t *sr, double r_rot[9]) {
+  if (p->rot_vertex) {
+    double sum[9] = {0};
+    for (int c = 0; c < 3; c++)
+      for (int i = 0; i < 9; i++) sum[i] += p->rot_vertex[9 * (size_t)sr[c] + i];
+    sat_polar_fast(sum, 1, r_rot);
+  } else if (p->rotation) {
+    memcpy(r_rot, p->rotation, 9 * sizeof(double));
+  } else {
+    for (int i = 0; i < 9; i++) r_rot[i] = (i % 4) == 0 ? 1.0 : 0.0;
+  }
+}
+
+static double omega_of(const sat_gradient_input *in, size_t k, size_t n, size_t v) { return in->pair_weight[k * n + v]; }
+static double motion_of(const sat_gradient_input *in, size_t k, size_t n, size_t v) {
+  return in->pair_motion ? in->pair_motion[k * n + v] : 1.0;
+}
+
+sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err) {
+  *r_gradient = NULL;
+  const sat_mesh *m = in->rest;
+  if (!m || !m->triangles || m->triangle_count == 0)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, STAGE, -1, "the gradient-domain transfer needs a triangle-mesh target");
+  if (!(in->spacing > 0.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, STAGE, -1, "the target's mean edge length is %g", in->spacing);
+  sat_status st = SAT_OK;
+  const size_t n = m->vertex_count, F = m->triangle_count, K = in->pair_count;
+  const double *X = m->positions;
+  const double h = in->spacing, h2 = h * h;
+  int32_t *corr = NULL, *ti = NULL, *tj = NULL, *map = NULL, *vent = NULL, *car_of = NULL;
+  double *tx = NULL, *vertex_area = NULL, *sw = NULL, *cdist = NULL, *vnormal = NULL, *coincide = NULL;
+  pair_search *search = NULL;
+  sat_csc N;
+  memset(&N, 0, sizeof N);
+  sat_gradient *g = sat_calloc(1, sizeof *g);
+  if (!g) return sat_fail_oom(err, STAGE);
+  g->n = n;
+  g->tri_count = F;
+  g->tris = m->triangles;
+  g->X = m->positions;
+  g->pair_count = K;
+  g->threads = in->threads > 0 ? in->threads : 1;
+  g->grad = sat_malloc(9 * F * sizeof(double));
+  g->area = sat_malloc(F * sizeof(double));
+  g->data_surface = sat_calloc(n, sizeof(double));
+  g->data_mvc = sat_calloc(n, sizeof(double));
+  g->pairs = sat_malloc((K ? K : 1) * sizeof(sat_gradient_pair));
+  g->used_ptr = sat_calloc(K + 1, sizeof(size_t));
+  g->sent_ptr = sat_calloc(n + 1, sizeof(size_t));
+  g->ent_ptr = sat_calloc(F + 1, sizeof(size_t));
+  g->target_grad = sat_malloc(9 * F * sizeof(double));
+  g->rhs = sat_malloc(3 * n * sizeof(double));
+  g->x = sat_malloc(3 * n * sizeof(double));
+  corr = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
+  cdist = sat_malloc((K ? K : 1) * F * sizeof(double));
+  vent = sat_malloc((K ? K : 1) * n * sizeof(int32_t));
+  car_of = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
+  vertex_area = sat_calloc(n, sizeof(double));
+  sw = sat_calloc(n, sizeof(double));
+  search = sat_calloc(K ? K : 1, sizeof(pair_search));
+  vnormal = sat_calloc(3 * n, sizeof(double));
+  coincide = sat_calloc(2 * (K ? K : 1), sizeof(double));
+  if (!g->grad || !g->area || !g->data_surface || !g->data_mvc || !g->pairs || !g->used_ptr || !g->sent_ptr ||
+      !g->ent_ptr || !g->target_grad || !g->rhs || !g->x || !corr || !cdist || !vent || !car_of || !vertex_area || !sw ||
+      !search || !vnormal || !coincide)
+    goto oom;
+  if (K) memcpy(g->pairs, in->pairs, K * sizeof(sat_gradient_pair));
+
+  /* rest hat-function gradients and areas: g_i = n x (opposite edge) / (2 a) */
+  double total_area = 0.0;
+  for (size_t j = 0; j < F; j++) {
+    const int32_t *tr = m->triangles + 3 * j;
+    const double *p[3] = {X + 3 * (size_t)tr[0], X + 3 * (size_t)tr[1], X + 3 * (size_t)tr[2]};
+    double e1[3], e2[3], nn[3];
+    sat_v3_sub(e1, p[1], p[0]);
+    sat_v3_sub(e2, p[2], p[0]);
+    sat_v3_cross(nn, e1, e2);
+    const double twice = sat_v3_length(nn);
+    double *gj = g->grad + 9 * j;
+    memset(gj, 0, 9 * sizeof(double));
+    g->area[j] = 0.0;
+    if (!(twice > 0.0) || !isfinite(twice)) continue;
+    g->area[j] = 0.5 * twice;
+    total_area += g->area[j];
+    for (int i = 0; i < 3; i++) nn[i] /= twice;
+    for (int c = 0; c < 3; c++) {
+      double e[3], r[3];
+      sat_v3_sub(e, p[(c + 2) % 3], p[(c + 1) % 3]);
+      sat_v3_cross(r, nn, e);
+      for (int i = 0; i < 3; i++) gj[3 * c + i] = r[i] / twice;
+      vertex_area[tr[c]] += g->area[j] / 3.0;
+      for (int i = 0; i < 3; i++) vnormal[3 * (size_t)tr[c] + i] += nn[i] * g->area[j];
+    }
+  }
+  if (!(total_area > 0.0)) {
+    st = sat_fail(err, SAT_ERROR_GEOMETRY, STAGE, -1, "every one of the target's %zu triangles has zero area", F);
+    goto fail;
+  }
+  for (size_t v = 0; v < n; v++) {
+    const double l = sat_v3_length(vnormal + 3 * v);
+    if (l > 0.0)
+      for (int i = 0; i < 3; i++) vnormal[3 * v + i] /= l;
+  }
+  for (size_t k = 0; k < K; k++) {
+    st = search_build(&in->pairs[k], &search[k], err);
+    if (st != SAT_OK) goto fail;
+  }
+
+  /* surface entries: every covered (vertex, pair) gets its closest point on the pair's mapped surface */
+  for (size_t v = 0; v < n; v++) {
+    size_t c = 0;
+    for (size_t k = 0; k < K; k++)
+      if (omega_of(in, k, n, v) > 0.0) c++;
+    g->sent_ptr[v + 1] = g->sent_ptr[v] + c;
+  }
+  {
+    const size_t S = g->sent_ptr[n] ? g->sent_ptr[n] : 1;
+    g->sent_pair = sat_malloc(S * sizeof(int32_t));
+    g->sent_src = sat_malloc(3 * S * sizeof(int32_t));
+    g->sent_b = sat_malloc(3 * S * sizeof(double));
+    g->sent_w = sat_malloc(S * sizeof(double));
+    g->sent_kappa = sat_malloc(S * sizeof(double));
+    g->sent_gscale = sat_malloc(S * sizeof(double));
+    g->sent_rot = sat_malloc(9 * S * sizeof(double));
+    g->sent_q = sat_malloc(3 * S * sizeof(double));
+    g->sent_u = sat_calloc(3 * S, sizeof(double));
+    if (!g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot || !g->sent_q ||
+        !g->sent_u)
+      goto oom;
+  }
+  /* pass 1: closest points and their nearness nu = exp(-(d / (sigma h))^2), times how well the
+   * vertex normal agrees with the mapped triangle's (a surface that only crosses the target's is not
+   * near it: along the crossing the normals differ) */
+  for (size_t v = 0; v < n; v++) {
+    size_t e = g->sent_ptr[v];
+    for (size_t k = 0; k < K; k++) {
+      vent[k * n + v] = -1;
+      const double om = omega_of(in, k, n, v);
+      if (!(om > 0.0)) continue;
+      const sat_gradient_pair *p = &in->pairs[k];
+      double d, b[3];
+      const int32_t f = nearest_triangle(p, &search[k], X + 3 * v, vnormal + 3 * v, -2.0, &d, b, NULL);
+      const int32_t *sr = p->triangles + 3 * (size_t)f;
+      g->sent_pair[e] = (int32_t)k;
+      memcpy(g->sent_src + 3 * e, sr, 3 * sizeof(int32_t));
+      memcpy(g->sent_b + 3 * e, b, sizeof b);
+      for (int i = 0; i < 3; i++)
+        g->sent_q[3 * e + i] = b[0] * p->mapped[3 * (size_t)sr[0] + i] + b[1] * p->mapped[3 * (size_t)sr[1] + i] +
+                               b[2] * p->mapped[3 * (size_t)sr[2] + i];
+      g->sent_kappa[e] = p->length_ratio * motion_of(in, k, n, v);
+      g->sent_gscale[e] = p->scale * motion_of(in, k, n, v);
+      triangle_rotation(p, sr, g->sent_rot + 9 * e);
+      const double u = in->sigma > 0.0 ? d / (in->sigma * h) : INFINITY;
+      const double c = sat_v3_dot(vnormal + 3 * v, search[k].normal + 3 * (size_t)f);
+      const double agree = fmin(1.0, fmax(0.0, (c - NORMAL_AGREE_LO) / (NORMAL_AGREE_HI - NORMAL_AGREE_LO)));
+      g->sent_w[e] = exp(-u * u) * agree;
+      vent[k * n + v] = (int32_t)e;
+      coincide[2 * k] += vertex_area[v] * om * g->sent_w[e];
+      coincide[2 * k + 1] += vertex_area[v] * om;
+      e++;
+    }
+  }
+  /* per pair: does its target coincide with its mapped source (a copy, the answer known)? The
+   * omega- and area-weighted mean nearness over its target ROI, ramped from COINCIDE_LO to
+   * COINCIDE_HI; a target that merely resembles the source in places keeps to the gradients */
+  for (size_t k = 0; k < K; k++) {
+    const double frac = coincide[2 * k + 1] > 0.0 ? coincide[2 * k] / coincide[2 * k + 1] : 0.0;
+    coincide[2 * k] = fmin(1.0, fmax(0.0, (frac - COINCIDE_LO) / (COINCIDE_HI - COINCIDE_LO)));
+  }
+  /* pass 2: weights of the carried positions */
+  for (size_t v = 0; v < n; v++) {
+    double wsum = 0.0, near = 0.0;
+    const size_t e = g->sent_ptr[v + 1];
+    for (size_t q = g->sent_ptr[v]; q < e; q++) {
+      const size_t k = (size_t)g->sent_pair[q];
+      const double nu = g->sent_w[q] * coincide[2 * k];
+      g->sent_w[q] = omega_of(in, k, n, v) * nu;
+      wsum += g->sent_w[q];
+      if (nu > near) near = nu;
+    }
+    /* the surface weight: as near as the nearest pair's surface (the carried position itself is the
+     * mean over the pairs by omega times nearness, so a pair whose surface is near wins) */
+    sw[v] = near;
+    for (size_t q = g->sent_ptr[v]; q < e; q++) g->sent_w[q] = wsum > 0.0 ? g->sent_w[q] / wsum : 0.0;
+  }
+
+  /* per pair and target triangle: the nearest compatible mapped source triangle (every triangle, so
+   * that a triangle no pair covers can take its nearest pair's), and the carried triangles */
+  size_t carried = 0;
+  for (size_t k = 0; k < K; k++) {
+    const sat_gradient_pair *p = &in->pairs[k];
+    for (size_t j = 0; j < F; j++) {
+      const int32_t *tr = m->triangles + 3 * j;
+      const int covered = omega_of(in, k, n, (size_t)tr[0]) > 0.0 || omega_of(in, k, n, (size_t)tr[1]) > 0.0 ||
+                          omega_of(in, k, n, (size_t)tr[2]) > 0.0;
+      car_of[k * F + j] = -1;
+      const double *a = X + 3 * (size_t)tr[0], *b = X + 3 * (size_t)tr[1], *c = X + 3 * (size_t)tr[2];
+      double q[3], nt[3];
+      for (int i = 0; i < 3; i++) q[i] = (a[i] + b[i] + c[i]) / 3.0;
+      unit_normal(a, b, c, nt);
+      int compatible = 1;
+      corr[k * F + j] = nearest_triangle(p, &search[k], q, nt, in->normal_cos, &cdist[k * F + j], NULL, &compatible);
+      if (!covered) {
+        corr[k * F + j] = -1 - corr[k * F + j]; /* kept for an uncovered triangle's fallback */
+        continue;
+      }
+      if (!compatible) g->incompatible++;
+      /* carried: all three corners within sigma h of this pair's surface, the projected triangle not
+       * collapsed (a quarter of the area at least) and facing the same way */
+      const int32_t e0 = vent[k * n + (size_t)tr[0]], e1 = vent[k * n + (size_t)tr[1]], e2 = vent[k * n + (size_t)tr[2]];
+      if (e0 < 0 || e1 < 0 || e2 < 0 || !(g->area[j] > 0.0) || !(coincide[2 * k] >= 0.5)) continue;
+      int near = 1;
+      const int32_t es[3] = {e0, e1, e2};
+      for (int i = 0; i < 3 && near; i++) {
+        double d[3];
+        sat_v3_sub(d, X + 3 * (size_t)tr[i], g->sent_q + 3 * (size_t)es[i]);
+        if (!(in->sigma > 0.0) || sat_v3_length(d) > in->sigma * h) near = 0;
+      }
+      if (!near) continue;
+      double e1v[3], e2v[3], nq[3];
+      sat_v3_sub(e1v, g->sent_q + 3 * (size_t)e1, g->sent_q + 3 * (size_t)e0);
+      sat_v3_sub(e2v, g->sent_q + 3 * (size_t)e2, g->sent_q + 3 * (size_t)e0);
+      sat_v3_cross(nq, e1v, e2v);
+      const double aq = 0.5 * sat_v3_length(nq);
+      if (!(aq >= 0.25 * g->area[j]) || sat_v3_dot(nq, nt) < 0.5 * 2.0 * aq) continue;
+      car_of[k * F + j] = (int32_t)carried++;
+    }
+  }
+  g->carried_count = carried;
+  g->car_sent = sat_malloc(3 * (carried ? carried : 1) * sizeof(int32_t));
+  g->car_qinv = sat_malloc(9 * (carried ? carried : 1) * sizeof(double));
+  if (!g->car_sent || !g->car_qinv) goto oom;
+  for (size_t k = 0; k < K; k++)
+    for (size_t j = 0; j < F; j++) {
+      const int32_t c = car_of[k * F + j];
+      if (c < 0) continue;
+      const int32_t *tr = m->triangles + 3 * j;
+      int32_t *cs = g->car_sent + 3 * (size_t)c;
+      for (int i = 0; i < 3; i++) cs[i] = vent[k * n + (size_t)tr[i]];
+      double V[9];
+      if (!edge_frame(g->sent_q + 3 * (size_t)cs[0], g->sent_q + 3 * (size_t)cs[1], g->sent_q + 3 * (size_t)cs[2], V) ||
+          sat_m3_inverse(V, g->car_qinv + 9 * (size_t)c) != 0)
+        car_of[k * F + j] = -1; /* cannot happen past the area test; kept safe */
+    }
+
+  /* a target triangle no pair covers takes the gradient of the pair whose mapped surface is nearest */
+  for (size_t j = 0; j < F; j++) {
+    int any = 0;
+    for (size_t k = 0; k < K && !any; k++)
+      if (corr[k * F + j] >= 0) any = 1;
+    if (any || K == 0) {
+      for (size_t k = 0; k < K; k++)
+        if (corr[k * F + j] < 0) corr[k * F + j] = INT32_MIN;
+      continue;
+    }
+    size_t best = 0;
+    for (size_t k = 1; k < K; k++)
+      if (cdist[k * F + j] < cdist[best * F + j]) best = k;
+    for (size_t k = 0; k < K; k++) corr[k * F + j] = k == best ? -1 - corr[k * F + j] : INT32_MIN;
+    g->uncovered++;
+  }
+
+  /* the used source triangles per pair (a map from ROI triangle to used index) */
+  size_t used_total = 0, max_t = 1;
+  for (size_t k = 0; k < K; k++)
+    if (in->pairs[k].triangle_count > max_t) max_t = in->pairs[k].triangle_count;
+  map = sat_malloc(max_t * sizeof(int32_t));
+  if (!map) goto oom;
+  for (size_t k = 0; k < K; k++) {
+    const size_t T = in->pairs[k].triangle_count;
+    for (size_t f = 0; f < T; f++) map[f] = -1;
+    size_t used = 0;
+    for (size_t j = 0; j < F; j++) {
+      const int32_t f = corr[k * F + j];
+      if (f >= 0 && car_of[k * F + j] < 0 && map[f] < 0) map[f] = (int32_t)used++;
+    }
+    g->used_ptr[k + 1] = g->used_ptr[k] + used;
+    used_total += used;
+  }
+  g->used_tri = sat_malloc((used_total ? used_total : 1) * sizeof(int32_t));
+  g->used_vinv = sat_malloc(9 * (used_total ? used_total : 1) * sizeof(double));
+  g->used_rot = sat_malloc(9 * (used_total ? used_total : 1) * sizeof(double));
+  g->used_m = sat_malloc(9 * (used_total ? used_total : 1) * sizeof(double));
+  if (!g->used_tri || !g->used_vinv || !g->used_rot || !g->used_m) goto oom;
+  for (size_t k = 0; k < K; k++) {
+    const sat_gradient_pair *p = &in->pairs[k];
+    const size_t T = p->triangle_count;
+    for (size_t f = 0; f < T; f++) map[f] = -1;
+    size_t used = g->used_ptr[k];
+    for (size_t j = 0; j < F; j++) {
+      const int32_t f = corr[k * F + j];
+      if (f < 0) continue;
+      if (car_of[k * F + j] >= 0) {
+        corr[k * F + j] = -1 - car_of[k * F + j]; /* now a carried reference */
+        continue;
+      }
+      if (map[f] < 0) {
+        map[f] = (int32_t)(used - g->used_ptr[k]);
+        g->used_tri[used] = f;
+        const int32_t *sr = p->triangles + 3 * (size_t)f;
+        double V[9];
+        double *vinv = g->used_vinv + 9 * used;
+        if (!edge_frame(p->source_rest + 3 * (size_t)sr[0], p->source_rest + 3 * (size_t)sr[1],
+                        p->source_rest + 3 * (size_t)sr[2], V) ||
+            sat_m3_inverse(V, vinv) != 0)
+          memset(vinv, 0, 9 * sizeof(double)); /* a zero-area source triangle reports I every frame */
+        triangle_rotation(p, sr, g->used_rot + 9 * used);
+        used++;
+      }
+      corr[k * F + j] = (int32_t)g->used_ptr[k] + map[f]; /* now a global used index */
+    }
+  }
+
+  /* per target triangle entries: omega = the mean of the pair's omega over the corners (1 for the
+   * nearest pair of an uncovered triangle) */
+  for (size_t j = 0; j < F; j++) {
+    size_t c = 0;
+    for (size_t k = 0; k < K; k++)
+      if (corr[k * F + j] != INT32_MIN) c++;
+    g->ent_ptr[j + 1] = g->ent_ptr[j] + c;
+  }
+  const size_t E = g->ent_ptr[F];
+  g->ent_ref = sat_malloc((E ? E : 1) * sizeof(int32_t));
+  g->ent_w = sat_malloc((E ? E : 1) * sizeof(double));
+  g->ent_motion = sat_malloc((E ? E : 1) * sizeof(double));
+  if (!g->ent_ref || !g->ent_w || !g->ent_motion) goto oom;
+  for (size_t j = 0; j < F; j++) {
+    size_t e = g->ent_ptr[j];
+    const int32_t *tr = m->triangles + 3 * j;
+    for (size_t k = 0; k < K; k++) {
+      if (corr[k * F + j] == INT32_MIN) continue;
+      g->ent_ref[e] = corr[k * F + j];
+      const double w = (omega_of(in, k, n, (size_t)tr[0]) + omega_of(in, k, n, (size_t)tr[1]) +
+                        omega_of(in, k, n, (size_t)tr[2])) / 3.0;
+      /* a pair whose mapped surface passes through the triangle outweighs one whose does not (the
+       * nearest triangle of a far surface is a guess); among far ones omega decides */
+      const double u = in->sigma > 0.0 ? cdist[k * F + j] / (in->sigma * h) : INFINITY;
+      g->ent_w[e] = (w > 0.0 ? w : 1.0) * (exp(-u * u) * coincide[2 * k] + NEAR_FLOOR);
+      /* the key scale, averaged over the corners the pair covers (1 where it covers none) */
+      double ms = 0.0;
+      int mc = 0;
+      for (int c = 0; c < 3; c++)
+        if (omega_of(in, k, n, (size_t)tr[c]) > 0.0) {
+          ms += motion_of(in, k, n, (size_t)tr[c]);
+          mc++;
+        }
+      g->ent_motion[e] = mc ? ms / mc : 1.0;
+      e++;
+    }
+  }
+
+  /* data weights, per vertex of area a: (lambda s_v) a / h^2 toward the surface-carried position,
+   * s_v the nearness of the nearest pair's mapped surface (0 where no pair's target coincides with
+   * its mapped source); (floor max(r_v, 0.01)) a / h^2 toward the MVC position, r_v its rows'
+   * omega-weighted reliability */
+  for (size_t v = 0; v < n; v++) {
+    double r = 0.0, osum = 0.0;
+    for (size_t k = 0; k < K; k++) {
+      const double om = omega_of(in, k, n, v);
+      if (!(om > 0.0)) continue;
+      r += om * (in->row_reliability ? in->row_reliability[k * n + v] : 1.0);
+      osum += om;
+    }
+    r = osum > 0.0 ? r / osum : 0.0;
+    /* an isolated vertex has no area and no gradient term: the data term alone places it */
+    const double a = vertex_area[v] > 0.0 ? vertex_area[v] : h2;
+    g->data_surface[v] = in->data_weight * sw[v] * a / h2;
+    /* a vertex no pair covers has no MVC position (the rest stands in): it follows its triangles'
+     * gradients, the data term only keeping the system definite */
+    g->data_mvc[v] = (osum > 0.0 ? in->data_floor * (r > 0.01 ? r : 0.01) : UNCOVERED_DATA) * a / h2;
+  }
+
+  /* the normal matrix sum_j a_j G_j^T G_j + D (both triangles stored) */
+  {
+    const size_t nz = 9 * F + n;
+    ti = sat_malloc(nz * sizeof(int32_t));
+    tj = sat_malloc(nz * sizeof(int32_t));
+    tx = sat_malloc(nz * sizeof(double));
+    if (!ti || !tj || !tx) goto oom;
+    size_t z = 0;
+    for (size_t j = 0; j < F; j++) {
+      if (!(g->area[j] > 0.0)) continue;
+      const int32_t *tr = m->triangles + 3 * j;
+      const double *gj = g->grad + 9 * j;
+      for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) {
+          ti[z] = tr[a];
+          tj[z] = tr[b];
+          tx[z] = g->area[j] * sat_v3_dot(gj + 3 * a, gj + 3 * b);
+          z++;
+        }
+    }
+    for (size_t v = 0; v < n; v++) {
+      ti[z] = (int32_t)v;
+      tj[z] = (int32_t)v;
+      tx[z] = g->data_surface[v] + g->data_mvc[v];
+      z++;
+    }
+    st = sat_csc_from_triplets(n, ti, tj, tx, z, &N, err);
+    if (st != SAT_OK) goto fail;
+    g->matrix_nonzeros = (size_t)N.colptr[n];
+    st = sat_factor_create(&N, in->solver == SAT_SOLVER_UMFPACK ? SAT_SOLVER_UMFPACK : SAT_SOLVER_CHOLMOD, &g->factor,
+                           err);
+    if (st != SAT_OK) goto fail;
+  }
+  *r_gradient = g;
+  goto cleanup;
+oom:
+  st = sat_fail_oom(err, STAGE);
+fail:
+  sat_gradient_free(g);
+cleanup:
+  if (search)
+    for (size_t k = 0; k < K; k++) search_free(&search[k]);
+  sat_free(search);
+  sat_csc_free(&N);
+  void *arrays[] = {corr, cdist, vent, car_of, vertex_area, sw, ti, tj, tx, map, vnormal, coincide};
+  for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
+  return st;
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Per frame
+ * --------------------------------------------------------------------------------------------- */
+
+typedef struct frame_job {
+  sat_gradient *g;
+  size_t k;
+} frame_job;
+
+/* M = R (V~ V^-1) R^T of source triangle sr in frame P (I for a zero-area rest triangle, vinv = 0). */
+static void carried_source_gradient(const double *P, const int32_t *sr, const double *vinv, const double *R,
+                                    double M[9]) {
+  double V[9], S[9], RS[9], Rt[9];
+  if (vinv[0] == 0.0 && vinv[4] == 0.0 && vinv[8] == 0.0 && vinv[1] == 0.0 && vinv[2] == 0.0) {
+    for (int i = 0; i < 9; i++) M[i] = (i % 4) == 0 ? 1.0 : 0.0;
+    return;
+  }
+  if (!edge_frame(P + 3 * (size_t)sr[0], P + 3 * (size_t)sr[1], P + 3 * (size_t)sr[2], V)) {
+    /* collapsed in this frame: its in-plane part only (the normal column left 0) */
+    double e1[3], e2[3];
+    sat_v3_sub(e1, P + 3 * (size_t)sr[1], P + 3 * (size_t)sr[0]);
+    sat_v3_sub(e2, P + 3 * (size_t)sr[2], P + 3 * (size_t)sr[0]);
+    for (int i = 0; i < 3; i++) {
+      V[3 * i] = e1[i];
+      V[3 * i + 1] = e2[i];
+      V[3 * i + 2] = 0.0;
+    }
+  }
+  sat_m3_mul(V, vinv, S);
+  sat_m3_mul(R, S, RS);
+  sat_m3_transpose(R, Rt);
+  sat_m3_mul(RS, Rt, M);
+}
+
+/* M = R (V~ V^-1) R^T for the used triangles [begin, end) of pair k. */
+static void source_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  const frame_job *jb = user;
+  sat_gradient *g = jb->g;
+  const sat_gradient_pair *p = &g->pairs[jb->k];
+  const double *P = g->frame[p->source];
+  const size_t base = g->used_ptr[jb->k];
+  for (size_t u = base + begin; u < base + end; u++)
+    carried_source_gradient(P, p->triangles + 3 * (size_t)g->used_tri[u], g->used_vinv + 9 * u, g->used_rot + 9 * u,
+                            g->used_m + 9 * u);
+}
+
+/* Carried displacements u = R (sum b_i dP_i) of the surface entries [begin, end) (unscaled). The
+ * vertex's offset X - q from the surface is carried unrotated: where a pair's target coincides with
+ * its mapped source the offset is the map's error, not geometry (measured: carrying it with the
+ * triangle's gradient raised the remeshed self-transfer's mean error from 0.009 % to 0.015 %). */
+static void surface_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  sat_gradient *g = user;
+  for (size_t e = begin; e < end; e++) {
+    const sat_gradient_pair *p = &g->pairs[g->sent_pair[e]];
+    const double *P = g->frame[p->source], *P0 = p->source_rest;
+    const int32_t *sr = g->sent_src + 3 * e;
+    const double *b = g->sent_b + 3 * e, *R = g->sent_rot + 9 * e;
+    double d[3] = {0, 0, 0};
+    for (int c = 0; c < 3; c++)
+      for (int i = 0; i < 3; i++) d[i] += b[c] * (P[3 * (size_t)sr[c] + i] - P0[3 * (size_t)sr[c] + i]);
+    double *u = g->sent_u + 3 * e;
+    for (int i = 0; i < 3; i++) u[i] = R[3 * i] * d[0] + R[3 * i + 1] * d[1] + R[3 * i + 2] * d[2];
+  }
+}
+
+/* The gradient of a carried triangle: its corners q_i moved by s0 s times their carried displacements
+ * (the mapped rest is the source's scaled by s0, so its motion scales alike and the gradient is
+ * R S R^T whatever s0 is). */
+static void carried_gradient(const sat_gradient *g, size_t c, double r_m[9]) {
+  const int32_t *cs = g->car_sent + 3 * c;
+  double p[3][3], V[9];
+  for (int i = 0; i < 3; i++)
+    for (int a = 0; a < 3; a++)
+      p[i][a] = g->sent_q[3 * (size_t)cs[i] + a] + g->sent_gscale[cs[i]] * g->sent_u[3 * (size_t)cs[i] + a];
+  if (!edge_frame(p[0], p[1], p[2], V)) {
+    for (int a = 0; a < 3; a++) {
+      V[3 * a] = p[1][a] - p[0][a];
+      V[3 * a + 1] = p[2][a] - p[0][a];
+      V[3 * a + 2] = 0.0;
+    }
+  }
+  sat_m3_mul(V, g->car_qinv + 9 * c, r_m);
+}
+
+static void entry_gradient(const sat_gradient *g, size_t e, double r_m[9]) {
+  const int32_t ref = g->ent_ref[e];
+  if (ref >= 0) {
+    memcpy(r_m, g->used_m + 9 * (size_t)ref, 9 * sizeof(double));
+    if (g->ent_motion[e] != 1.0) scale_motion(r_m, g->ent_motion[e]);
+  } else {
+    carried_gradient(g, (size_t)(-1 - ref), r_m); /* the key scale is in the carried displacements */
+  }
+}
+
+/* Blended T_j for target triangles [begin, end). */
+static void blend_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  sat_gradient *g = user;
+  for (size_t j = begin; j < end; j++) {
+    double *T = g->target_grad + 9 * j;
+    const size_t e0 = g->ent_ptr[j], e1 = g->ent_ptr[j + 1];
+    if (e0 == e1) {
+      for (int i = 0; i < 9; i++) T[i] = (i % 4) == 0 ? 1.0 : 0.0;
+      continue;
+    }
+    if (e1 - e0 == 1) {
+      entry_gradient(g, e0, T);
+      continue;
+    }
+    /* rotations and stretches blended apart: Q = polar(sum w Q_k), P = sum w P_k / sum w */
+    double qs[9] = {0}, ps[9] = {0}, wsum = 0.0;
+    for (size_t e = e0; e < e1; e++) {
+      double M[9], q[9], qt[9], p[9];
+      entry_gradient(g, e, M);
+      sat_polar_fast(M, 0, q);
+      sat_m3_transpose(q, qt);
+      sat_m3_mul(qt, M, p);
+      const double w = g->ent_w[e];
+      for (int i = 0; i < 9; i++) {
+        qs[i] += w * q[i];
+        ps[i] += w * p[i];
+      }
+      wsum += w;
+    }
+    double q[9];
+    sat_polar_fast(qs, 0, q);
+    for (int i = 0; i < 9; i++) ps[i] /= wsum;
+    sat_m3_mul(q, ps, T);
+  }
+}
+
+/* Entries below which a second thread costs more than it saves. */
+#define GRADIENT_MIN_WORK 20000
+
+sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_positions, const double *data_positions,
+                              double *r_x, sat_error *err) {
+  g->frame = source_positions;
+  for (size_t k = 0; k < g->pair_count; k++) {
+    frame_job jb = {g, k};
+    const size_t count = g->used_ptr[k + 1] - g->used_ptr[k];
+    sat_parallel_for(count, count >= GRADIENT_MIN_WORK ? g->threads : 1, source_range, &jb);
+  }
+  const size_t n = g->n, S = g->sent_ptr[n];
+  sat_parallel_for(S, S >= GRADIENT_MIN_WORK ? g->threads : 1, surface_range, g);
+  sat_parallel_for(g->tri_count, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1, blend_range, g);
+  /* right-hand side sum_j a_j G_j^T t_j + D_s y_s + D_m y_m, coordinate c in rhs[c n ..] */
+  for (size_t v = 0; v < n; v++) {
+    double ys[3] = {g->X[3 * v], g->X[3 * v + 1], g->X[3 * v + 2]};
+    if (g->data_surface[v] > 0.0) {
+      /* y_s = X + sum_e w_e u_e: the vertex carried along with its closest points */
+      for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++)
+        for (int c = 0; c < 3; c++) ys[c] += g->sent_w[e] * g->sent_kappa[e] * g->sent_u[3 * e + c];
+    }
+    for (int c = 0; c < 3; c++)
+      g->rhs[c * n + v] = g->data_mvc[v] * data_positions[3 * v + c] + g->data_surface[v] * ys[c];
+  }
+  for (size_t j = 0; j < g->tri_count; j++) {
+    const double a = g->area[j];
+    if (!(a > 0.0)) continue;
+    const int32_t *tr = g->tris + 3 * j;
+    const double *gj = g->grad + 9 * j, *T = g->target_grad + 9 * j;
+    for (int q = 0; q < 3; q++) {
+      const double *gq = gj + 3 * q;
+      for (int c = 0; c < 3; c++) g->rhs[c * n + (size_t)tr[q]] += a * sat_v3_dot(gq, T + 3 * c);
+    }
+  }
+  sat_status st = sat_factor_solve(g->factor, g->rhs, g->x, 3, err);
+  if (st != SAT_OK) return st;
+  for (size_t v = 0; v < n; v++)
+    for (int c = 0; c < 3; c++) r_x[3 * v + c] = g->x[c * n + v];
+  return SAT_OK;
+}
+
+size_t sat_gradient_matrix_nonzeros(const sat_gradient *g) { return g ? g->matrix_nonzeros : 0; }
+size_t sat_gradient_incompatible(const sat_gradient *g) { return g ? g->incompatible : 0; }
+size_t sat_gradient_uncovered(const sat_gradient *g) { return g ? g->uncovered : 0; }
+size_t sat_gradient_carried(const sat_gradient *g) { return g ? g->carried_count : 0; }
+const double *sat_gradient_target_gradients(const sat_gradient *g) { return g ? g->target_grad : NULL; }
+const double *sat_gradient_data_weights(const sat_gradient *g, int which) {
+  return g ? (which ? g->data_mvc : g->data_surface) : NULL;
+}

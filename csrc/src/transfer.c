@@ -932,7 +932,9 @@ static sat_status build_splits(sat_transfer *t, const sat_source *sources, const
       size_t widest = 0;
       for (size_t v = 0; v < g.n; v++)
         if (g.ptr[v + 1] - g.ptr[v] > widest) widest = g.ptr[v + 1] - g.ptr[v];
-      if (3 * widest <= g.n) st = sat_split_compute(&g, sm.positions, stree, strokes, m, &t->ssplit[s], err);
+      /* (an apex joins a third of the vertices; 16 keeps small closed meshes such as an octahedron split) */
+      if (widest < 16 || 3 * widest <= g.n)
+        st = sat_split_compute(&g, sm.positions, stree, strokes, m, &t->ssplit[s], err);
       sat_graph_free(&g);
     }
     sat_kdtree_free(stree);

@@ -289,6 +289,61 @@ static void test_transfer(void) {
   free(t.T);
 }
 
+/* A target of two loose tubes, one stroke on the first: the bind succeeds, the pair's region stays on
+ * its component (pair info names it), the other component is reached by no stroke and follows the
+ * first rigidly (sat_transfer_get_component names it); a translation moves both by exactly t. */
+static void test_transfer_components(void) {
+  tube t = make_tubes(2);
+  tube one = make_tubes(1);
+  const sat_mesh target = {t.X, t.n, t.T, t.nt};
+  const sat_source src = {one.X, one.n, one.T, one.nt};
+  double pa[3 * 40], ca[40];
+  sat_polyline la;
+  arm_line(-0.5, 2.8, 0.2, 0.0, pa, ca, 40, &la);
+  sat_pair pair;
+  sat_pair_defaults(&pair);
+  sat_sketch sk = {pa, 40, SAT_SKETCH_AS_IS, {0, 0, 0}, NULL};
+  pair.source_sketch = sk;
+  pair.target_sketch = sk;
+  sat_options o;
+  sat_options_defaults(&o);
+  CHECK(o.regions == SAT_REGIONS_SPLIT); /* the default */
+  o.eq52 = SAT_EQ52_OFF;
+  sat_transfer *x = NULL;
+  sat_error err;
+  CHECK(sat_transfer_create(&target, &src, 1, &pair, 1, &o, &x, &err) == SAT_OK);
+  if (x) {
+    sat_transfer_info info;
+    sat_pair_info pi;
+    sat_component_info ci;
+    sat_transfer_get_info(x, &info);
+    sat_transfer_get_pair_info(x, 0, &pi);
+    CHECK(info.component_count == 2);
+    CHECK(info.rigid_component_count == 1 && info.rigid_vertex_count == one.n);
+    CHECK(info.covered_vertex_count == one.n);
+    CHECK(pi.target_component == 0 && pi.target_component_size == one.n);
+    CHECK(sat_transfer_get_component(x, 1, &ci) == SAT_OK);
+    CHECK(ci.follows == 0 && ci.vertex_count == one.n && ci.first_vertex == one.n && ci.covered_count == 0);
+    CHECK(sat_transfer_get_component(x, 0, &ci) == SAT_OK && ci.follows == -1 && ci.covered_count == one.n);
+    CHECK(sat_transfer_get_component(x, 2, &ci) == SAT_ERROR_ARGUMENT);
+    double *P = malloc(3 * one.n * sizeof(double)), *Y = malloc(3 * t.n * sizeof(double));
+    const double tr[3] = {-0.2, 0.4, 0.1};
+    for (size_t i = 0; i < 3 * one.n; i++) P[i] = one.X[i] + tr[i % 3];
+    const double *frames[1] = {P};
+    CHECK(sat_transfer_frame(x, frames, Y, &err) == SAT_OK);
+    double worst = 0.0;
+    for (size_t i = 0; i < 3 * t.n; i++) worst = fmax(worst, fabs(Y[i] - t.X[i] - tr[i % 3]));
+    CHECK(worst < 1e-8);
+    free(P);
+    free(Y);
+    sat_transfer_free(x);
+  }
+  free(t.X);
+  free(t.T);
+  free(one.X);
+  free(one.T);
+}
+
 /* Out of memory at each allocation of the split and the fill in turn: a clean failure every time
  * (leaks are the sanitizer and valgrind runs' business), and success once nothing fails. */
 #include "test_alloc.h"
@@ -346,6 +401,7 @@ int main(void) {
   test_arms_apart();
   test_components_and_fill();
   test_transfer();
+  test_transfer_components();
   test_out_of_memory();
   return check_report("test_regions");
 }

@@ -87,3 +87,42 @@ class LegsApart(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+class Components(unittest.TestCase):
+    """A target of two loose pieces with a stroke on one: the bind works, the report says the pair grows only on its
+    piece and names the other piece, which moves with it (a translation of the source moves it exactly)."""
+
+    def test_loose_piece_follows_and_is_named(self):
+        support.skip_without_core()
+        import tempfile
+        from sketch_transfer import objio
+        with tempfile.TemporaryDirectory() as tmp:
+            v, f = support.octahedron()
+            v2 = [(x + 3.0, y, z) for x, y, z in v]
+            support.write_simple_obj(os.path.join(tmp, "target.obj"), v + v2, f + [tuple(i + 6 for i in t) for t in f])
+            os.mkdir(os.path.join(tmp, "src"))
+            shift = (0.25, -0.5, 0.125)
+            for k in range(2):
+                moved = [tuple(c + k * s for c, s in zip(p, shift)) for p in v]
+                support.write_simple_obj(os.path.join(tmp, "src", f"{k:04d}.obj"), moved, f)
+            line = {"points": [[0, 0, -0.5], [0, 0, 0], [0, 0, 0.5]], "mode": "as-is"}
+            job = {"format": "sketch-transfer-job/1", "target": {"mesh": "target.obj"},
+                   "sources": [{"name": "octa", "frames": "src/*.obj"}],
+                   "pairs": [{"name": "piece", "source_sketch": line, "target_sketch": line, "scale": 1}],
+                   "options": {"solver": "none", "eq52": False}}
+            support.write_json(os.path.join(tmp, "job.json"), job)
+            out = os.path.join(tmp, "out")
+            code, _, stderr = support.run_cli("run", os.path.join(tmp, "job.json"), "--out", out, "--quiet")
+            self.assertEqual(code, 0, stderr)
+            with open(os.path.join(out, "report.json")) as fh:
+                report = json.load(fh)
+            text = "\n".join(report["warnings"])
+            self.assertIn("its region grows only there", text)
+            self.assertIn("target component 1 (6 vertices, first vertex 6) is reached by no sketch", text)
+            self.assertEqual(report["counts"]["rigid_vertices"], 6)
+            self.assertEqual(report["counts"]["target_components"], 2)
+            moved = objio.read_obj(os.path.join(out, report["frames"][1]["file"])).positions
+            rest = v + v2
+            worst = max(abs(moved[3 * i + c] - rest[i][c] - shift[c]) for i in range(12) for c in range(3))
+            self.assertLess(worst, 1e-9)

@@ -382,7 +382,8 @@ def _arc_points(x1, y1, rx, ry, phi_deg, large, sweep, x2, y2, tol, scale):
     cp, sp = math.cos(phi), math.sin(phi)
     dx, dy = (x1 - x2) / 2, (y1 - y2) / 2
     xp, yp = cp * dx + sp * dy, -sp * dx + cp * dy
-    lam = (xp / rx) ** 2 + (yp / ry) ** 2
+    ux, uy = xp / rx, yp / ry
+    lam = ux * ux + uy * uy  # products, not ** 2: float ** raises OverflowError where * gives inf
     if lam > 1.0:  # radii too small: scale them up just enough (F.6.6)
         rx, ry = rx * math.sqrt(lam), ry * math.sqrt(lam)
     num = rx * rx * ry * ry - rx * rx * yp * yp - ry * ry * xp * xp
@@ -771,7 +772,10 @@ def _centroid(points):
 
 
 def _nearest(points, q):
-    return min(range(len(points)), key=lambda i: (points[i][0] - q[0]) ** 2 + (points[i][1] - q[1]) ** 2)
+    def d2(i):  # products, not ** 2 (same value; no OverflowError for huge coordinates)
+        dx, dy = points[i][0] - q[0], points[i][1] - q[1]
+        return dx * dx + dy * dy
+    return min(range(len(points)), key=d2)
 
 
 def resolve_markers(contours, marker=0):

@@ -162,13 +162,20 @@ class SvgTest(Case):
         for text, needle in (("<svg><path d='M0,0 L1e999,0 L1,1 Z'/></svg>", "overflows"),
                              ("<svg><polygon transform='scale(1e999)' points='0,0 1,0 1,1'/></svg>", "overflows"),
                              ("<svg><rect width='1e400' height='1'/></svg>", "not a finite number"),
-                             ("<svg><path d='M1e308,1e308 A1e308,1e-308 0 1 1 -1e308,-1e308 L0,0 Z'/></svg>", "")):
+                             ("<svg><path d='M1e308,1e308 A1e308,1e-308 0 1 1 -1e308,-1e308 L0,0 Z'/></svg>", ""),
+                             # found by fuzz_inputs.py svg: (x / 1e-308) ** 2 raised OverflowError
+                             ("<svg><path d='M10 10 L50 10A1308,11e-308 0 1 1 5,5 Q60 20 50 30 v1 H10 V10 z'/></svg>",
+                              "")):
             with self.subTest(text=text):
                 try:
                     sources2d.svg_contour(text)
                 except sources2d.SourceError as e:
                     self.assertIn(needle, str(e))
                     self.assertNotIn("\n", str(e))
+
+    def test_huge_coordinates_in_marker_tracking(self):
+        far = [[(1e200, 0), (0, 1e200), (-1e200, 0)], [(1e200, 1), (0, 1e200), (-1e200, 0)]]
+        self.assertEqual(sources2d.resolve_markers(far, {"near": [1e200, 1e200]}), [0, 0])
 
     def test_file_size_limit(self):
         self.write("f/0.svg", "<svg>" + " " * 5000 + "</svg>")

@@ -22,6 +22,9 @@ python_inc=$(/usr/bin/python3 -c 'import sysconfig; print(sysconfig.get_paths()[
 [ -n "$python_inc" ] && [ -e "$python_inc/Python.h" ] || pkgs+=(python3-dev)
 if [ "$want" = test ] || [ "$want" = demo ]; then
   need blender blender
+  # optional at run time (pngread falls back to its own decoder); installed for the tests so that
+  # both PNG decoders and their agreement are tested (docs/reliability.md, "Which decoder")
+  need /usr/lib/python3/dist-packages/PIL/__init__.py python3-pil
 fi
 if [ "$want" = slurm ]; then  # the loopback cluster of scripts/slurm-cluster.sh
   pkgs=()

@@ -145,6 +145,8 @@ def read_header(f, max_bytes=limits.MAX_PNG_BYTES):
             raise PNGError(f"a chunk type is {name}, not four letters (the file is damaged)")
         body = b"".join(body)
         if kind == b"IHDR":
+            if h is not None:  # found by fuzz_inputs.py png: Pillow reads the first, this read the last
+                raise PNGError("the file has a second IHDR chunk")
             if length != 13:
                 raise PNGError("the IHDR chunk has the wrong size")
             width, height, depth, colour, method, filt, interlace = struct.unpack(">IIBBBBB", body)
@@ -156,6 +158,8 @@ def read_header(f, max_bytes=limits.MAX_PNG_BYTES):
                 raise PNGError(f"bit depth {depth} is not allowed for colour type {colour}")
             if method != 0 or filt != 0:
                 raise PNGError("unknown compression or filter method")
+            if interlace not in (0, 1):
+                raise PNGError(f"unknown interlace method {interlace}")
             h = _Header()
             h.width, h.height, h.depth, h.colour, h.interlace = width, height, depth, colour, interlace
             h.palette = h.trns = None

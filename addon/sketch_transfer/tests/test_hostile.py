@@ -281,6 +281,17 @@ class PngTest(Case):
                 with self.assertRaisesRegex(pngread.PNGError, "needs 136"):
                     pngread.decode_png(short, decoder=decoder)
 
+    def test_header_ambiguities_are_refused(self):
+        # found by fuzz_inputs.py png (differential): a second IHDR, read by Pillow as the first and
+        # by the own decoder as the last; an interlace method other than 0 and 1
+        good = encode_png(5, 3, 8, 0, [bytes(5)] * 3)
+        ihdr = _chunk(b"IHDR", struct.pack(">IIBBBBB", 7, 3, 8, 0, 0, 0, 0))
+        with self.assertRaisesRegex(pngread.PNGError, "second IHDR"):
+            pngread.decode_png(good[:33] + ihdr + good[33:], decoder="own")
+        odd = good[:8] + _chunk(b"IHDR", struct.pack(">IIBBBBB", 5, 3, 8, 0, 0, 0, 0x42)) + good[33:]
+        with self.assertRaisesRegex(pngread.PNGError, "unknown interlace method 66"):
+            pngread.decode_png(odd, decoder="own")
+
     def test_contour_point_limit(self):
         support.skip_without_core()
         # a comb: every other column foreground, joined along the top row; its outline has ~2 W H points

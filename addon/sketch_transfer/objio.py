@@ -27,7 +27,10 @@ _SLASH_SUFFIX = re.compile(rb"/[^\s]*")
 _V_LINE = re.compile(rb"^[ \t]*v[ \t]+([^\n]*)", re.M)
 _F_LINE = re.compile(rb"^[ \t]*f[ \t]+([^\n]*)", re.M)
 _OTHER_LINE = re.compile(rb"^[ \t]*(?![vf][ \t])(\S+)", re.M)
-_SHORT_LINE = re.compile(rb"^[ \t]*(?:\S+[ \t]*){0,2}$", re.M)
+# A line of at most 2 tokens. Each token must end at a blank or the line's end: with "\S+[ \t]*" a
+# long token could be split between the repetitions in O(n^2) ways, and a 10,000-digit index took
+# 6 s to refuse (found by fuzz/fuzz_inputs.py obj, its slowest input); now linear.
+_SHORT_LINE = re.compile(rb"^[ \t]*(?:\S+(?:[ \t]+|$)){0,2}$", re.M)
 
 
 class ObjError(ValueError):

@@ -202,6 +202,15 @@ class ObjTest(Case):
                 with self.assertRaisesRegex(objio.ObjError, r":4: vertex index .* is out of range"):
                     objio.parse_obj(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 %d\n" % index)
 
+    def test_long_tokens_take_linear_time(self):
+        # fuzz_inputs.py obj's slowest input: a face line of long tokens made the short-line regex
+        # backtrack quadratically (10,000 digits: 6 s; 1 MB: hours)
+        text = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf -" + b"9" * 1_000_000 + b" 1 2 3\n"
+        start = time.monotonic()
+        with self.assertRaisesRegex(objio.ObjError, ":4: vertex index .* is out of range"):
+            objio.parse_obj(text)
+        self.assertLess(time.monotonic() - start, 10.0)  # 0.2 s idle
+
     def test_through_the_cli(self):
         self.write("src.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 %d\n" % (2**64 + 5))
         self.check_cli(self.job({"name": "s", "frames": ["src.obj"]}), "sources[0].frames[0]", "src.obj:6",

@@ -5,7 +5,8 @@
  * Differential MVC: dV_i = sum_j lambda_ij dP~_j with the CSR weights W_k built at bind time, so a
  * frame costs one sparse product per pair. (5.1) is read as a displacement scaling by
  * kappa_i = (L_t / L_s) s_i (SPEC T5/T13: the literal form is exactly cancelled by (5.2)); the
- * literal form is kept as an option. (5.2) rescales the ROI to its rest mean radius.
+ * literal form is kept as an option. (5.2) rescales the ROI to its rest mean radius. The
+ * in-between blend of eq. (12) (SPEC §6) is here too: it is the per-frame input of the same steps.
  */
 #include "sat_internal.h"
 
@@ -80,4 +81,13 @@ void sat_eq52_apply(sat_part *part, sat_eq52_rule rule) {
     double *v = part->V + 3 * r;
     for (int c = 0; c < 3; c++) v[c] = center[c] + k * (v[c] - center[c]);
   }
+}
+
+/* In-betweens (paper §6, eq. 12; SPEC §6): with the blend weights of eq. (12) corrected (SPEC T7),
+ * V(t) = (1-t) V1(t) + t V2(t) where V1 = Q_a + t D and V2 = Q_b - (1-t) D: the D terms cancel
+ * exactly and V(t) is the linear blend of the two smoothed key frames. The caller then applies (5.2),
+ * alignment, averaging and smoothing, exactly as for a key frame. */
+void sat_interp_linear(const double *a, const double *b, size_t count, double t, double *r) {
+  const double s = 1.0 - t;
+  for (size_t i = 0; i < 3 * count; i++) r[i] = s * a[i] + t * b[i];
 }

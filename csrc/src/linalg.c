@@ -26,6 +26,15 @@
 #include <math.h>
 #include <string.h>
 
+/* The two vector helpers of sat_internal.h that are not inline. */
+double sat_v3_length(const double a[3]) { return sqrt(sat_v3_dot(a, a)); }
+
+double sat_v3_dist(const double a[3], const double b[3]) {
+  double d[3];
+  sat_v3_sub(d, a, b);
+  return sqrt(sat_v3_dot(d, d));
+}
+
 /* SPEC §5.3 constants. */
 #define POLAR_MAX_ITERATIONS 30
 #define POLAR_SINGULAR_RATIO 1e-12   /* |det X| < ratio ||X||_F^3: take the SVD path */

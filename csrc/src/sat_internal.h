@@ -3,7 +3,10 @@
  * Not installed, not part of the public contract (see csrc/include/sat.h for that).
  *
  * One file per pipeline stage:
- *   alloc.c     allocator hook, error helpers, timing
+ *   alloc.c     allocator hook (sat_malloc, ...), overflow-checked sizes
+ *   errors.c    status strings, stage names, sat_fail and friends
+ *   clock.c     the monotonic clock of the stage timings
+ *   threads.c   worker-thread count and sat_parallel_for
  *   options.c   the option schema, sat_options_defaults, sat_options_check
  *   mesh.c      validation, edges, 1-rings, vertex areas, mean edge length, boundary loops
  *   spatial.c   BVH over triangles, kd-tree over points, the picker (rays against meshes and clouds)
@@ -14,12 +17,11 @@
  *   mapping.c   PCA boxes, default scale, rotation-minimizing frames, source -> target map (SPEC §2.5)
  *   mvc.c       mean value coordinates for closed triangle cages (SPEC §3.1)
  *   weights.c   open ROIs: windowed cages, hole filling, safeguard, CSR weights (SPEC §3.2–3.4)
- *   deform.c    per-frame dV, (5.1), (5.2) (SPEC §3.5–3.6)
+ *   deform.c    per-frame dV, (5.1), (5.2), the in-between blend of eq. (12) (SPEC §3.5–3.6, §6)
  *   align.c     alignment order, boundaries, translations, multi-ROI average (SPEC §3.7, §4)
  *   linalg.c    3x3 helpers, Jacobi eigen/SVD, polar decomposition (SPEC §5.3)
  *   smooth.c    neighbourhoods, local affine maps, energies, normal matrix (SPEC §5.1–5.2, §5.4)
  *   solver.c    UMFPACK and CHOLMOD behind one factor-once handle (SPEC §5.6)
- *   interp.c    key-frame interpolation (SPEC §6)
  *   gradient.c  gradient-domain transfer: deformation gradients through the sketch map, integrated
  *               by a factor-once Poisson system with a data term (SPEC §11.1, beyond the paper)
  *   contour.c   2D contours, marching squares, bipyramids (SPEC §7)
@@ -34,7 +36,7 @@
 #include <stdbool.h>
 
 /* ------------------------------------------------------------------------------------------------
- * alloc.c: memory, errors, time
+ * alloc.c (memory), errors.c (errors), clock.c (time), threads.c (worker threads)
  * --------------------------------------------------------------------------------------------- */
 
 void *sat_malloc(size_t size);                       /* NULL on failure or size 0 overflow */
@@ -80,7 +82,7 @@ static inline void sat_v3_cross(double r[3], const double a[3], const double b[3
   double x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
   r[0] = x; r[1] = y; r[2] = z;
 }
-double sat_v3_length(const double a[3]);
+double sat_v3_length(const double a[3]);              /* linalg.c */
 double sat_v3_dist(const double a[3], const double b[3]);
 
 /* ------------------------------------------------------------------------------------------------
@@ -579,7 +581,7 @@ size_t sat_smoother_matrix_nonzeros(const sat_smoother *smoother);
 size_t sat_smoother_invalid_tetrahedra(const sat_smoother *smoother);
 
 /* ------------------------------------------------------------------------------------------------
- * deform.c, align.c, interp.c: the per-frame stages over the target ROIs (SPEC §3.5–3.7, §4, §6)
+ * deform.c, align.c: the per-frame stages over the target ROIs (SPEC §3.5–3.7, §4, §6)
  * --------------------------------------------------------------------------------------------- */
 
 /* One pair's target side, as the per-frame stages see it. Rows are the ROI's vertices in order. */
@@ -634,7 +636,7 @@ void sat_align_shifts(sat_part *parts, size_t part_count, const size_t *order, c
  * V^(k) + t_k, uncovered ones their rest position X. r_vnew: vertex_count x 3. */
 void sat_average(const sat_part *parts, const sat_cover *cover, const double *X, double *r_vnew);
 
-/* interp.c: corrected eq. (12), SPEC §6: r = (1 - t) a + t b over count x 3 doubles. */
+/* deform.c: corrected eq. (12), SPEC §6: r = (1 - t) a + t b over count x 3 doubles. */
 void sat_interp_linear(const double *a, const double *b, size_t count, double t, double *r);
 
 /* ------------------------------------------------------------------------------------------------

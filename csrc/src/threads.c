@@ -1,0 +1,69 @@
+/*
+ * threads.c — the worker threads: how many to use, and sat_parallel_for, which splits a loop into
+ * contiguous chunks over at most 64 pthreads (the first chunk on the calling thread) and joins them
+ * before returning. A thread that cannot be started costs speed, never the result.
+ */
+#define _POSIX_C_SOURCE 200809L
+#include "sat_internal.h"
+
+#include <pthread.h>
+#include <unistd.h>
+
+int sat_thread_count(int requested) {
+  long n = requested;
+  if (n <= 0) {
+    n = sysconf(_SC_NPROCESSORS_ONLN);
+    if (n <= 0) n = 1;
+  }
+  if (n > 64) n = 64;
+  return (int)n;
+}
+
+typedef struct parallel_job {
+  sat_parallel_fn fn;
+  void *user;
+  size_t begin, end;
+  int thread;
+} parallel_job;
+
+static void *parallel_entry(void *arg) {
+  parallel_job *job = arg;
+  job->fn(job->user, job->begin, job->end, job->thread);
+  return NULL;
+}
+
+int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user) {
+  if (threads < 1) threads = 1;
+  if ((size_t)threads > count) threads = count > 0 ? (int)count : 1;
+  if (threads == 1) {
+    fn(user, 0, count, 0);
+    return 0;
+  }
+  parallel_job jobs[64];
+  pthread_t tid[64];
+  int started[64] = {0};
+  int failed = 0;
+  for (int t = 0; t < threads; t++) {
+    jobs[t].fn = fn;
+    jobs[t].user = user;
+    jobs[t].begin = count * (size_t)t / (size_t)threads;
+    jobs[t].end = count * (size_t)(t + 1) / (size_t)threads;
+    jobs[t].thread = t;
+  }
+  for (int t = 1; t < threads; t++) {
+    if (pthread_create(&tid[t], NULL, parallel_entry, &jobs[t]) == 0) {
+      started[t] = 1;
+    } else {
+      failed = 1;
+    }
+  }
+  fn(user, jobs[0].begin, jobs[0].end, 0);
+  for (int t = 1; t < threads; t++) {
+    if (started[t]) {
+      pthread_join(tid[t], NULL);
+    } else {
+      fn(user, jobs[t].begin, jobs[t].end, t);
+    }
+  }
+  return failed;
+}

@@ -183,20 +183,20 @@ TUBE_FRAMES = 9
 def tube_source_frames():
     """Local positions of the source tube at frames 1..TUBE_FRAMES (frame 1 = rest), computed
     outside Blender with the CLI's generators."""
-    from sketch_transfer import cli
+    from sketch_transfer import shapes
 
-    rest, tris = cli.tube(0.2, 2.0, 20, 16)
+    rest, tris = shapes.tube(0.2, 2.0, 20, 16)
     frames = []
     for i in range(TUBE_FRAMES):
         angle = 0.5 * math.pi * i / (TUBE_FRAMES - 1)
-        frames.append(cli.bend(rest, angle, 2.0))
+        frames.append(shapes.bend(rest, angle, 2.0))
     return frames, tris
 
 
 def tube_target():
-    from sketch_transfer import cli
+    from sketch_transfer import shapes
 
-    return cli.tube(0.35, 2.4, 30, 24)
+    return shapes.tube(0.35, 2.4, 30, 24)
 
 
 def _object_from_arrays(name, positions, tris):

@@ -50,9 +50,9 @@ def _args():
 def _translation_check(modname):
     """Binds two tubes with the installed engine and checks that a translation comes through."""
     engine = importlib.import_module(modname + ".engine")
-    cli = importlib.import_module(modname + ".cli")
-    source = engine.Mesh(*cli.tube(0.2, 2.0, 10, 12, 0.0))
-    target = engine.Mesh(*cli.tube(0.3, 2.0, 14, 16, 1.0))
+    shapes = importlib.import_module(modname + ".shapes")
+    source = engine.Mesh(*shapes.tube(0.2, 2.0, 10, 12, 0.0))
+    target = engine.Mesh(*shapes.tube(0.3, 2.0, 14, 16, 1.0))
     pair = {"source_sketch": {"points": [[0.0, 2.0 * i / 4, 0.0] for i in range(5)]},
             "target_sketch": {"points": [[1.0, 2.0 * i / 4, 0.0] for i in range(5)]},
             "source_radius": 0.6, "target_radius": 0.7, "scale": 1.0}

@@ -25,7 +25,7 @@ import tempfile
 import time
 from array import array
 
-from . import engine, farm, jobfile, limits, objio
+from . import engine, farm, jobfile, limits, objio, shapes
 
 PROG = "sketch-transfer"
 REPORT_FORMAT = "sketch-transfer-report/1"
@@ -377,49 +377,6 @@ def _write_report(path, report):
 # Demo: two tubes generated in code
 # ------------------------------------------------------------------------------------------------
 
-def tube(radius, length, rings, segments, centre_x=0.0):
-    """A closed tube along +y from y = 0 to y = length, capped at both ends, outward-oriented.
-    Returns (positions array('d'), triangles array('i'))."""
-    pos = array("d")
-    for i in range(rings + 1):
-        y = length * i / rings
-        for j in range(segments):
-            a = 2.0 * math.pi * j / segments
-            pos.extend((centre_x + radius * math.cos(a), y, radius * math.sin(a)))
-    bottom = (rings + 1) * segments
-    pos.extend((centre_x, 0.0, 0.0, centre_x, length, 0.0))
-    top = bottom + 1
-    tris = array("i")
-    for i in range(rings):
-        for j in range(segments):
-            a = i * segments + j
-            b = i * segments + (j + 1) % segments
-            c = a + segments
-            d = b + segments
-            tris.extend((a, c, d, a, d, b))
-    for j in range(segments):
-        tris.extend((bottom, j, (j + 1) % segments))
-        r = rings * segments
-        tris.extend((top, r + (j + 1) % segments, r + j))
-    return pos, tris
-
-
-def bend(positions, angle, length, centre_x=0.0):
-    """Bends a tube standing along +y into a circular arc of total `angle` (radians) toward +z;
-    the cross-section at height y turns with the axis, the base stays in place."""
-    if angle == 0.0:
-        return array("d", positions)
-    k = angle / length
-    out = array("d", positions)
-    for i in range(0, len(positions), 3):
-        x, s, z = positions[i] - centre_x, positions[i + 1], positions[i + 2]
-        c, sn = math.cos(k * s), math.sin(k * s)
-        out[i] = centre_x + x
-        out[i + 1] = sn / k - z * sn
-        out[i + 2] = (1.0 - c) / k + z * c
-    return out
-
-
 def _obj_from_arrays(positions, triangles, path):
     m = objio.ObjMesh(positions, triangles, array("i", [3]) * (len(triangles) // 3), triangles, path)
     return m
@@ -429,8 +386,8 @@ def demo_job(frames=24):
     """The demo as a (Job, LoadedJob): a bending tube (radius 0.2, length 2, 16 x 20) drives a tube
     of radius 0.35, length 2.4, 24 x 30, standing 1.5 to the side."""
     length_s, length_t, xt = 2.0, 2.4, 1.5
-    src_pos, src_tri = tube(0.2, length_s, 20, 16)
-    tgt_pos, tgt_tri = tube(0.35, length_t, 30, 24, centre_x=xt)
+    src_pos, src_tri = shapes.tube(0.2, length_s, 20, 16)
+    tgt_pos, tgt_tri = shapes.tube(0.35, length_t, 30, 24, centre_x=xt)
     job = jobfile.Job()
     job.name = "demo: bending tube -> thicker tube"
     job.target_mesh = "<generated: tube r=0.35 L=2.4, 24x30>"
@@ -449,7 +406,7 @@ def demo_job(frames=24):
     meshes = {}
     for f in range(frames):
         angle = 0.5 * math.pi * 0.5 * (1.0 - math.cos(2.0 * math.pi * f / frames))  # 0 -> 90 deg -> 0
-        meshes[f] = _obj_from_arrays(bend(src_pos, angle, length_s), src_tri, job.sources[0].frames[f])
+        meshes[f] = _obj_from_arrays(shapes.bend(src_pos, angle, length_s), src_tri, job.sources[0].frames[f])
     loaded = jobfile.LoadedJob(_obj_from_arrays(tgt_pos, tgt_tri, job.target_mesh), [meshes])
     return job, loaded
 

@@ -8,15 +8,15 @@ import tempfile
 import unittest
 from unittest import mock
 
-from sketch_transfer import cli, objio
+from sketch_transfer import cli, objio, shapes
 
 from . import support
 
 
 def tube_job(folder, frames=4, **top):
     """Writes a small tube source animation (a translation growing with the frame) and a target tube."""
-    src_pos, src_tri = cli.tube(0.2, 2.0, 8, 10)
-    tgt_pos, tgt_tri = cli.tube(0.3, 2.0, 10, 12, centre_x=1.0)
+    src_pos, src_tri = shapes.tube(0.2, 2.0, 8, 10)
+    tgt_pos, tgt_tri = shapes.tube(0.3, 2.0, 10, 12, centre_x=1.0)
     os.makedirs(os.path.join(folder, "src"), exist_ok=True)
     for f in range(frames):
         moved = src_pos[:]

@@ -6,13 +6,13 @@ import math
 import unittest
 from array import array
 
-from sketch_transfer import cli, engine
+from sketch_transfer import engine, shapes
 
 from . import support
 
 
 def tube_mesh(radius, length, rings, segments, x=0.0):
-    return engine.Mesh(*cli.tube(radius, length, rings, segments, x))
+    return engine.Mesh(*shapes.tube(radius, length, rings, segments, x))
 
 
 def axis_pair(length_s, length_t, x_t=0.0, **extra):

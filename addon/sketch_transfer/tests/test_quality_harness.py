@@ -9,7 +9,7 @@ import sys
 import unittest
 from array import array
 
-from sketch_transfer import cli, objio
+from sketch_transfer import objio, shapes
 
 from .support import REPO, skip_without_core, skip_without_data
 
@@ -20,7 +20,7 @@ import quality_metrics as qm  # noqa: E402
 
 
 def _tube():
-    pos, tris = cli.tube(0.2, 2.0, 20, 16)
+    pos, tris = shapes.tube(0.2, 2.0, 20, 16)
     return pos, tris
 
 
@@ -186,7 +186,7 @@ class TestHarnessEndToEnd(unittest.TestCase):
         import tempfile
         pos, tris = _tube()
         with tempfile.TemporaryDirectory() as tmp:
-            frames = [cli.bend(pos, a, 2.0) for a in (0.0, 0.4, 0.9, 1.3)]
+            frames = [shapes.bend(pos, a, 2.0) for a in (0.0, 0.4, 0.9, 1.3)]
             for f, p in enumerate(frames):
                 quality_cases.write_obj(os.path.join(tmp, f"src_{f:02d}.obj"), p, tris)
             quality_cases.write_obj(os.path.join(tmp, "target.obj"), pos, tris)

@@ -72,7 +72,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
-    from sketch_transfer import cli
+    from sketch_transfer import shapes
     from sketch_transfer.tests import support
     from sketch_transfer.tests.test_2d_jobs import star_target, synthetic_job
 
@@ -127,7 +127,7 @@ def main():
                 "print(f'traced {size}: {len(c[0])} points', file=sys.stderr)")
         run("64 MP mask, decode (auto) + trace", [py, "-c", code])
 
-        pos, tris = cli.tube(0.35, 2.4, 700, 500)
+        pos, tris = shapes.tube(0.35, 2.4, 700, 500)
         from sketch_transfer import objio
         path = os.path.join(tmp, "big.obj")
         objio.write_obj(path, pos, tris)

@@ -26,7 +26,7 @@ import support  # noqa: E402
 
 import bpy  # noqa: E402
 
-from sketch_transfer import api, bridge, cli, pngread, sources2d  # noqa: E402
+from sketch_transfer import api, bridge, pngread, shapes, sources2d  # noqa: E402
 
 support.register()
 
@@ -104,7 +104,7 @@ class BigTargetCancelTest(_Tube):
 
     def test_bind_cancelled_half_way(self):
         rings, segments = 700, 500  # 350,000 ring vertices + 2 cap centres
-        pos, tris = cli.tube(0.35, 2.4, rings, segments)
+        pos, tris = shapes.tube(0.35, 2.4, rings, segments)
         me = bpy.data.meshes.new("big")
         n, t = len(pos) // 3, len(tris) // 3
         me.vertices.add(n)

@@ -843,68 +843,111 @@ static sat_status validate(const sat_weights_input *in, const sat_csr *r_W, sat_
   return SAT_OK;
 }
 
-sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t *r_flags,
-                             sat_weights_stats *r_stats, sat_error *err) {
-  sat_status st = validate(in, r_W, err);
-  if (st != SAT_OK) {
-    if (r_W) memset(r_W, 0, sizeof *r_W);
-    return st;
-  }
-
-  const size_t T = in->roi_triangle_count, Q = in->query_count;
-  tri_key *keys = NULL;
-  query_key *qkeys = NULL;
-  double *lmin = NULL, *lmax = NULL, *lmax_sorted = NULL;
-  int32_t *tv = NULL, *order = NULL, *rank_of = NULL, *roi_vertex = NULL;
-  int32_t *he_sorted = NULL, *rev_lo = NULL, *rev_hi = NULL, *edge_of_he = NULL;
-  edge_key *edges = NULL;
-  double *roi_pos = NULL;
-  size_t *row_off = NULL, *row_len = NULL;
-  uint8_t *row_worker = NULL, *row_info = NULL;
-  worker *workers = NULL;
-  int worker_count = 0;
+/* Everything one sat_weights_build call allocates, so that its steps can be separate functions and
+ * one build_free releases whatever a failed step left. */
+typedef struct build {
+  const sat_weights_input *in;
+  size_t T, Q, R;             /* ROI triangles, queries, ROI vertices */
+  tri_key *keys;
+  query_key *qkeys;
+  double *lmin, *lmax, *lmax_sorted;
+  int32_t *tv, *order, *rank_of, *roi_vertex;
+  edge_key *edges;
+  int32_t *he_sorted, *rev_lo, *rev_hi, *edge_of_he;
+  size_t edge_total;
+  double *roi_pos;
+  size_t *row_off, *row_len;
+  uint8_t *row_worker, *row_info;
+  sat_ftree *tree;            /* owned until the matrix takes it */
+  double *roi_l, *fit;
+  size_t *far_off, *far_len;
+  worker *workers;
+  int worker_count, threads;
+  job jb;
   sat_csr W;
-  memset(&W, 0, sizeof W);
-  sat_ftree *tree = NULL;
-  double *roi_l = NULL, *fit = NULL;
-  size_t *far_off = NULL, *far_len = NULL;
+} build;
 
-  keys = sat_malloc(T * sizeof(tri_key));
-  lmin = sat_malloc(T * sizeof(double));
-  lmax = sat_malloc(T * sizeof(double));
-  lmax_sorted = sat_malloc(T * sizeof(double));
-  tv = sat_malloc(3 * T * sizeof(int32_t));
-  qkeys = sat_malloc((Q ? Q : 1) * sizeof(query_key));
-  order = sat_malloc((Q ? Q : 1) * sizeof(int32_t));
-  row_off = sat_malloc((Q ? Q : 1) * sizeof(size_t));
-  row_len = sat_malloc((Q ? Q : 1) * sizeof(size_t));
-  row_worker = sat_malloc(Q ? Q : 1);
-  row_info = sat_malloc(Q ? Q : 1);
-  rank_of = sat_malloc(in->cage_count * sizeof(int32_t));
-  if (!keys || !lmin || !lmax || !lmax_sorted || !tv || !qkeys || !order || !row_off || !row_len || !row_worker ||
-      !row_info || !rank_of) {
-    goto oom;
+static void build_free(build *b) {
+  sat_csr_free(&b->W);
+  for (int t = 0; t < b->worker_count; t++) worker_free(&b->workers[t]);
+  sat_free(b->workers);
+  sat_free(b->keys);
+  sat_free(b->qkeys);
+  sat_free(b->lmin);
+  sat_free(b->lmax);
+  sat_free(b->lmax_sorted);
+  sat_free(b->tv);
+  sat_free(b->edges);
+  sat_free(b->he_sorted);
+  sat_free(b->rev_lo);
+  sat_free(b->rev_hi);
+  sat_free(b->edge_of_he);
+  sat_free(b->rank_of);
+  sat_free(b->roi_vertex);
+  sat_free(b->roi_pos);
+  sat_free(b->order);
+  sat_free(b->row_off);
+  sat_free(b->row_len);
+  sat_free(b->row_worker);
+  sat_free(b->row_info);
+  sat_free(b->far_off);
+  sat_free(b->far_len);
+  sat_free(b->roi_l);
+  sat_free(b->fit);
+  if (b->tree) {
+    sat_ftree_free(b->tree);
+    sat_free(b->tree);
   }
+}
 
-  /* the ROI's vertices, ranked by source index: cages are built over ranks (compact, ascending) */
-  for (size_t v = 0; v < in->cage_count; v++) rank_of[v] = -1;
-  for (size_t i = 0; i < 3 * T; i++) rank_of[in->roi_triangles[i]] = 0;
+/* The per-triangle and per-query arrays. 0, or -1 when out of memory. */
+static int build_alloc(build *b) {
+  const size_t T = b->T, Q1 = b->Q ? b->Q : 1;
+  b->keys = sat_malloc(T * sizeof(tri_key));
+  b->lmin = sat_malloc(T * sizeof(double));
+  b->lmax = sat_malloc(T * sizeof(double));
+  b->lmax_sorted = sat_malloc(T * sizeof(double));
+  b->tv = sat_malloc(3 * T * sizeof(int32_t));
+  b->qkeys = sat_malloc(Q1 * sizeof(query_key));
+  b->order = sat_malloc(Q1 * sizeof(int32_t));
+  b->row_off = sat_malloc(Q1 * sizeof(size_t));
+  b->row_len = sat_malloc(Q1 * sizeof(size_t));
+  b->row_worker = sat_malloc(Q1);
+  b->row_info = sat_malloc(Q1);
+  b->rank_of = sat_malloc(b->in->cage_count * sizeof(int32_t));
+  return (b->keys && b->lmin && b->lmax && b->lmax_sorted && b->tv && b->qkeys && b->order && b->row_off &&
+          b->row_len && b->row_worker && b->row_info && b->rank_of)
+             ? 0
+             : -1;
+}
+
+/* The ROI's vertices, ranked by source index: cages are built over ranks (compact, ascending). */
+static int build_ranks(build *b) {
+  const sat_weights_input *in = b->in;
+  for (size_t v = 0; v < in->cage_count; v++) b->rank_of[v] = -1;
+  for (size_t i = 0; i < 3 * b->T; i++) b->rank_of[in->roi_triangles[i]] = 0;
   size_t R = 0;
   for (size_t v = 0; v < in->cage_count; v++) {
-    if (rank_of[v] == 0) rank_of[v] = (int32_t)++R;
+    if (b->rank_of[v] == 0) b->rank_of[v] = (int32_t)++R;
   }
-  roi_vertex = sat_malloc(R * sizeof(int32_t));
-  roi_pos = sat_malloc(3 * R * sizeof(double));
-  if (!roi_vertex || !roi_pos) goto oom;
+  b->R = R;
+  b->roi_vertex = sat_malloc(R * sizeof(int32_t));
+  b->roi_pos = sat_malloc(3 * R * sizeof(double));
+  if (!b->roi_vertex || !b->roi_pos) return -1;
   for (size_t v = 0; v < in->cage_count; v++) {
-    if (rank_of[v] > 0) {
-      const size_t r = (size_t)--rank_of[v];
-      roi_vertex[r] = (int32_t)v;
-      memcpy(roi_pos + 3 * r, in->cage_positions + 3 * v, 3 * sizeof(double));
+    if (b->rank_of[v] > 0) {
+      const size_t r = (size_t)--b->rank_of[v];
+      b->roi_vertex[r] = (int32_t)v;
+      memcpy(b->roi_pos + 3 * r, in->cage_positions + 3 * v, 3 * sizeof(double));
     }
   }
+  return 0;
+}
 
-  /* triangles sorted by l_min (ties by index): a window is a range scan */
+/* Triangles sorted by l_min (ties by index): a window is a range scan. */
+static void build_sorted_triangles(build *b) {
+  const sat_weights_input *in = b->in;
+  const size_t T = b->T;
   for (size_t t = 0; t < T; t++) {
     const int32_t *tri = in->roi_triangles + 3 * t;
     double lo = in->cage_l[tri[0]], hi = lo;
@@ -913,180 +956,232 @@ sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t 
       if (l < lo) lo = l;
       if (l > hi) hi = l;
     }
-    keys[t].lmin = lo;
-    keys[t].lmax = hi;
-    keys[t].index = (int32_t)t;
+    b->keys[t].lmin = lo;
+    b->keys[t].lmax = hi;
+    b->keys[t].index = (int32_t)t;
   }
-  qsort(keys, T, sizeof(tri_key), tri_key_compare);
+  qsort(b->keys, T, sizeof(tri_key), tri_key_compare);
   for (size_t t = 0; t < T; t++) {
-    lmin[t] = keys[t].lmin;
-    lmax[t] = keys[t].lmax;
-    lmax_sorted[t] = keys[t].lmax;
-    for (int k = 0; k < 3; k++) tv[3 * t + (size_t)k] = rank_of[in->roi_triangles[3 * (size_t)keys[t].index + (size_t)k]];
+    b->lmin[t] = b->keys[t].lmin;
+    b->lmax[t] = b->keys[t].lmax;
+    b->lmax_sorted[t] = b->keys[t].lmax;
+    for (int k = 0; k < 3; k++)
+      b->tv[3 * t + (size_t)k] = b->rank_of[in->roi_triangles[3 * (size_t)b->keys[t].index + (size_t)k]];
   }
-  qsort(lmax_sorted, T, sizeof(double), double_compare);
+  qsort(b->lmax_sorted, T, sizeof(double), double_compare);
+}
 
-  /* reverse half-edges over the whole ROI, once (several at a non-manifold edge) */
-  edges = sat_malloc(3 * T * sizeof(edge_key));
-  he_sorted = sat_malloc(3 * T * sizeof(int32_t));
-  rev_lo = sat_malloc(3 * T * sizeof(int32_t));
-  rev_hi = sat_malloc(3 * T * sizeof(int32_t));
-  if (!edges || !he_sorted || !rev_lo || !rev_hi) goto oom;
-  for (size_t h = 0; h < 3 * T; h++) {
+/* Reverse half-edges over the whole ROI, once (several at a non-manifold edge); then the undirected
+ * edge ids of the half-edges (u, v) and (v, u), through which the cages number their edges. */
+static int build_half_edges(build *b) {
+  const size_t H = 3 * b->T;
+  const int32_t *tv = b->tv;
+  b->edges = sat_malloc(H * sizeof(edge_key));
+  b->he_sorted = sat_malloc(H * sizeof(int32_t));
+  b->rev_lo = sat_malloc(H * sizeof(int32_t));
+  b->rev_hi = sat_malloc(H * sizeof(int32_t));
+  if (!b->edges || !b->he_sorted || !b->rev_lo || !b->rev_hi) return -1;
+  edge_key *edges = b->edges;
+  for (size_t h = 0; h < H; h++) {
     const uint64_t u = (uint32_t)tv[h], v = (uint32_t)tv[3 * (h / 3) + (h + 1) % 3];
     edges[h].key = u << 32 | v;
     edges[h].half_edge = (int32_t)h;
   }
-  qsort(edges, 3 * T, sizeof(edge_key), edge_key_compare);
-  for (size_t i = 0; i < 3 * T; i++) he_sorted[i] = edges[i].half_edge;
-  for (size_t h = 0; h < 3 * T; h++) {
+  qsort(edges, H, sizeof(edge_key), edge_key_compare);
+  for (size_t i = 0; i < H; i++) b->he_sorted[i] = edges[i].half_edge;
+  for (size_t h = 0; h < H; h++) {
     const uint64_t u = (uint32_t)tv[h], v = (uint32_t)tv[3 * (h / 3) + (h + 1) % 3];
-    const size_t lo = edge_lower_bound(edges, 3 * T, v << 32 | u);
+    const size_t lo = edge_lower_bound(edges, H, v << 32 | u);
     size_t hi = lo;
-    while (hi < 3 * T && edges[hi].key == (v << 32 | u)) hi++;
-    rev_lo[h] = (int32_t)lo;
-    rev_hi[h] = (int32_t)hi;
+    while (hi < H && edges[hi].key == (v << 32 | u)) hi++;
+    b->rev_lo[h] = (int32_t)lo;
+    b->rev_hi[h] = (int32_t)hi;
   }
 
-  /* undirected edge ids of the half-edges (u, v) and (v, u), once for the whole ROI: the cages
-   * number their edges through them */
-  edge_of_he = sat_malloc(3 * T * sizeof(int32_t));
-  if (!edge_of_he) goto oom;
-  for (size_t h = 0; h < 3 * T; h++) {
+  b->edge_of_he = sat_malloc(H * sizeof(int32_t));
+  if (!b->edge_of_he) return -1;
+  for (size_t h = 0; h < H; h++) {
     const uint64_t u = (uint32_t)tv[h], v = (uint32_t)tv[3 * (h / 3) + (h + 1) % 3];
     edges[h].key = u < v ? (u << 32 | v) : (v << 32 | u);
     edges[h].half_edge = (int32_t)h;
   }
-  qsort(edges, 3 * T, sizeof(edge_key), edge_key_compare);
+  qsort(edges, H, sizeof(edge_key), edge_key_compare);
   size_t edge_total = 0;
-  for (size_t i = 0; i < 3 * T; i++) {
+  for (size_t i = 0; i < H; i++) {
     if (i > 0 && edges[i].key != edges[i - 1].key) edge_total++;
-    edge_of_he[edges[i].half_edge] = (int32_t)edge_total;
+    b->edge_of_he[edges[i].half_edge] = (int32_t)edge_total;
   }
-  if (T > 0) edge_total++;
+  if (b->T > 0) edge_total++;
+  b->edge_total = edge_total;
+  return 0;
+}
 
-  /* queries in order of l, so that neighbouring queries share their window's cage */
-  for (size_t q = 0; q < Q; q++) {
-    qkeys[q].l = in->query_l[q];
-    qkeys[q].index = (int32_t)q;
+/* Queries in order of l, so that neighbouring queries share their window's cage. */
+static void build_query_order(build *b) {
+  for (size_t q = 0; q < b->Q; q++) {
+    b->qkeys[q].l = b->in->query_l[q];
+    b->qkeys[q].index = (int32_t)q;
   }
-  qsort(qkeys, Q, sizeof(query_key), query_key_compare);
-  for (size_t q = 0; q < Q; q++) order[q] = qkeys[q].index;
+  qsort(b->qkeys, b->Q, sizeof(query_key), query_key_compare);
+  for (size_t q = 0; q < b->Q; q++) b->order[q] = b->qkeys[q].index;
+}
 
-  job jb;
-  memset(&jb, 0, sizeof jb);
-  jb.in = in;
-  jb.T = T;
-  jb.lmin = lmin;
-  jb.lmax = lmax;
-  jb.lmax_sorted = lmax_sorted;
-  jb.tv = tv;
-  jb.he_sorted = he_sorted;
-  jb.rev_lo = rev_lo;
-  jb.rev_hi = rev_hi;
-  jb.edge_of_he = edge_of_he;
-  jb.edge_total = edge_total;
-  jb.roi_vertex = roi_vertex;
-  jb.roi_pos = roi_pos;
-  jb.roi_count = R;
-  jb.order = order;
-  jb.row_off = row_off;
-  jb.row_len = row_len;
-  jb.row_worker = row_worker;
-  jb.row_info = row_info;
-  jb.real_cap = R;
-  jb.vert_cap = jb.real_cap + 3 * T;
-  jb.tri_cap = 4 * T;
+/* What the workers read, from the arrays above. */
+static void build_job(build *b) {
+  job *jb = &b->jb;
+  memset(jb, 0, sizeof *jb);
+  jb->in = b->in;
+  jb->T = b->T;
+  jb->lmin = b->lmin;
+  jb->lmax = b->lmax;
+  jb->lmax_sorted = b->lmax_sorted;
+  jb->tv = b->tv;
+  jb->he_sorted = b->he_sorted;
+  jb->rev_lo = b->rev_lo;
+  jb->rev_hi = b->rev_hi;
+  jb->edge_of_he = b->edge_of_he;
+  jb->edge_total = b->edge_total;
+  jb->roi_vertex = b->roi_vertex;
+  jb->roi_pos = b->roi_pos;
+  jb->roi_count = b->R;
+  jb->order = b->order;
+  jb->row_off = b->row_off;
+  jb->row_len = b->row_len;
+  jb->row_worker = b->row_worker;
+  jb->row_info = b->row_info;
+  jb->real_cap = b->R;
+  jb->vert_cap = jb->real_cap + 3 * b->T;
+  jb->tri_cap = 4 * b->T;
+}
 
-  /* far-field compression: one cluster tree over the ROI, owned by the matrix */
-  if (in->far_theta > 0.0 && R > 0) {
-    tree = sat_calloc(1, sizeof *tree);
-    roi_l = sat_malloc(R * sizeof(double));
-    far_off = sat_malloc((Q ? Q : 1) * sizeof(size_t));
-    far_len = sat_malloc((Q ? Q : 1) * sizeof(size_t));
-    if (!tree || !roi_l || !far_off || !far_len) goto oom;
-    fit = sat_malloc(3 * R * sizeof(double));
-    if (!fit) goto oom;
-    const double *fp = in->fit_positions ? in->fit_positions : in->cage_positions;
-    for (size_t r = 0; r < R; r++) {
-      roi_l[r] = in->cage_l[roi_vertex[r]];
-      memcpy(fit + 3 * r, fp + 3 * (size_t)roi_vertex[r], 3 * sizeof(double));
-    }
-    st = sat_ftree_build(tree, roi_pos, fit, roi_vertex, roi_l, R, err);
-    if (st != SAT_OK) goto cleanup;
-    jb.tree = tree;
-    jb.theta = in->far_theta;
-    jb.far_off = far_off;
-    jb.far_len = far_len;
+/* Far-field compression: one cluster tree over the ROI, owned by the matrix in the end. */
+static sat_status build_far_tree(build *b, sat_error *err) {
+  const sat_weights_input *in = b->in;
+  const size_t R = b->R, Q1 = b->Q ? b->Q : 1;
+  if (!(in->far_theta > 0.0 && R > 0)) return SAT_OK;
+  b->tree = sat_calloc(1, sizeof *b->tree);
+  b->roi_l = sat_malloc(R * sizeof(double));
+  b->far_off = sat_malloc(Q1 * sizeof(size_t));
+  b->far_len = sat_malloc(Q1 * sizeof(size_t));
+  if (!b->tree || !b->roi_l || !b->far_off || !b->far_len) return sat_fail_oom(err, STAGE);
+  b->fit = sat_malloc(3 * R * sizeof(double));
+  if (!b->fit) return sat_fail_oom(err, STAGE);
+  const double *fp = in->fit_positions ? in->fit_positions : in->cage_positions;
+  for (size_t r = 0; r < R; r++) {
+    b->roi_l[r] = in->cage_l[b->roi_vertex[r]];
+    memcpy(b->fit + 3 * r, fp + 3 * (size_t)b->roi_vertex[r], 3 * sizeof(double));
   }
+  sat_status st = sat_ftree_build(b->tree, b->roi_pos, b->fit, b->roi_vertex, b->roi_l, R, err);
+  if (st != SAT_OK) return st;
+  b->jb.tree = b->tree;
+  b->jb.theta = in->far_theta;
+  b->jb.far_off = b->far_off;
+  b->jb.far_len = b->far_len;
+  return SAT_OK;
+}
 
+/* The rows, in chunks between progress reports (all reports from the calling thread). */
+static sat_status build_rows(build *b, sat_error *err) {
+  const sat_weights_input *in = b->in;
+  const size_t Q = b->Q;
   int threads = sat_thread_count(in->threads);
   if ((size_t)threads > Q) threads = Q > 0 ? (int)Q : 1;
-  workers = sat_calloc((size_t)threads, sizeof(worker));
-  if (!workers) goto oom;
-  for (; worker_count < threads; worker_count++) {
-    if (worker_init(&workers[worker_count], &jb) != 0) goto oom;
+  b->threads = threads;
+  b->workers = sat_calloc((size_t)threads, sizeof(worker));
+  if (!b->workers) return sat_fail_oom(err, STAGE);
+  for (; b->worker_count < threads; b->worker_count++) {
+    if (worker_init(&b->workers[b->worker_count], &b->jb) != 0) return sat_fail_oom(err, STAGE);
   }
-  jb.workers = workers;
-
-  /* chunks between progress reports, all from the calling thread */
+  b->jb.workers = b->workers;
   const size_t chunk = CHUNK_PER_THREAD * (size_t)threads;
   for (size_t begin = 0; begin < Q; begin += chunk) {
     const size_t count = Q - begin < chunk ? Q - begin : chunk;
-    jb.chunk_begin = begin;
-    sat_parallel_for(count, threads, run_range, &jb);
+    b->jb.chunk_begin = begin;
+    sat_parallel_for(count, threads, run_range, &b->jb);
     for (int t = 0; t < threads; t++) {
-      if (workers[t].failed) goto oom;
+      if (b->workers[t].failed) return sat_fail_oom(err, STAGE);
     }
-    if (in->progress && in->progress(in->progress_user, STAGE, (double)(begin + count) / (double)Q)) {
-      st = sat_fail(err, SAT_ERROR_CANCELLED, STAGE, (long)(begin + count),
-                    "weights: cancelled after %zu of %zu target ROI vertices", begin + count, Q);
-      goto cleanup;
-    }
+    if (in->progress && in->progress(in->progress_user, STAGE, (double)(begin + count) / (double)Q))
+      return sat_fail(err, SAT_ERROR_CANCELLED, STAGE, (long)(begin + count),
+                      "weights: cancelled after %zu of %zu target ROI vertices", begin + count, Q);
   }
+  return SAT_OK;
+}
 
-  /* gather the rows in query order; the copy runs on all threads because first-touching tens of
-   * megabytes of fresh pages costs as much as a good part of the coordinates themselves */
-  W.rows = Q;
-  W.cols = in->cage_count;
-  W.ptr = sat_malloc((Q + 1) * sizeof(size_t));
-  if (!W.ptr) goto oom;
-  W.ptr[0] = 0;
-  for (size_t q = 0; q < Q; q++) W.ptr[q + 1] = W.ptr[q] + row_len[q];
-  const size_t nnz = W.ptr[Q];
-  W.col = sat_malloc((nnz ? nnz : 1) * sizeof(int32_t));
-  W.val = sat_malloc((nnz ? nnz : 1) * sizeof(double));
-  if (!W.col || !W.val) goto oom;
-  if (tree) {
-    W.far_ptr = sat_malloc((Q + 1) * sizeof(size_t));
-    if (!W.far_ptr) goto oom;
-    W.far_ptr[0] = 0;
-    for (size_t q = 0; q < Q; q++) W.far_ptr[q + 1] = W.far_ptr[q] + far_len[q];
-    const size_t nf = W.far_ptr[Q];
-    W.far_node = sat_malloc((nf ? nf : 1) * sizeof(int32_t));
-    W.far_coef = sat_malloc(4 * (nf ? nf : 1) * sizeof(double));
-    if (!W.far_node || !W.far_coef) goto oom;
+/* The rows gathered into the matrix in query order; the copy runs on all threads because
+ * first-touching tens of megabytes of fresh pages costs as much as a good part of the coordinates
+ * themselves. The matrix takes the cluster tree. */
+static int build_gather(build *b) {
+  const size_t Q = b->Q;
+  sat_csr *W = &b->W;
+  W->rows = Q;
+  W->cols = b->in->cage_count;
+  W->ptr = sat_malloc((Q + 1) * sizeof(size_t));
+  if (!W->ptr) return -1;
+  W->ptr[0] = 0;
+  for (size_t q = 0; q < Q; q++) W->ptr[q + 1] = W->ptr[q] + b->row_len[q];
+  const size_t nnz = W->ptr[Q];
+  W->col = sat_malloc((nnz ? nnz : 1) * sizeof(int32_t));
+  W->val = sat_malloc((nnz ? nnz : 1) * sizeof(double));
+  if (!W->col || !W->val) return -1;
+  if (b->tree) {
+    W->far_ptr = sat_malloc((Q + 1) * sizeof(size_t));
+    if (!W->far_ptr) return -1;
+    W->far_ptr[0] = 0;
+    for (size_t q = 0; q < Q; q++) W->far_ptr[q + 1] = W->far_ptr[q] + b->far_len[q];
+    const size_t nf = W->far_ptr[Q];
+    W->far_node = sat_malloc((nf ? nf : 1) * sizeof(int32_t));
+    W->far_coef = sat_malloc(4 * (nf ? nf : 1) * sizeof(double));
+    if (!W->far_node || !W->far_coef) return -1;
   }
-  jb.gather = &W;
-  sat_parallel_for(Q, threads, gather_range, &jb);
-  W.tree = tree;
-  tree = NULL;
+  b->jb.gather = W;
+  sat_parallel_for(Q, b->threads, gather_range, &b->jb);
+  W->tree = b->tree;
+  b->tree = NULL;
+  return 0;
+}
 
+/* Counts the rows by kind and strips the internal non-manifold bit from their flags. */
+static sat_weights_stats build_stats(build *b) {
   sat_weights_stats stats;
   memset(&stats, 0, sizeof stats);
-  for (size_t q = 0; q < Q; q++) {
-    const uint8_t f = row_info[q];
+  for (size_t q = 0; q < b->Q; q++) {
+    const uint8_t f = b->row_info[q];
     if (f & SAT_ROW_KEEP_CENTROID) stats.keep_centroid_rows++;
     if (f & SAT_ROW_SHEPARD) stats.shepard_rows++;
     if (f & SAT_ROW_REJECTED) stats.rejected_rows++;
     if (f & SAT_ROW_GROWN) stats.grown_windows++;
     if (f & ROW_NONMANIFOLD) stats.nonmanifold_rows++;
-    row_info[q] = (uint8_t)(f & ~ROW_NONMANIFOLD);
+    b->row_info[q] = (uint8_t)(f & ~ROW_NONMANIFOLD);
   }
-  if (r_flags && Q) memcpy(r_flags, row_info, Q);
+  return stats;
+}
+
+sat_status sat_weights_build(const sat_weights_input *in, sat_csr *r_W, uint8_t *r_flags,
+                             sat_weights_stats *r_stats, sat_error *err) {
+  sat_status st = validate(in, r_W, err);
+  if (st != SAT_OK) {
+    if (r_W) memset(r_W, 0, sizeof *r_W);
+    return st;
+  }
+  build b;
+  memset(&b, 0, sizeof b);
+  b.in = in;
+  b.T = in->roi_triangle_count;
+  b.Q = in->query_count;
+  if (build_alloc(&b) != 0 || build_ranks(&b) != 0) goto oom;
+  build_sorted_triangles(&b);
+  if (build_half_edges(&b) != 0) goto oom;
+  build_query_order(&b);
+  build_job(&b);
+  if ((st = build_far_tree(&b, err)) != SAT_OK) goto cleanup;
+  if ((st = build_rows(&b, err)) != SAT_OK) goto cleanup;
+  if (build_gather(&b) != 0) goto oom;
+  sat_weights_stats stats = build_stats(&b);
+  if (r_flags && b.Q) memcpy(r_flags, b.row_info, b.Q);
   if (r_stats) *r_stats = stats;
-  *r_W = W;
-  memset(&W, 0, sizeof W);
+  *r_W = b.W;
+  memset(&b.W, 0, sizeof b.W);
   st = SAT_OK;
   goto cleanup;
 
@@ -1094,35 +1189,6 @@ oom:
   st = sat_fail_oom(err, STAGE);
 cleanup:
   if (st != SAT_OK) memset(r_W, 0, sizeof *r_W);
-  sat_csr_free(&W);
-  for (int t = 0; t < worker_count; t++) worker_free(&workers[t]);
-  sat_free(workers);
-  sat_free(keys);
-  sat_free(qkeys);
-  sat_free(lmin);
-  sat_free(lmax);
-  sat_free(lmax_sorted);
-  sat_free(tv);
-  sat_free(edges);
-  sat_free(he_sorted);
-  sat_free(rev_lo);
-  sat_free(rev_hi);
-  sat_free(edge_of_he);
-  sat_free(rank_of);
-  sat_free(roi_vertex);
-  sat_free(roi_pos);
-  sat_free(order);
-  sat_free(row_off);
-  sat_free(row_len);
-  sat_free(row_worker);
-  sat_free(row_info);
-  sat_free(far_off);
-  sat_free(far_len);
-  sat_free(roi_l);
-  sat_free(fit);
-  if (tree) {
-    sat_ftree_free(tree);
-    sat_free(tree);
-  }
+  build_free(&b);
   return st;
 }

@@ -338,9 +338,21 @@ static int worker_init(worker *wk, const job *jb) {
  * Cage of a window: sub-mesh, boundary loops, fan caps (SPEC §3.2 steps 1–2)
  * --------------------------------------------------------------------------------------------- */
 
-static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t key_b) {
-  const int32_t *tv = jb->tv;
+/* The counts of the cage being built, step by step. */
+typedef struct cage_counts {
+  size_t real;      /* real cage vertices */
+  size_t edges;     /* cage edges so far */
+  size_t boundary;  /* boundary half-edges of the window */
+  size_t loops;     /* boundary loops (one centroid and one fan each) */
+  size_t loop_verts;
+  size_t tris;      /* window triangles, then caps */
+  int nonmanifold;
+} cage_counts;
 
+/* Local ids of the window's vertices in ascending rank, i.e. ascending source index, so that every
+ * row's columns come out sorted without a per-row sort; the window triangles in local ids. */
+static size_t cage_real_vertices(worker *wk, const job *jb, size_t n) {
+  const int32_t *tv = jb->tv;
   size_t lo = jb->roi_count, hi = 0;
   for (size_t i = 0; i < 3 * n; i++) {
     const int32_t r = tv[3 * (size_t)wk->win[i / 3] + i % 3];
@@ -348,8 +360,6 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
     if ((size_t)r < lo) lo = (size_t)r;
     if ((size_t)r >= hi) hi = (size_t)r + 1;
   }
-  /* local ids in ascending rank, i.e. ascending source index: every row's columns come out sorted
-   * without a per-row sort */
   size_t real = 0;
   for (size_t r = lo; r < hi; r++) {
     if (wk->local[r] < 0) continue;
@@ -364,17 +374,18 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
     for (int k = 0; k < 3; k++) wk->tris[3 * i + (size_t)k] = wk->local[tv[3 * (size_t)wk->win[i] + (size_t)k]];
   }
   for (size_t j = 0; j < real; j++) wk->local[wk->rank[j]] = -1;
+  return real;
+}
 
-  /* a half-edge u->v is on the boundary when no reverse v->u belongs to a window triangle; the
-   * reverses were found once for the whole ROI, so this is O(1) per half-edge */
+/* Marks the window's triangles, and numbers the window's edges, each once: the edge opposite
+ * corner k of a triangle is its half-edge from corner k + 1 to corner k + 2. Returns the count. */
+static size_t cage_window_edges(worker *wk, const job *jb, size_t n) {
   if (++wk->stamp == 0) {
     memset(wk->in_window, 0, jb->T * sizeof(uint32_t));
     memset(wk->edge_stamp, 0, (jb->edge_total ? jb->edge_total : 1) * sizeof(uint32_t));
     wk->stamp = 1;
   }
   for (size_t i = 0; i < n; i++) wk->in_window[wk->win[i]] = wk->stamp;
-  /* the window's edges, each once: the edge opposite corner k of a triangle is its half-edge from
-   * corner k + 1 to corner k + 2 */
   size_t ne = 0;
   for (size_t i = 0; i < n; i++) {
     for (int k = 0; k < 3; k++) {
@@ -390,6 +401,13 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
       wk->tri_edge[3 * i + (size_t)k] = wk->edge_local[e];
     }
   }
+  return ne;
+}
+
+/* The boundary half-edges, grouped by origin (in triangle order within an origin). A half-edge u->v
+ * is on the boundary when no reverse v->u belongs to a window triangle; the reverses were found once
+ * for the whole ROI, so this is O(1) per half-edge. Returns their count. */
+static size_t cage_boundary(worker *wk, const job *jb, size_t n, size_t real) {
   memset(wk->out_ptr, 0, (real + 1) * sizeof(size_t));
   size_t nb = 0;
   for (size_t i = 0; i < n; i++) {
@@ -407,7 +425,6 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
       }
     }
   }
-  /* boundary half-edges grouped by origin, in triangle order within an origin */
   for (size_t j = 0; j < real; j++) {
     wk->out_ptr[j + 1] += wk->out_ptr[j];
     wk->cursor[j] = wk->out_ptr[j];
@@ -421,92 +438,110 @@ static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t
     wk->he_edge[e] = wk->tri_edge[3 * (i / 3) + (i + 2) % 3]; /* a -> b is opposite the third corner */
   }
   for (size_t e = 0; e < nb; e++) wk->he_state[e] = 1;
+  return nb;
+}
 
-  /* chain boundary half-edges into loops; fan each loop to its centroid with (v, u, C_h), which
-   * runs opposite to u->v and so closes the surface with a consistent orientation */
-  size_t loops = 0, lv = 0, tri = n;
-  int nonmanifold = 0;
-  for (size_t e0 = 0; e0 < nb; e0++) {
-    if (wk->he_state[e0] != 1) continue;
-    const int32_t start = wk->he_from[e0];
-    const int32_t centroid = (int32_t)(real + loops);
-    wk->loop_ptr[loops] = lv;
-    size_t e = e0;
-    /* spokes u -> C_h: one edge per loop vertex, shared by the two caps on either side of it */
-    const int32_t first_spoke = (int32_t)ne;
-    wk->edge_vert[2 * ne] = start;
-    wk->edge_vert[2 * ne + 1] = centroid;
-    ne++;
-    int32_t spoke_u = first_spoke;
-    for (;;) {
-      const int32_t u = wk->he_from[e], v = wk->he_to[e];
-      wk->he_state[e] = 2;
-      wk->loop_vert[lv++] = u;
-      wk->tris[3 * tri + 0] = v;
-      wk->tris[3 * tri + 1] = u;
-      wk->tris[3 * tri + 2] = centroid;
-      int32_t spoke_v = first_spoke;
-      if (v != start) {
-        spoke_v = (int32_t)ne;
-        wk->edge_vert[2 * ne] = v;
-        wk->edge_vert[2 * ne + 1] = centroid;
-        ne++;
-      }
-      wk->tri_edge[3 * tri + 0] = spoke_u;   /* opposite v: u - C_h */
-      wk->tri_edge[3 * tri + 1] = spoke_v;   /* opposite u: C_h - v */
-      wk->tri_edge[3 * tri + 2] = wk->he_edge[e]; /* opposite C_h: the boundary edge */
-      spoke_u = spoke_v;
-      tri++;
-      if (v == start) break;
-      /* several unused boundary half-edges leave v only at a non-manifold vertex: take the one
-       * that turns least from the incoming direction (SPEC §3.2 step 1) */
-      double din[3];
-      sat_v3_sub(din, wk->pos + 3 * (size_t)v, wk->pos + 3 * (size_t)u);
-      const double lin = sqrt(sat_v3_dot(din, din));
-      size_t best = (size_t)-1, candidates = 0;
-      double best_cos = 0.0;
-      for (size_t f = wk->out_ptr[v]; f < wk->out_ptr[v + 1]; f++) {
-        if (wk->he_state[f] != 1) continue;
-        double dout[3];
-        sat_v3_sub(dout, wk->pos + 3 * (size_t)wk->he_to[f], wk->pos + 3 * (size_t)v);
-        const double lout = sqrt(sat_v3_dot(dout, dout));
-        const double cosine = (lin > 0.0 && lout > 0.0) ? sat_v3_dot(din, dout) / (lin * lout) : -2.0;
-        candidates++;
-        if (best == (size_t)-1 || cosine > best_cos) {
-          best = f;
-          best_cos = cosine;
-        }
-      }
-      if (candidates > 1) nonmanifold = 1;
-      if (best == (size_t)-1) break; /* open chain (inconsistent input): its caps still close it */
-      e = best;
+/* The unused boundary half-edge leaving v after u -> v: several leave v only at a non-manifold
+ * vertex, and then the one that turns least from the incoming direction is taken (SPEC §3.2 step 1).
+ * (size_t)-1 when none is left (an open chain of inconsistent input: its caps still close it). */
+static size_t cage_next_half_edge(worker *wk, int32_t u, int32_t v, int *nonmanifold) {
+  double din[3];
+  sat_v3_sub(din, wk->pos + 3 * (size_t)v, wk->pos + 3 * (size_t)u);
+  const double lin = sqrt(sat_v3_dot(din, din));
+  size_t best = (size_t)-1, candidates = 0;
+  double best_cos = 0.0;
+  for (size_t f = wk->out_ptr[v]; f < wk->out_ptr[v + 1]; f++) {
+    if (wk->he_state[f] != 1) continue;
+    double dout[3];
+    sat_v3_sub(dout, wk->pos + 3 * (size_t)wk->he_to[f], wk->pos + 3 * (size_t)v);
+    const double lout = sqrt(sat_v3_dot(dout, dout));
+    const double cosine = (lin > 0.0 && lout > 0.0) ? sat_v3_dot(din, dout) / (lin * lout) : -2.0;
+    candidates++;
+    if (best == (size_t)-1 || cosine > best_cos) {
+      best = f;
+      best_cos = cosine;
     }
-    /* C_h = mean of the loop's vertices, the "centroid of the hole boundary" */
-    double c[3] = {0.0, 0.0, 0.0};
-    for (size_t i = wk->loop_ptr[loops]; i < lv; i++) sat_v3_add(c, c, wk->pos + 3 * (size_t)wk->loop_vert[i]);
-    const double inv = 1.0 / (double)(lv - wk->loop_ptr[loops]);
-    double *pc = wk->pos + 3 * (size_t)centroid;
-    pc[0] = c[0] * inv;
-    pc[1] = c[1] * inv;
-    pc[2] = c[2] * inv;
-    wk->mu[centroid] = 0;
-    loops++;
   }
-  wk->loop_ptr[loops] = lv;
+  if (candidates > 1) *nonmanifold = 1;
+  return best;
+}
+
+/* Chains the boundary loop that starts at half-edge e0 and fans it to its centroid C_h with
+ * (v, u, C_h), which runs opposite to u->v and so closes the surface with a consistent
+ * orientation; C_h = the mean of the loop's vertices, "the centroid of the hole boundary". */
+static void cage_close_loop(worker *wk, size_t e0, cage_counts *c) {
+  const int32_t start = wk->he_from[e0];
+  const int32_t centroid = (int32_t)(c->real + c->loops);
+  wk->loop_ptr[c->loops] = c->loop_verts;
+  size_t e = e0;
+  /* spokes u -> C_h: one edge per loop vertex, shared by the two caps on either side of it */
+  const int32_t first_spoke = (int32_t)c->edges;
+  wk->edge_vert[2 * c->edges] = start;
+  wk->edge_vert[2 * c->edges + 1] = centroid;
+  c->edges++;
+  int32_t spoke_u = first_spoke;
+  for (;;) {
+    const int32_t u = wk->he_from[e], v = wk->he_to[e];
+    const size_t tri = c->tris;
+    wk->he_state[e] = 2;
+    wk->loop_vert[c->loop_verts++] = u;
+    wk->tris[3 * tri + 0] = v;
+    wk->tris[3 * tri + 1] = u;
+    wk->tris[3 * tri + 2] = centroid;
+    int32_t spoke_v = first_spoke;
+    if (v != start) {
+      spoke_v = (int32_t)c->edges;
+      wk->edge_vert[2 * c->edges] = v;
+      wk->edge_vert[2 * c->edges + 1] = centroid;
+      c->edges++;
+    }
+    wk->tri_edge[3 * tri + 0] = spoke_u;        /* opposite v: u - C_h */
+    wk->tri_edge[3 * tri + 1] = spoke_v;        /* opposite u: C_h - v */
+    wk->tri_edge[3 * tri + 2] = wk->he_edge[e]; /* opposite C_h: the boundary edge */
+    spoke_u = spoke_v;
+    c->tris++;
+    if (v == start) break;
+    const size_t next = cage_next_half_edge(wk, u, v, &c->nonmanifold);
+    if (next == (size_t)-1) break;
+    e = next;
+  }
+  double sum[3] = {0.0, 0.0, 0.0};
+  for (size_t i = wk->loop_ptr[c->loops]; i < c->loop_verts; i++)
+    sat_v3_add(sum, sum, wk->pos + 3 * (size_t)wk->loop_vert[i]);
+  const double inv = 1.0 / (double)(c->loop_verts - wk->loop_ptr[c->loops]);
+  double *pc = wk->pos + 3 * (size_t)centroid;
+  pc[0] = sum[0] * inv;
+  pc[1] = sum[1] * inv;
+  pc[2] = sum[2] * inv;
+  wk->mu[centroid] = 0;
+  c->loops++;
+}
+
+/* The closed cage of the window of n triangles (SPEC §3.2 step 1, §3.3) in the worker. */
+static void cage_build(worker *wk, const job *jb, size_t n, size_t key_a, size_t key_b) {
+  cage_counts c;
+  memset(&c, 0, sizeof c);
+  c.real = cage_real_vertices(wk, jb, n);
+  c.edges = cage_window_edges(wk, jb, n);
+  c.boundary = cage_boundary(wk, jb, n, c.real);
+  c.tris = n;
+  for (size_t e0 = 0; e0 < c.boundary; e0++)
+    if (wk->he_state[e0] == 1) cage_close_loop(wk, e0, &c);
+  wk->loop_ptr[c.loops] = c.loop_verts;
 
   wk->win_lo = HUGE_VAL;
   wk->win_hi = -HUGE_VAL;
-  for (size_t j = 0; j < real; j++) {
+  for (size_t j = 0; j < c.real; j++) {
     const double l = jb->in->cage_l[wk->src[j]];
     if (l < wk->win_lo) wk->win_lo = l;
     if (l > wk->win_hi) wk->win_hi = l;
   }
-  wk->edge_count = ne;
-  wk->real_count = real;
-  wk->vert_count = real + loops;
-  wk->tri_count = tri;
-  wk->loop_count = loops;
-  wk->nonmanifold = nonmanifold;
+  wk->edge_count = c.edges;
+  wk->real_count = c.real;
+  wk->vert_count = c.real + c.loops;
+  wk->tri_count = c.tris;
+  wk->loop_count = c.loops;
+  wk->nonmanifold = c.nonmanifold;
   wk->eps_d = EPS_DIST * sat_bbox_diagonal(wk->pos, wk->vert_count);
   wk->key_a = key_a;
   wk->key_b = key_b;

@@ -812,6 +812,136 @@ static int transfer_enter(TransferObject *self) {
   return 0;
 }
 
+/* What Transfer() hands to sat_transfer_create: views of the caller's buffers (held in `buffers`
+ * until the call returns) and the scratch blocks of the parsed pairs. */
+typedef struct transfer_inputs {
+  buffer_set buffers;
+  scratch s;
+  sat_mesh target;
+  sat_source *sources;
+  size_t source_count;
+  sat_pair *pairs;
+  size_t pair_count;
+  sat_options options;
+} transfer_inputs;
+
+static void transfer_inputs_release(transfer_inputs *in) {
+  buffer_set_release(&in->buffers);
+  scratch_free(&in->s);
+}
+
+static int parse_target(transfer_inputs *in, PyObject *positions, PyObject *triangles) {
+  void *data;
+  Py_ssize_t items;
+  if (buffer_get(&in->buffers, positions, KIND_DOUBLE, 0, "target_positions", 3, -1, &data, &items) < 0) return -1;
+  in->target.positions = (const double *)data;
+  in->target.vertex_count = (size_t)(items / 3);
+  if (triangles != Py_None) {
+    if (buffer_get(&in->buffers, triangles, KIND_INT32, 0, "target_triangles", 3, -1, &data, &items) < 0) return -1;
+    in->target.triangles = (const int32_t *)data;
+    in->target.triangle_count = (size_t)(items / 3);
+    if (in->target.triangle_count == 0) in->target.triangles = NULL;
+  }
+  return 0;
+}
+
+/* sources[i] = (positions, triangles) into r (rest positions and triangles borrowed from buffers). */
+static int parse_source(transfer_inputs *in, PyObject *item, Py_ssize_t i, sat_source *r) {
+  char what[64], field[80];
+  name_format(what, sizeof what, "sources[%zd]", i);
+  if (!((PyTuple_Check(item) || PyList_Check(item)) && PySequence_Size(item) == 2)) {
+    PyErr_Format(PyExc_TypeError, "%s: expected a (positions, triangles) pair of buffers", what);
+    return -1;
+  }
+  PyObject *pos = PySequence_GetItem(item, 0), *tri = PySequence_GetItem(item, 1);
+  void *data;
+  Py_ssize_t items;
+  int rc = -1;
+  if (pos && tri) {
+    name_format(field, sizeof field, "%s.positions", what);
+    rc = buffer_get(&in->buffers, pos, KIND_DOUBLE, 0, field, 3, -1, &data, &items);
+    if (rc == 0) {
+      r->rest_positions = (const double *)data;
+      r->vertex_count = (size_t)(items / 3);
+      name_format(field, sizeof field, "%s.triangles", what);
+      rc = buffer_get(&in->buffers, tri, KIND_INT32, 0, field, 3, -1, &data, &items);
+      if (rc == 0) {
+        r->triangles = (const int32_t *)data;
+        r->triangle_count = (size_t)(items / 3);
+      }
+    }
+  }
+  Py_XDECREF(pos);
+  Py_XDECREF(tri);
+  return rc;
+}
+
+static int parse_sources(TransferObject *self, transfer_inputs *in, PyObject *sources) {
+  const Py_ssize_t count = (Py_ssize_t)in->source_count;
+  in->sources = (sat_source *)scratch_calloc(&in->s, (size_t)count, sizeof(sat_source));
+  self->source_vertex_counts = (size_t *)PyMem_Calloc((size_t)count, sizeof(size_t));
+  if (!in->sources || !self->source_vertex_counts) {
+    if (!PyErr_Occurred()) PyErr_NoMemory();
+    return -1;
+  }
+  for (Py_ssize_t i = 0; i < count; i++) {
+    PyObject *item = PySequence_GetItem(sources, i);
+    if (!item) return -1;
+    int rc = parse_source(in, item, i, &in->sources[i]);
+    Py_DECREF(item);
+    if (rc < 0) return -1;
+    self->source_vertex_counts[i] = in->sources[i].vertex_count;
+  }
+  self->source_count = in->source_count;
+  return 0;
+}
+
+static int parse_pairs(TransferObject *self, transfer_inputs *in, PyObject *pairs) {
+  const Py_ssize_t count = (Py_ssize_t)in->pair_count;
+  in->pairs = (sat_pair *)scratch_calloc(&in->s, (size_t)count, sizeof(sat_pair));
+  self->pair_sources = (size_t *)PyMem_Calloc((size_t)count, sizeof(size_t));
+  if (!in->pairs || !self->pair_sources) {
+    if (!PyErr_Occurred()) PyErr_NoMemory();
+    return -1;
+  }
+  for (Py_ssize_t k = 0; k < count; k++) {
+    PyObject *item = PySequence_GetItem(pairs, k);
+    if (!item) return -1;
+    int rc = parse_pair(item, k, in->source_count, &in->buffers, &in->s, &in->pairs[k]);
+    Py_DECREF(item);
+    if (rc < 0) return -1;
+    self->pair_sources[k] = in->pairs[k].source;
+  }
+  self->pair_count = in->pair_count;
+  return 0;
+}
+
+/* The bind itself, with the GIL released; on success self owns the handle. */
+static int transfer_bind(TransferObject *self, module_state *st, transfer_inputs *in) {
+  /* Always install the trampoline: it returns at once while no callable is set (set_progress may
+   * install one later), and the core keeps this pointer for the handle's lifetime. */
+  in->options.progress = progress_trampoline;
+  in->options.progress_user = &self->progress;
+  sat_error err;
+  sat_error_init(&err);
+  sat_status status;
+  sat_transfer *handle = NULL;
+  self->busy = 1;
+  Py_BEGIN_ALLOW_THREADS
+  status = sat_transfer_create(&in->target, in->sources, in->source_count, in->pairs, in->pair_count, &in->options,
+                               &handle, &err);
+  Py_END_ALLOW_THREADS
+  self->busy = 0;
+  if (status != SAT_OK || self->progress.exc_type) {
+    sat_transfer_free(handle);
+    raise_status(st, status != SAT_OK ? status : SAT_ERROR_CANCELLED, &err, &self->progress);
+    return -1;
+  }
+  self->handle = handle;
+  self->target_vertex_count = in->target.vertex_count;
+  return 0;
+}
+
 static PyObject *transfer_new(PyTypeObject *type, PyObject *args, PyObject *kwds) {
   static char *kwlist[] = {"target_positions", "target_triangles", "sources", "pairs", "options", "progress", NULL};
   PyObject *target_positions, *target_triangles, *sources, *pairs, *options, *progress = Py_None;
@@ -839,126 +969,26 @@ static PyObject *transfer_new(PyTypeObject *type, PyObject *args, PyObject *kwds
   allocfunc tp_alloc = (allocfunc)PyType_GetSlot(type, Py_tp_alloc);
   TransferObject *self = (TransferObject *)tp_alloc(type, 0);
   if (!self) return NULL;
-
-  buffer_set buffers = {NULL, 0, 0};
-  scratch s = {NULL, 0, 0};
-  sat_source *c_sources = NULL;
-  sat_pair *c_pairs = NULL;
+  transfer_inputs in;
+  memset(&in, 0, sizeof in);
+  in.source_count = (size_t)source_count;
+  in.pair_count = (size_t)pair_count;
   PyObject *result = NULL;
-  if (buffer_set_init(&buffers, 2 + 2 * source_count + 4 * pair_count) < 0) goto cleanup;
-
-  sat_mesh target = {NULL, 0, NULL, 0};
-  void *data;
-  Py_ssize_t items;
-  if (buffer_get(&buffers, target_positions, KIND_DOUBLE, 0, "target_positions", 3, -1, &data, &items) < 0)
-    goto cleanup;
-  target.positions = (const double *)data;
-  target.vertex_count = (size_t)(items / 3);
-  if (target_triangles != Py_None) {
-    if (buffer_get(&buffers, target_triangles, KIND_INT32, 0, "target_triangles", 3, -1, &data, &items) < 0)
-      goto cleanup;
-    target.triangles = (const int32_t *)data;
-    target.triangle_count = (size_t)(items / 3);
-    if (target.triangle_count == 0) target.triangles = NULL;
-  }
-
-  c_sources = (sat_source *)scratch_calloc(&s, (size_t)source_count, sizeof(sat_source));
-  self->source_vertex_counts = (size_t *)PyMem_Calloc((size_t)source_count, sizeof(size_t));
-  if (!c_sources || !self->source_vertex_counts) {
-    if (!PyErr_Occurred()) PyErr_NoMemory();
-    goto cleanup;
-  }
-  for (Py_ssize_t i = 0; i < source_count; i++) {
-    char what[64];
-    name_format(what, sizeof what, "sources[%zd]", i);
-    PyObject *item = PySequence_GetItem(sources, i);
-    if (!item) goto cleanup;
-    PyObject *pos = NULL, *tri = NULL;
-    int ok = (PyTuple_Check(item) || PyList_Check(item)) && PySequence_Size(item) == 2;
-    if (ok) {
-      pos = PySequence_GetItem(item, 0);
-      tri = PySequence_GetItem(item, 1);
-    }
-    Py_DECREF(item);
-    if (!ok) {
-      PyErr_Format(PyExc_TypeError, "%s: expected a (positions, triangles) pair of buffers", what);
-      goto cleanup;
-    }
-    if (!pos || !tri) {
-      Py_XDECREF(pos);
-      Py_XDECREF(tri);
-      goto cleanup;
-    }
-    char field[80];
-    name_format(field, sizeof field, "%s.positions", what);
-    int rc = buffer_get(&buffers, pos, KIND_DOUBLE, 0, field, 3, -1, &data, &items);
-    if (rc == 0) {
-      c_sources[i].rest_positions = (const double *)data;
-      c_sources[i].vertex_count = (size_t)(items / 3);
-      name_format(field, sizeof field, "%s.triangles", what);
-      rc = buffer_get(&buffers, tri, KIND_INT32, 0, field, 3, -1, &data, &items);
-      if (rc == 0) {
-        c_sources[i].triangles = (const int32_t *)data;
-        c_sources[i].triangle_count = (size_t)(items / 3);
-      }
-    }
-    Py_DECREF(pos);
-    Py_DECREF(tri);
-    if (rc < 0) goto cleanup;
-    self->source_vertex_counts[i] = c_sources[i].vertex_count;
-  }
-  self->source_count = (size_t)source_count;
-
-  c_pairs = (sat_pair *)scratch_calloc(&s, (size_t)pair_count, sizeof(sat_pair));
-  self->pair_sources = (size_t *)PyMem_Calloc((size_t)pair_count, sizeof(size_t));
-  if (!c_pairs || !self->pair_sources) {
-    if (!PyErr_Occurred()) PyErr_NoMemory();
-    goto cleanup;
-  }
-  for (Py_ssize_t k = 0; k < pair_count; k++) {
-    PyObject *item = PySequence_GetItem(pairs, k);
-    if (!item) goto cleanup;
-    int rc = parse_pair(item, k, (size_t)source_count, &buffers, &s, &c_pairs[k]);
-    Py_DECREF(item);
-    if (rc < 0) goto cleanup;
-    self->pair_sources[k] = c_pairs[k].source;
-  }
-  self->pair_count = (size_t)pair_count;
-
-  sat_options opts;
-  if (sat_py_parse_options(options, &opts) < 0) goto cleanup;
+  if (buffer_set_init(&in.buffers, 2 + 2 * source_count + 4 * pair_count) < 0) goto cleanup;
+  if (parse_target(&in, target_positions, target_triangles) < 0) goto cleanup;
+  if (parse_sources(self, &in, sources) < 0) goto cleanup;
+  if (parse_pairs(self, &in, pairs) < 0) goto cleanup;
+  if (sat_py_parse_options(options, &in.options) < 0) goto cleanup;
   if (progress != Py_None) {
     Py_INCREF(progress);
     self->progress.callable = progress;
   }
-  /* Always install the trampoline: it returns at once while no callable is set (set_progress may
-   * install one later), and the core keeps this pointer for the handle's lifetime. */
-  opts.progress = progress_trampoline;
-  opts.progress_user = &self->progress;
-
-  sat_error err;
-  sat_error_init(&err);
-  sat_status status;
-  sat_transfer *handle = NULL;
-  self->busy = 1;
-  Py_BEGIN_ALLOW_THREADS
-  status = sat_transfer_create(&target, c_sources, (size_t)source_count, c_pairs, (size_t)pair_count, &opts,
-                               &handle, &err);
-  Py_END_ALLOW_THREADS
-  self->busy = 0;
-  if (status != SAT_OK || self->progress.exc_type) {
-    sat_transfer_free(handle);
-    raise_status(st, status != SAT_OK ? status : SAT_ERROR_CANCELLED, &err, &self->progress);
-    goto cleanup;
-  }
-  self->handle = handle;
-  self->target_vertex_count = target.vertex_count;
+  if (transfer_bind(self, st, &in) < 0) goto cleanup;
   result = (PyObject *)self;
   self = NULL;
 
 cleanup:
-  buffer_set_release(&buffers);
-  scratch_free(&s);
+  transfer_inputs_release(&in);
   Py_XDECREF((PyObject *)self);
   return result;
 }

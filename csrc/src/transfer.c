@@ -506,105 +506,136 @@ cleanup:
 }
 
 /* A2–A5 for one pair. l_all / foot_all: scratch of max(vertex counts) (x3 for foot). */
-static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, const sat_source *src,
-                            const sat_adjacency *sadj, const sat_adjacency *tadj, double *l_all, double *foot_all,
-                            sat_error *err) {
-  pair_state *p = &t->pairs[k];
-  const size_t sn = src->vertex_count;
-  sat_status st = SAT_OK;
-  double *source_l = NULL, *source_foot = NULL, *mapped_roi = NULL, *mapped = NULL, *rot_roi = NULL;
-  double *query = NULL, *query_l = NULL;
-  int32_t *roi_tris = NULL;
-  double t0 = sat_now();
-  const int keep_for_gradient = t->options.transfer == SAT_TRANSFER_GRADIENT && t->tri_count > 0;
+/* One bind_pair call: its inputs and the scratch its steps share (freed by pair_bind_free). */
+typedef struct pair_bind {
+  sat_transfer *t;
+  size_t k;
+  const sat_pair *desc;
+  const sat_source *src;
+  double *l_all, *foot_all;   /* per mesh vertex, shared by all pairs' ROI steps */
+  double *source_l;           /* per source vertex: l and foot of the source ROI (kept apart from l_all) */
+  double *source_foot;
+  double *query, *query_l;    /* per target ROI row: rest position and l */
+  int32_t *roi_tris;          /* source triangles whose three vertices are in S_k */
+  size_t tri_count;
+  double *mapped;             /* per source vertex: the mapped position P^ (ROI vertices set) */
+  int keep_for_gradient;
+} pair_bind;
 
-  /* A2: source ROI on the rest frame */
+static void pair_bind_free(pair_bind *b) {
+  sat_free(b->source_l);
+  sat_free(b->source_foot);
+  sat_free(b->query);
+  sat_free(b->query_l);
+  sat_free(b->roi_tris);
+  sat_free(b->mapped);
+}
+
+/* A2: the source ROI on the rest frame. */
+static sat_status pair_source_roi(pair_bind *b, const sat_adjacency *sadj, sat_error *err) {
+  sat_transfer *t = b->t;
+  pair_state *p = &t->pairs[b->k];
+  const size_t sn = b->src->vertex_count;
   const int split = t->options.regions == SAT_REGIONS_SPLIT;
-  st = build_roi(p, k, 0, src->rest_positions, sn, desc->source_planes, desc->source_plane_count, desc->source_radius,
-                 t->options.roi_connected, sadj, split && t->ssplit[p->source].ptr ? &t->ssplit[p->source] : NULL,
-                 split ? t->slot[k] : 0, NULL,
-                 l_all, foot_all, err);
-  if (st != SAT_OK) goto cleanup;
-  /* kept apart from l_all / foot_all, which the target ROI reuses; indexed by source vertex */
-  source_l = sat_calloc(sn, sizeof(double));
-  source_foot = sat_calloc(3 * sn, sizeof(double));
-  if (!source_l || !source_foot) goto oom;
+  sat_status st = build_roi(p, b->k, 0, b->src->rest_positions, sn, b->desc->source_planes,
+                            b->desc->source_plane_count, b->desc->source_radius, t->options.roi_connected, sadj,
+                            split && t->ssplit[p->source].ptr ? &t->ssplit[p->source] : NULL, split ? t->slot[b->k] : 0,
+                            NULL, b->l_all, b->foot_all, err);
+  if (st != SAT_OK) return st;
+  b->source_l = sat_calloc(sn, sizeof(double));
+  b->source_foot = sat_calloc(3 * sn, sizeof(double));
+  if (!b->source_l || !b->source_foot) return sat_fail_oom(err, "transfer");
   for (size_t r = 0; r < p->sroi_count; r++) {
     const size_t v = (size_t)p->sroi[r];
-    source_l[v] = l_all[v];
-    memcpy(source_foot + 3 * v, foot_all + 3 * v, 3 * sizeof(double));
+    b->source_l[v] = b->l_all[v];
+    memcpy(b->source_foot + 3 * v, b->foot_all + 3 * v, 3 * sizeof(double));
   }
+  return SAT_OK;
+}
 
-  /* A2 + A4: target ROI, per-vertex l, W and s (SPEC §2.6) */
-  st = build_roi(p, k, 1, t->X, t->n, desc->target_planes, desc->target_plane_count, desc->target_radius,
-                 t->options.roi_connected, tadj, split ? &t->tsplit : NULL, k, t->blend, l_all, foot_all, err);
-  if (st != SAT_OK) goto cleanup;
+/* A2 + A4: the target ROI, and per row its l, W, s (SPEC §2.6) and the falloff of omega. */
+static sat_status pair_target_roi(pair_bind *b, const sat_adjacency *tadj, sat_error *err) {
+  sat_transfer *t = b->t;
+  pair_state *p = &t->pairs[b->k];
+  const sat_pair *desc = b->desc;
+  const int split = t->options.regions == SAT_REGIONS_SPLIT;
+  sat_status st = build_roi(p, b->k, 1, t->X, t->n, desc->target_planes, desc->target_plane_count,
+                            desc->target_radius, t->options.roi_connected, tadj, split ? &t->tsplit : NULL, b->k,
+                            t->blend, b->l_all, b->foot_all, err);
+  if (st != SAT_OK) return st;
   p->kappa = sat_malloc(p->troi_count * sizeof(double));
   p->wvertex = sat_malloc(p->troi_count * sizeof(double));
   p->fade = sat_malloc(p->troi_count * sizeof(double));
-  query = sat_malloc(3 * p->troi_count * sizeof(double));
-  query_l = sat_malloc(p->troi_count * sizeof(double));
-  if (!p->kappa || !p->wvertex || !p->fade || !query || !query_l) goto oom;
+  b->query = sat_malloc(3 * p->troi_count * sizeof(double));
+  b->query_l = sat_malloc(p->troi_count * sizeof(double));
+  if (!p->kappa || !p->wvertex || !p->fade || !b->query || !b->query_l) return sat_fail_oom(err, "transfer");
   const double length_ratio = p->length[1] / p->length[0]; /* R_len = L_t / L_s (SPEC T13) */
   for (size_t r = 0; r < p->troi_count; r++) {
     const size_t v = (size_t)p->troi[r];
-    query_l[r] = l_all[v];
-    memcpy(query + 3 * r, t->X + 3 * v, 3 * sizeof(double));
-    p->wvertex[r] = sat_keys_eval(desc->keys, desc->key_count, query_l[r], 0);
-    p->kappa[r] = length_ratio * sat_keys_eval(desc->keys, desc->key_count, query_l[r], 1);
+    b->query_l[r] = b->l_all[v];
+    memcpy(b->query + 3 * r, t->X + 3 * v, 3 * sizeof(double));
+    p->wvertex[r] = sat_keys_eval(desc->keys, desc->key_count, b->query_l[r], 0);
+    p->kappa[r] = length_ratio * sat_keys_eval(desc->keys, desc->key_count, b->query_l[r], 1);
     p->fade[r] = 1.0;
     if (split) {
       p->fade[r] = t->blend[v]; /* the blend band replaces the Euclidean falloff (regions.c) */
     } else if (t->options.falloff) {
       /* smooth fade to (almost) 0 at the ROI border; a floor keeps a vertex that only this ROI
        * covers fully driven by it */
-      const double u = sat_v3_dist(t->X + 3 * v, foot_all + 3 * v) / p->radius[1];
+      const double u = sat_v3_dist(t->X + 3 * v, b->foot_all + 3 * v) / p->radius[1];
       const double a = u < 1.0 ? 1.0 - u * u : 0.0;
       p->fade[r] = fmax(a * a, 1e-6);
     }
   }
+  return SAT_OK;
+}
 
-  /* ROI triangles: the source triangles whose three vertices are in S_k */
-  size_t tri_count = 0;
+/* The ROI triangles: the source triangles whose three vertices are in S_k. */
+static sat_status pair_roi_triangles(pair_bind *b, sat_error *err) {
+  const pair_state *p = &b->t->pairs[b->k];
+  const sat_source *src = b->src;
+  size_t count = 0;
   for (size_t f = 0; f < src->triangle_count; f++) {
     const int32_t *tr = src->triangles + 3 * f;
-    if (p->smask[tr[0]] && p->smask[tr[1]] && p->smask[tr[2]]) tri_count++;
+    if (p->smask[tr[0]] && p->smask[tr[1]] && p->smask[tr[2]]) count++;
   }
-  if (tri_count == 0) {
-    st = sat_fail(err, SAT_ERROR_GEOMETRY, "roi", (long)k,
-                  "pair %zu: the source ROI has %zu vertices but no whole triangle; increase source_radius (now %g)", k,
-                  p->sroi_count, p->radius[0]);
-    goto cleanup;
-  }
-  roi_tris = sat_malloc(3 * tri_count * sizeof(int32_t));
-  if (!roi_tris) goto oom;
-  tri_count = 0;
+  if (count == 0)
+    return sat_fail(err, SAT_ERROR_GEOMETRY, "roi", (long)b->k,
+                    "pair %zu: the source ROI has %zu vertices but no whole triangle; increase source_radius (now %g)",
+                    b->k, p->sroi_count, p->radius[0]);
+  b->roi_tris = sat_malloc(3 * count * sizeof(int32_t));
+  if (!b->roi_tris) return sat_fail_oom(err, "transfer");
+  b->tri_count = 0;
   for (size_t f = 0; f < src->triangle_count; f++) {
     const int32_t *tr = src->triangles + 3 * f;
     if (p->smask[tr[0]] && p->smask[tr[1]] && p->smask[tr[2]]) {
-      memcpy(roi_tris + 3 * tri_count, tr, 3 * sizeof(int32_t));
-      tri_count++;
+      memcpy(b->roi_tris + 3 * b->tri_count, tr, 3 * sizeof(int32_t));
+      b->tri_count++;
     }
   }
-  t->info.seconds[SAT_STAGE_ROI] += sat_now() - t0;
-  t0 = sat_now();
+  return SAT_OK;
+}
 
-  /* A3: default scale from the PCA boxes (SPEC §2.5, T4) and the map P^ = A^t(l) + s0 R (P - foot) */
+/* A3: the default scale from the PCA boxes (SPEC §2.5, T4) and the map P^ = A^t(l) + s0 R (P - foot). */
+static sat_status pair_map(pair_bind *b, sat_error *err) {
+  sat_transfer *t = b->t;
+  pair_state *p = &t->pairs[b->k];
+  const sat_source *src = b->src;
+  const size_t sn = src->vertex_count;
   {
     double sa[9], se[3], sc[3], ta[9], te[3], tc[3];
     sat_pca_box(src->rest_positions, p->sroi, p->sroi_count, sa, se, sc);
     sat_pca_box(t->X, p->troi, p->troi_count, ta, te, tc);
-    p->s0 = desc->scale > 0.0 ? desc->scale : sat_scale_from_boxes(se, te, t->options.scale_rule);
-    if (!(p->s0 > 0.0) || !isfinite(p->s0)) {
-      st = sat_fail(err, SAT_ERROR_GEOMETRY, "mapping", (long)k,
-                    "pair %zu: the automatic scale is %g; give the pair an explicit scale", k, p->s0);
-      goto cleanup;
-    }
+    p->s0 = b->desc->scale > 0.0 ? b->desc->scale : sat_scale_from_boxes(se, te, t->options.scale_rule);
+    if (!(p->s0 > 0.0) || !isfinite(p->s0))
+      return sat_fail(err, SAT_ERROR_GEOMETRY, "mapping", (long)b->k,
+                      "pair %zu: the automatic scale is %g; give the pair an explicit scale", b->k, p->s0);
   }
-  memcpy(p->rotation, desc->rotation, sizeof p->rotation);
-  mapped_roi = sat_malloc(3 * p->sroi_count * sizeof(double));
-  mapped = sat_calloc(3 * sn, sizeof(double));
-  if (!mapped_roi || !mapped) goto oom;
+  memcpy(p->rotation, b->desc->rotation, sizeof p->rotation);
+  sat_status st = SAT_OK;
+  double *mapped_roi = sat_malloc(3 * p->sroi_count * sizeof(double)), *rot_roi = NULL;
+  b->mapped = sat_calloc(3 * sn, sizeof(double));
+  if (!mapped_roi || !b->mapped) goto oom;
   if (t->options.map == SAT_MAP_RMF) {
     rot_roi = sat_malloc(9 * p->sroi_count * sizeof(double));
     p->rot_vertex = sat_calloc(9 * sn, sizeof(double));
@@ -613,76 +644,100 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   }
   {
     sat_polyline sl = pair_line(p, 0), tl = pair_line(p, 1);
-    st = sat_map_vertices(src->rest_positions, p->sroi, p->sroi_count, source_l, source_foot, &sl, &tl, p->s0,
+    st = sat_map_vertices(src->rest_positions, p->sroi, p->sroi_count, b->source_l, b->source_foot, &sl, &tl, p->s0,
                           p->rotation, t->options.map, mapped_roi, rot_roi, err);
     if (st != SAT_OK) goto cleanup;
   }
   for (size_t r = 0; r < p->sroi_count; r++) {
     const size_t v = (size_t)p->sroi[r];
-    memcpy(mapped + 3 * v, mapped_roi + 3 * r, 3 * sizeof(double));
+    memcpy(b->mapped + 3 * v, mapped_roi + 3 * r, 3 * sizeof(double));
     if (rot_roi) memcpy(p->rot_vertex + 9 * v, rot_roi + 9 * r, 9 * sizeof(double));
-  }
-  t->info.seconds[SAT_STAGE_MAPPING] += sat_now() - t0;
-  t0 = sat_now();
-
-  /* A5: windowed MVC weights of the target ROI vertices in the mapped source ROI (SPEC §3) */
-  {
-    sat_weights_input in;
-    memset(&in, 0, sizeof in);
-    in.cage_positions = mapped;
-    in.cage_count = sn;
-    in.roi_triangles = roi_tris;
-    in.roi_triangle_count = tri_count;
-    in.cage_l = source_l;
-    in.query_positions = query;
-    in.query_l = query_l;
-    in.query_count = p->troi_count;
-    in.window = t->options.window;
-    in.hole = t->options.hole;
-    in.rho_min = t->options.rho_min;
-    in.extrapolation_limit = t->options.extrapolation_limit;
-    in.threads = sat_thread_count(t->options.threads);
-    /* the gradient transfer promises similarity invariance to rounding; the far-field cluster tree
-     * splits along coordinate axes, so its approximation is not rotation covariant (a similar copy
-     * measured 1e-4 apart on the remeshed horse): the gradient transfer takes the exact rows */
-    in.far_theta = keep_for_gradient ? 0.0 : t->options.far_field;
-    in.fit_positions = src->rest_positions;
-    pair_progress pp = {&t->options, k, t->pair_count};
-    in.progress = t->options.progress ? pair_progress_fn : NULL;
-    in.progress_user = &pp;
-    p->flags = sat_malloc(p->troi_count);
-    if (!p->flags) goto oom;
-    if (keep_for_gradient) {
-      p->abs_sum = sat_malloc(p->troi_count * sizeof(double));
-      if (!p->abs_sum) goto oom;
-      in.abs_sum_out = p->abs_sum;
-    }
-    sat_weights_stats stats;
-    memset(&stats, 0, sizeof stats);
-    st = sat_weights_build(&in, &p->W, p->flags, &stats, err);
-    if (st != SAT_OK) goto cleanup;
-    p->fallback_rows = stats.keep_centroid_rows + stats.shepard_rows;
-    p->rejected_rows = stats.rejected_rows;
-  }
-  t->info.seconds[SAT_STAGE_WEIGHTS] += sat_now() - t0;
-  if (keep_for_gradient) {
-    st = grow_for_gradient(p, k, src, source_l, source_foot, mapped, err);
-    if (st != SAT_OK) goto cleanup;
-    p->mapped = mapped;
-    mapped = NULL;
   }
   goto cleanup;
 oom:
   st = sat_fail_oom(err, "transfer");
 cleanup:
-  sat_free(source_l);
-  sat_free(source_foot);
   sat_free(mapped_roi);
-  sat_free(mapped);
   sat_free(rot_roi);
-  sat_free(query);
-  sat_free(query_l);
-  sat_free(roi_tris);
+  return st;
+}
+
+/* A5: windowed MVC weights of the target ROI vertices in the mapped source ROI (SPEC §3). */
+static sat_status pair_weights(pair_bind *b, sat_error *err) {
+  sat_transfer *t = b->t;
+  pair_state *p = &t->pairs[b->k];
+  sat_weights_input in;
+  memset(&in, 0, sizeof in);
+  in.cage_positions = b->mapped;
+  in.cage_count = b->src->vertex_count;
+  in.roi_triangles = b->roi_tris;
+  in.roi_triangle_count = b->tri_count;
+  in.cage_l = b->source_l;
+  in.query_positions = b->query;
+  in.query_l = b->query_l;
+  in.query_count = p->troi_count;
+  in.window = t->options.window;
+  in.hole = t->options.hole;
+  in.rho_min = t->options.rho_min;
+  in.extrapolation_limit = t->options.extrapolation_limit;
+  in.threads = sat_thread_count(t->options.threads);
+  /* the gradient transfer promises similarity invariance to rounding; the far-field cluster tree
+   * splits along coordinate axes, so its approximation is not rotation covariant (a similar copy
+   * measured 1e-4 apart on the remeshed horse): the gradient transfer takes the exact rows */
+  in.far_theta = b->keep_for_gradient ? 0.0 : t->options.far_field;
+  in.fit_positions = b->src->rest_positions;
+  pair_progress pp = {&t->options, b->k, t->pair_count};
+  in.progress = t->options.progress ? pair_progress_fn : NULL;
+  in.progress_user = &pp;
+  p->flags = sat_malloc(p->troi_count);
+  if (!p->flags) return sat_fail_oom(err, "transfer");
+  if (b->keep_for_gradient) {
+    p->abs_sum = sat_malloc(p->troi_count * sizeof(double));
+    if (!p->abs_sum) return sat_fail_oom(err, "transfer");
+    in.abs_sum_out = p->abs_sum;
+  }
+  sat_weights_stats stats;
+  memset(&stats, 0, sizeof stats);
+  sat_status st = sat_weights_build(&in, &p->W, p->flags, &stats, err);
+  if (st != SAT_OK) return st;
+  p->fallback_rows = stats.keep_centroid_rows + stats.shepard_rows;
+  p->rejected_rows = stats.rejected_rows;
+  return SAT_OK;
+}
+
+/* A2-A5 for pair k: ROIs, map and weights, each step timed into its stage. */
+static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, const sat_source *src,
+                            const sat_adjacency *sadj, const sat_adjacency *tadj, double *l_all, double *foot_all,
+                            sat_error *err) {
+  pair_bind b;
+  memset(&b, 0, sizeof b);
+  b.t = t;
+  b.k = k;
+  b.desc = desc;
+  b.src = src;
+  b.l_all = l_all;
+  b.foot_all = foot_all;
+  b.keep_for_gradient = t->options.transfer == SAT_TRANSFER_GRADIENT && t->tri_count > 0;
+  double t0 = sat_now();
+  sat_status st = pair_source_roi(&b, sadj, err);
+  if (st == SAT_OK) st = pair_target_roi(&b, tadj, err);
+  if (st == SAT_OK) st = pair_roi_triangles(&b, err);
+  if (st != SAT_OK) goto cleanup;
+  t->info.seconds[SAT_STAGE_ROI] += sat_now() - t0;
+  t0 = sat_now();
+  if ((st = pair_map(&b, err)) != SAT_OK) goto cleanup;
+  t->info.seconds[SAT_STAGE_MAPPING] += sat_now() - t0;
+  t0 = sat_now();
+  if ((st = pair_weights(&b, err)) != SAT_OK) goto cleanup;
+  t->info.seconds[SAT_STAGE_WEIGHTS] += sat_now() - t0;
+  if (b.keep_for_gradient) {
+    st = grow_for_gradient(&t->pairs[k], k, src, b.source_l, b.source_foot, b.mapped, err);
+    if (st != SAT_OK) goto cleanup;
+    t->pairs[k].mapped = b.mapped;
+    b.mapped = NULL;
+  }
+cleanup:
+  pair_bind_free(&b);
   return st;
 }
 

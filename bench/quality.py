@@ -327,11 +327,12 @@ def goals(cases):
 
     def add(issue, goal, value, met):
         rows.append((issue, goal, value, met))
-    r = get("remesh")
-    if r:
-        t = r["truth"]
-        add("#13.1", "remesh: worst <= 0.1 %, mean <= 0.01 % of the diagonal",
-            f"{100 * t['max']:.3g} %, {100 * t['mean']:.3g} %", t["max"] <= 0.001 and t["mean"] <= 0.0001)
+    for name in ("remesh", "remesh-auto"):
+        r = get(name)
+        if r:
+            t = r["truth"]
+            add("#13.1", f"{name}: worst <= 0.1 %, mean <= 0.01 % of the diagonal",
+                f"{100 * t['max']:.3g} %, {100 * t['mean']:.3g} %", t["max"] <= 0.001 and t["mean"] <= 0.0001)
     r = get("similar")
     if r and "similarity" in r:
         add("#13.2", "similarity: output = similar image to 1e-9", f"{r['similarity']['max']:.2g}",

@@ -9,6 +9,7 @@ is ever committed.
     remeshed_horse(cache)   horse gallop -> its own voxel remesh (about 9.4k vertices, every vertex on the rest
                             surface), ground truth by carrying each vertex's barycentric coordinates on its rest
                             triangle through the 24 frames
+    remeshed_horse_auto     the same with strokes only (no radii, no planes)
     similar_horse(cache)    the same job with the target and its strokes under a similarity (scale 1.7, 30 degrees
                             about y, shifted; the pair rotation given); reference: the similar image of the first
     horse_camel(...)        examples/horse-camel as it is, and without its planes and with automatic radii
@@ -210,6 +211,19 @@ def remeshed_horse(cache=None):
     return case
 
 
+def remeshed_horse_auto(cache=None, base=None):
+    """The remesh case with strokes only: no radii, no planes (what #13's "with the defaults, no per-job tuning"
+    asks of the self-transfer once regions need no radius)."""
+    base = base or remeshed_horse(cache)
+    job = json.loads(json.dumps(base.job))
+    for p in job["pairs"]:
+        for key in ("source_radius", "target_radius", "source_planes", "target_planes"):
+            p.pop(key, None)
+    case = Case("remesh-auto", job, "the remesh case with strokes only (no radii, no planes)", truth=base.truth)
+    case.remesh = base.remesh
+    return case
+
+
 def _similar_point(p, s, r, t):
     x, y, z = p
     return [s * (r[0] * x + r[1] * y + r[2] * z) + t[0], s * (r[3] * x + r[4] * y + r[5] * z) + t[1],
@@ -320,6 +334,7 @@ horse_cyberware = _optional_example("horse-cyberware",
 CASES = {
     "remesh": remeshed_horse,
     "similar": similar_horse,
+    "remesh-auto": remeshed_horse_auto,
     "horse-camel": horse_camel,
     "horse-camel-auto": horse_camel_auto,
     "cat-lion": cat_lion,

@@ -62,7 +62,11 @@ def main(argv=None):
         objio.write_obj(src_path, src.positions, src)
         panels.append({"obj": src_path})
         for set_name, options in sets.items():
-            result, frames = quality.run_case(lc, options)
+            try:
+                result, frames = quality.run_case(lc, options)
+            except quality.engine.EngineError as e:
+                print(f"quality_pictures: {name} {set_name}: no panel, the bind fails: {e}", flush=True)
+                continue
             y = frames[index]
             path = os.path.join(work, f"{name}-{set_name}-{frame}.obj")
             objio.write_obj(path, y, lc.loaded.target)

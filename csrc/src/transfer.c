@@ -1090,13 +1090,10 @@ cleanup:
   return st;
 }
 
-sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
+/* Everything sat_transfer_create checks before it allocates anything; fills *r_options. */
+static sat_status check_inputs(const sat_mesh *target, const sat_source *sources, size_t source_count,
                                const sat_pair *pairs, size_t pair_count, const sat_options *options,
-                               sat_transfer **r_transfer, sat_error *err) {
-  sat_error_clear(err);
-  if (r_transfer) *r_transfer = NULL;
-  if (!target || !r_transfer || (!sources && source_count) || (!pairs && pair_count))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_create: a required pointer is NULL");
+                               sat_options *r_options, sat_error *err) {
   if (source_count == 0)
     return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "a transfer needs at least one source, got 0");
   if (pair_count == 0)
@@ -1109,11 +1106,9 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   if (!target->triangles && target->vertex_count < 4)
     return sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", -1, "a point-cloud target needs at least 4 points, got %zu",
                     target->vertex_count);
-
-  sat_options opt;
-  if (options) opt = *options;
-  else sat_options_defaults(&opt);
-  sat_status st = sat_options_check(&opt, err);
+  if (options) *r_options = *options;
+  else sat_options_defaults(r_options);
+  sat_status st = sat_options_check(r_options, err);
   if (st != SAT_OK) return st;
   st = sat_mesh_validate(target, "target", err);
   if (st != SAT_OK) return st;
@@ -1136,24 +1131,47 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
     st = check_pair(&pairs[k], k, source_count, err);
     if (st != SAT_OK) return st;
   }
+  return SAT_OK;
+}
 
-  sat_transfer *t = sat_calloc(1, sizeof *t);
-  if (!t) return sat_fail_oom(err, "transfer");
-  sat_picker *tpicker = NULL;
-  sat_picker **spickers = NULL;
-  sat_adjacency tadj, *sadj = NULL;
-  memset(&tadj, 0, sizeof tadj);
-  sat_kdtree *tree = NULL;
-  double *l_all = NULL, *foot_all = NULL, *sspacing = NULL;
-  int have_tadj = 0;
-  double t0 = sat_now();
+/* What the bind uses and drops: pickers, adjacencies, the kd-tree, per-vertex scratch, spacings. */
+typedef struct bind_scratch {
+  const sat_source *sources;
+  const sat_pair *pairs;
+  sat_mesh tmesh;             /* the target as copied into the transfer */
+  double tspacing;            /* the target's mean edge length h */
+  double *sspacing;           /* per source */
+  sat_picker *tpicker;
+  sat_picker **spickers;      /* per source, only for projected sketches */
+  sat_adjacency tadj;
+  int have_tadj;
+  sat_adjacency *sadj;        /* per source (roi_connected) */
+  sat_kdtree *tree;           /* target points: point clouds and regions "split" */
+  double *l_all, *foot_all;   /* per vertex of the largest mesh */
+} bind_scratch;
 
-  t->options = opt;
-  t->threads = sat_thread_count(opt.threads);
-  t->n = target->vertex_count;
-  t->tri_count = target->triangles ? target->triangle_count : 0;
-  t->source_count = source_count;
-  t->pair_count = pair_count;
+static void bind_scratch_free(bind_scratch *b, size_t source_count) {
+  sat_picker_free(b->tpicker);
+  if (b->spickers)
+    for (size_t s = 0; s < source_count; s++) sat_picker_free(b->spickers[s]);
+  sat_free(b->spickers);
+  if (b->sadj)
+    for (size_t s = 0; s < source_count; s++) sat_adjacency_free(&b->sadj[s]);
+  sat_free(b->sadj);
+  if (b->have_tadj) sat_adjacency_free(&b->tadj);
+  sat_kdtree_free(b->tree);
+  sat_free(b->l_all);
+  sat_free(b->foot_all);
+  sat_free(b->sspacing);
+}
+
+static sat_status bind_cancelled(sat_error *err) {
+  return sat_fail(err, SAT_ERROR_CANCELLED, "transfer", -1, "the bind was cancelled");
+}
+
+/* The transfer's own copies of the target and the sources' rest frames, and its per-frame buffers. */
+static sat_status transfer_alloc(sat_transfer *t, const sat_mesh *target, bind_scratch *b, sat_error *err) {
+  const size_t source_count = t->source_count, pair_count = t->pair_count;
   t->X = sat_malloc(3 * t->n * sizeof(double));
   t->tris = sat_malloc((3 * t->tri_count + 1) * sizeof(int32_t));
   t->source_vertex_count = sat_calloc(source_count, sizeof(size_t));
@@ -1165,151 +1183,201 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   t->align_scratch = sat_calloc(pair_count, 1);
   t->vnew = sat_malloc(3 * t->n * sizeof(double));
   t->result = sat_malloc(3 * t->n * sizeof(double));
-  spickers = sat_calloc(source_count, sizeof(sat_picker *));
-  sadj = sat_calloc(source_count, sizeof(sat_adjacency));
-  sspacing = sat_calloc(source_count, sizeof(double));
+  b->spickers = sat_calloc(source_count, sizeof(sat_picker *));
+  b->sadj = sat_calloc(source_count, sizeof(sat_adjacency));
+  b->sspacing = sat_calloc(source_count, sizeof(double));
   if (!t->X || !t->tris || !t->source_vertex_count || !t->source_rest || !t->source_dP || !t->pairs || !t->parts ||
-      !t->order || !t->align_scratch || !t->vnew || !t->result || !spickers || !sadj || !sspacing)
-    goto oom;
+      !t->order || !t->align_scratch || !t->vnew || !t->result || !b->spickers || !b->sadj || !b->sspacing)
+    return sat_fail_oom(err, "transfer");
   memcpy(t->X, target->positions, 3 * t->n * sizeof(double));
   if (t->tri_count) memcpy(t->tris, target->triangles, 3 * t->tri_count * sizeof(int32_t));
   size_t max_vertices = t->n;
   for (size_t s = 0; s < source_count; s++) {
-    const size_t sn = sources[s].vertex_count;
+    const size_t sn = b->sources[s].vertex_count;
     t->source_vertex_count[s] = sn;
     t->source_rest[s] = sat_malloc(3 * sn * sizeof(double));
     t->source_dP[s] = sat_malloc(3 * sn * sizeof(double));
-    if (!t->source_rest[s] || !t->source_dP[s]) goto oom;
-    memcpy(t->source_rest[s], sources[s].rest_positions, 3 * sn * sizeof(double));
+    if (!t->source_rest[s] || !t->source_dP[s]) return sat_fail_oom(err, "transfer");
+    memcpy(t->source_rest[s], b->sources[s].rest_positions, 3 * sn * sizeof(double));
     if (sn > max_vertices) max_vertices = sn;
   }
-  l_all = sat_malloc(max_vertices * sizeof(double));
-  foot_all = sat_malloc(3 * max_vertices * sizeof(double));
-  if (!l_all || !foot_all) goto oom;
+  b->l_all = sat_malloc(max_vertices * sizeof(double));
+  b->foot_all = sat_malloc(3 * max_vertices * sizeof(double));
+  if (!b->l_all || !b->foot_all) return sat_fail_oom(err, "transfer");
+  b->tmesh = (sat_mesh){t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
+  return SAT_OK;
+}
 
-  /* A1: sketches. Pickers (BVH / splats) only for the meshes whose sketches are projected. */
-  const sat_mesh tmesh = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
-  double tspacing = 0.0;
-  st = sat_mesh_spacing(&tmesh, &tspacing, err);
-  if (st != SAT_OK) goto fail;
-  if (!(tspacing > 0.0)) {
-    st = sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", -1, "the target's mean edge length is %g; is it degenerate?",
-                  tspacing);
-    goto fail;
-  }
-  for (size_t s = 0; s < source_count; s++) {
+/* A1: the sketches of every pair. Pickers (BVH / splats) only for the meshes whose sketches are
+ * projected; the sketches are resampled at each mesh's mean edge length. */
+static sat_status bind_sketches(sat_transfer *t, bind_scratch *b, sat_error *err) {
+  const sat_source *sources = b->sources;
+  sat_status st = sat_mesh_spacing(&b->tmesh, &b->tspacing, err);
+  if (st != SAT_OK) return st;
+  if (!(b->tspacing > 0.0))
+    return sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", -1, "the target's mean edge length is %g; is it degenerate?",
+                    b->tspacing);
+  for (size_t s = 0; s < t->source_count; s++) {
     const sat_mesh m = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
                         sources[s].triangle_count};
-    st = sat_mesh_spacing(&m, &sspacing[s], err);
-    if (st != SAT_OK) goto fail;
-    if (!(sspacing[s] > 0.0)) {
-      st = sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", (long)s, "source %zu has mean edge length %g; is it degenerate?",
-                    s, sspacing[s]);
-      goto fail;
-    }
+    st = sat_mesh_spacing(&m, &b->sspacing[s], err);
+    if (st != SAT_OK) return st;
+    if (!(b->sspacing[s] > 0.0))
+      return sat_fail(err, SAT_ERROR_GEOMETRY, "transfer", (long)s,
+                      "source %zu has mean edge length %g; is it degenerate?", s, b->sspacing[s]);
   }
-  for (size_t k = 0; k < pair_count; k++) {
-    const sat_pair *d = &pairs[k];
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const sat_pair *d = &b->pairs[k];
     pair_state *p = &t->pairs[k];
     p->source = d->source;
     p->weight = d->weight;
     p->blend = d->blend;
-    if (d->source_sketch.mode != SAT_SKETCH_AS_IS && !spickers[d->source]) {
+    if (d->source_sketch.mode != SAT_SKETCH_AS_IS && !b->spickers[d->source]) {
       const sat_mesh m = {sources[d->source].rest_positions, sources[d->source].vertex_count,
                           sources[d->source].triangles, sources[d->source].triangle_count};
-      st = sat_picker_create(&m, &spickers[d->source], err);
-      if (st != SAT_OK) goto fail;
+      st = sat_picker_create(&m, &b->spickers[d->source], err);
+      if (st != SAT_OK) return st;
     }
-    if (d->target_sketch.mode != SAT_SKETCH_AS_IS && !tpicker) {
-      st = sat_picker_create(&tmesh, &tpicker, err);
-      if (st != SAT_OK) goto fail;
+    if (d->target_sketch.mode != SAT_SKETCH_AS_IS && !b->tpicker) {
+      st = sat_picker_create(&b->tmesh, &b->tpicker, err);
+      if (st != SAT_OK) return st;
     }
-    st = process_sketch(p, k, 0, &d->source_sketch, spickers[d->source], sspacing[d->source], err);
-    if (st != SAT_OK) goto fail;
-    st = process_sketch(p, k, 1, &d->target_sketch, tpicker, tspacing, err);
-    if (st != SAT_OK) goto fail;
+    st = process_sketch(p, k, 0, &d->source_sketch, b->spickers[d->source], b->sspacing[d->source], err);
+    if (st != SAT_OK) return st;
+    st = process_sketch(p, k, 1, &d->target_sketch, b->tpicker, b->tspacing, err);
+    if (st != SAT_OK) return st;
   }
-  t->info.seconds[SAT_STAGE_SKETCH] = sat_now() - t0;
-  if (progress(&opt, "sketch", 1.0)) goto cancelled;
+  return SAT_OK;
+}
 
-  /* adjacency for connected ROIs and boundaries; kd-tree for point clouds */
+/* Adjacency for connected ROIs and boundaries; a kd-tree for point clouds and for seeding the
+ * strokes of regions "split"; then the split itself. */
+static sat_status bind_neighbourhoods(sat_transfer *t, bind_scratch *b, sat_error *err) {
+  const sat_options *opt = &t->options;
   double ta = sat_now();
+  sat_status st = SAT_OK;
   if (t->tri_count) {
-    st = sat_adjacency_build(&tmesh, &tadj, err);
-    if (st != SAT_OK) goto fail;
-    have_tadj = 1;
-    /* regions "split" seeds each stroke at its nearest vertices */
-    if (opt.regions == SAT_REGIONS_SPLIT) st = sat_kdtree_create(t->X, t->n, &tree, err);
-    if (st != SAT_OK) goto fail;
+    st = sat_adjacency_build(&b->tmesh, &b->tadj, err);
+    if (st != SAT_OK) return st;
+    b->have_tadj = 1;
+    if (opt->regions == SAT_REGIONS_SPLIT) st = sat_kdtree_create(t->X, t->n, &b->tree, err);
+    if (st != SAT_OK) return st;
   } else {
-    st = sat_kdtree_create(t->X, t->n, &tree, err);
-    if (st != SAT_OK) goto fail;
+    st = sat_kdtree_create(t->X, t->n, &b->tree, err);
+    if (st != SAT_OK) return st;
   }
-  if (opt.roi_connected) {
-    for (size_t s = 0; s < source_count; s++) {
-      const sat_mesh m = {sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
-                          sources[s].triangle_count};
-      st = sat_adjacency_build(&m, &sadj[s], err);
-      if (st != SAT_OK) goto fail;
+  if (opt->roi_connected) {
+    for (size_t s = 0; s < t->source_count; s++) {
+      const sat_source *src = &b->sources[s];
+      const sat_mesh m = {src->rest_positions, src->vertex_count, src->triangles, src->triangle_count};
+      st = sat_adjacency_build(&m, &b->sadj[s], err);
+      if (st != SAT_OK) return st;
     }
   }
   t->info.seconds[SAT_STAGE_ROI] += sat_now() - ta;
-
-  if (opt.regions == SAT_REGIONS_SPLIT) {
+  if (opt->regions == SAT_REGIONS_SPLIT) {
     ta = sat_now();
-    st = build_splits(t, sources, tree, err);
-    if (st != SAT_OK) goto fail;
+    st = build_splits(t, b->sources, b->tree, err);
+    if (st != SAT_OK) return st;
     t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
   }
+  return SAT_OK;
+}
 
-  /* A2–A5 per pair */
-  for (size_t k = 0; k < pair_count; k++) {
-    st = bind_pair(t, k, &pairs[k], &sources[pairs[k].source], opt.roi_connected ? &sadj[pairs[k].source] : NULL,
-                   have_tadj ? &tadj : NULL, l_all, foot_all, err);
-    if (st != SAT_OK) goto fail;
+/* A2–A5 per pair, with the weight counts summed. */
+static sat_status bind_pairs(sat_transfer *t, bind_scratch *b, sat_error *err) {
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const size_t s = b->pairs[k].source;
+    sat_status st = bind_pair(t, k, &b->pairs[k], &b->sources[s], t->options.roi_connected ? &b->sadj[s] : NULL,
+                              b->have_tadj ? &b->tadj : NULL, b->l_all, b->foot_all, err);
+    if (st != SAT_OK) return st;
     t->weight_nnz += t->pairs[k].W.ptr[t->pairs[k].W.rows];
     if (t->pairs[k].W.far_ptr) t->weight_far += t->pairs[k].W.far_ptr[t->pairs[k].W.rows];
     t->info.fallback_rows += t->pairs[k].fallback_rows;
     t->info.rejected_rows += t->pairs[k].rejected_rows;
-    if (progress(&opt, "weights", (double)(k + 1) / (double)pair_count)) goto cancelled;
+    if (progress(&t->options, "weights", (double)(k + 1) / (double)t->pair_count)) return bind_cancelled(err);
   }
+  return SAT_OK;
+}
 
-  /* A6 */
-  ta = sat_now();
-  st = build_parts(t, have_tadj ? &tadj : NULL, tree, tspacing, err);
+/* A6: parts, alignment boundaries and the cover; the fill of uncovered vertices. */
+static sat_status bind_setup(sat_transfer *t, bind_scratch *b, sat_error *err) {
+  double ta = sat_now();
+  sat_status st = build_parts(t, b->have_tadj ? &b->tadj : NULL, b->tree, b->tspacing, err);
   if (st == SAT_OK) st = build_cover(t, err);
-  if (st != SAT_OK) goto fail;
+  if (st != SAT_OK) return st;
   t->info.seconds[SAT_STAGE_SETUP] = sat_now() - ta;
   ta = sat_now();
-  st = build_fill(t, tree, err);
-  if (st != SAT_OK) goto fail;
+  st = build_fill(t, b->tree, err);
+  if (st != SAT_OK) return st;
   t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
+  return SAT_OK;
+}
 
-  /* A7 */
-  if (opt.transfer == SAT_TRANSFER_GRADIENT && t->tri_count) {
-    ta = sat_now();
-    if (progress(&opt, "factorize", 0.0)) goto cancelled;
+/* A7: the gradient system or the smoothing matrix, factored once. */
+static sat_status bind_factorize(sat_transfer *t, bind_scratch *b, sat_error *err) {
+  const sat_options *opt = &t->options;
+  const int gradient = opt->transfer == SAT_TRANSFER_GRADIENT && t->tri_count;
+  if (!gradient && opt->solver == SAT_SOLVER_NONE) return SAT_OK;
+  const double ta = sat_now();
+  if (progress(opt, "factorize", 0.0)) return bind_cancelled(err);
+  sat_status st;
+  if (gradient) {
     /* the gradient stage borrows the target's triangles from t->tris, which lives as long */
     const sat_mesh own = {t->X, t->n, t->tris, t->tri_count};
-    st = build_gradient(t, &own, tspacing, err);
-    if (st != SAT_OK) goto fail;
+    st = build_gradient(t, &own, b->tspacing, err);
+    if (st != SAT_OK) return st;
     t->info.seconds[SAT_STAGE_FACTORIZE] = sat_now() - ta;
     t->info.matrix_nonzeros = sat_gradient_matrix_nonzeros(t->gradient);
     t->info.gradient_incompatible = sat_gradient_incompatible(t->gradient);
     t->info.gradient_uncovered = sat_gradient_uncovered(t->gradient);
     t->info.transfer = SAT_TRANSFER_GRADIENT;
-    if (progress(&opt, "factorize", 1.0)) goto cancelled;
-  } else if (opt.solver != SAT_SOLVER_NONE) {
-    ta = sat_now();
-    if (progress(&opt, "factorize", 0.0)) goto cancelled;
-    st = build_smoother(t, pairs, &tmesh, tspacing, err);
-    if (st != SAT_OK) goto fail;
+  } else {
+    st = build_smoother(t, b->pairs, &b->tmesh, b->tspacing, err);
+    if (st != SAT_OK) return st;
     t->info.seconds[SAT_STAGE_FACTORIZE] = sat_now() - ta;
     t->info.matrix_nonzeros = sat_smoother_matrix_nonzeros(t->smoother);
     t->info.invalid_tetrahedra = sat_smoother_invalid_tetrahedra(t->smoother);
-    if (progress(&opt, "factorize", 1.0)) goto cancelled;
   }
+  if (progress(opt, "factorize", 1.0)) return bind_cancelled(err);
+  return SAT_OK;
+}
 
+sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
+                               const sat_pair *pairs, size_t pair_count, const sat_options *options,
+                               sat_transfer **r_transfer, sat_error *err) {
+  sat_error_clear(err);
+  if (r_transfer) *r_transfer = NULL;
+  if (!target || !r_transfer || (!sources && source_count) || (!pairs && pair_count))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_create: a required pointer is NULL");
+  sat_options opt;
+  sat_status st = check_inputs(target, sources, source_count, pairs, pair_count, options, &opt, err);
+  if (st != SAT_OK) return st;
+
+  sat_transfer *t = sat_calloc(1, sizeof *t);
+  if (!t) return sat_fail_oom(err, "transfer");
+  bind_scratch b;
+  memset(&b, 0, sizeof b);
+  b.sources = sources;
+  b.pairs = pairs;
+  const double t0 = sat_now();
+  t->options = opt;
+  t->threads = sat_thread_count(opt.threads);
+  t->n = target->vertex_count;
+  t->tri_count = target->triangles ? target->triangle_count : 0;
+  t->source_count = source_count;
+  t->pair_count = pair_count;
+  if ((st = transfer_alloc(t, target, &b, err)) != SAT_OK) goto fail;
+  if ((st = bind_sketches(t, &b, err)) != SAT_OK) goto fail;
+  t->info.seconds[SAT_STAGE_SKETCH] = sat_now() - t0;
+  if (progress(&opt, "sketch", 1.0)) {
+    st = bind_cancelled(err);
+    goto fail;
+  }
+  if ((st = bind_neighbourhoods(t, &b, err)) != SAT_OK) goto fail;
+  if ((st = bind_pairs(t, &b, err)) != SAT_OK) goto fail;
+  if ((st = bind_setup(t, &b, err)) != SAT_OK) goto fail;
+  if ((st = bind_factorize(t, &b, err)) != SAT_OK) goto fail;
   t->info.target_vertex_count = t->n;
   t->info.pair_count = pair_count;
   t->info.covered_vertex_count = t->covered;
@@ -1317,27 +1385,11 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   t->info.weight_far_entries = t->weight_far;
   goto done;
 
-cancelled:
-  st = sat_fail(err, SAT_ERROR_CANCELLED, "transfer", -1, "the bind was cancelled");
-  goto fail;
-oom:
-  st = sat_fail_oom(err, "transfer");
 fail:
   sat_transfer_free(t);
   t = NULL;
 done:
-  sat_picker_free(tpicker);
-  if (spickers)
-    for (size_t s = 0; s < source_count; s++) sat_picker_free(spickers[s]);
-  sat_free(spickers);
-  if (sadj)
-    for (size_t s = 0; s < source_count; s++) sat_adjacency_free(&sadj[s]);
-  sat_free(sadj);
-  if (have_tadj) sat_adjacency_free(&tadj);
-  sat_kdtree_free(tree);
-  sat_free(l_all);
-  sat_free(foot_all);
-  sat_free(sspacing);
+  bind_scratch_free(&b, source_count);
   *r_transfer = t;
   return st;
 }

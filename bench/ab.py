@@ -7,7 +7,7 @@ Each DIR holds a `sketch_transfer` package (a copy of addon/sketch_transfer with
 _sat.abi3.so). The case (bench/engine_case.py's JSON, default: L0, 8 pairs, CHOLMOD, 1 bind, 12 key
 frames) runs once per build per round, the builds in turn, so that a change of the machine's load
 affects all of them alike. Printed per build: the median over rounds of the case's first bind, its
-per-frame wall and stage medians, and each figure's ratio to the first build; the load average of
+per-frame wall, CPU (process CPU seconds, all threads) and stage medians, and each figure's ratio to the first build; the load average of
 every round is printed too. Wall times on a loaded machine are only comparable as these ratios.
 """
 
@@ -30,7 +30,8 @@ def run(pkg_dir, case):
     raw = json.loads(out)
     med = statistics.median
     frames = raw["frames"]
-    row = {"bind": raw["binds"][0]["wall"], "frame": med(f["wall"] for f in frames)}
+    row = {"bind": raw["binds"][0]["wall"], "bind cpu": raw["binds"][0]["cpu"], "frame": med(f["wall"] for f in frames),
+           "frame cpu": med(f["cpu"] for f in frames)}
     for stage in frames[0]["stages"]:
         row[stage] = med(f["stages"][stage] for f in frames)
     return row

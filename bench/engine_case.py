@@ -68,6 +68,7 @@ def run(case, perf=None, region=None):
     rest, frames, stri = meshgen.load_source(meshgen.prepare_source())
     pairs, options = meshgen.pairs_for(npairs)
     options = dict(options, solver=solver)
+    options.update(case.get("options", {}))  # e.g. {"transfer": "gradient"} (bench/ab.py --case)
     if "threads" in case:
         options["threads"] = case["threads"]
     target = engine.Mesh(tpos, ttri)

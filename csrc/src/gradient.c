@@ -328,6 +328,50 @@ static double motion_of(const sat_gradient_input *in, size_t k, size_t n, size_t
   return in->pair_motion ? in->pair_motion[k * n + v] : 1.0;
 }
 
+/* The nearest compatible mapped triangle of every target triangle's centroid, for every pair. */
+typedef struct triangle_job {
+  const sat_gradient_input *in;
+  const pair_search *search;
+  const int32_t *tris;
+  const double *X;
+  size_t F;
+  int32_t *corr;
+  double *cdist;
+  uint8_t *compat;
+} triangle_job;
+
+static void triangle_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  const triangle_job *jb = user;
+  for (size_t j = begin; j < end; j++) {
+    const int32_t *tr = jb->tris + 3 * j;
+    const double *a = jb->X + 3 * (size_t)tr[0], *b = jb->X + 3 * (size_t)tr[1], *c = jb->X + 3 * (size_t)tr[2];
+    double q[3], nt[3];
+    for (int i = 0; i < 3; i++) q[i] = (a[i] + b[i] + c[i]) / 3.0;
+    unit_normal(a, b, c, nt);
+    const size_t K = jb->in->pair_count, n = jb->in->rest->vertex_count;
+    int any = 0;
+    for (size_t k = 0; k < K && !any; k++)
+      for (int i = 0; i < 3; i++)
+        if (omega_of(jb->in, k, n, (size_t)tr[i]) > 0.0) any = 1;
+    for (size_t k = 0; k < K; k++) {
+      int compatible = 1;
+      const size_t at = k * jb->F + j;
+      /* a pair that does not cover the triangle is searched only when no pair does (the fallback) */
+      if (any && !(omega_of(jb->in, k, n, (size_t)tr[0]) > 0.0 || omega_of(jb->in, k, n, (size_t)tr[1]) > 0.0 ||
+                   omega_of(jb->in, k, n, (size_t)tr[2]) > 0.0)) {
+        jb->corr[at] = 0;
+        jb->cdist[at] = INFINITY;
+        jb->compat[at] = 1;
+        continue;
+      }
+      jb->corr[at] = nearest_triangle(&jb->in->pairs[k], &jb->search[k], q, nt, jb->in->normal_cos, &jb->cdist[at],
+                                      NULL, &compatible);
+      jb->compat[at] = (uint8_t)compatible;
+    }
+  }
+}
+
 sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err) {
   *r_gradient = NULL;
   const sat_mesh *m = in->rest;
@@ -340,6 +384,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   const double *X = m->positions;
   const double h = in->spacing, h2 = h * h;
   int32_t *corr = NULL, *ti = NULL, *tj = NULL, *map = NULL, *vent = NULL, *car_of = NULL;
+  uint8_t *compat = NULL;
   double *tx = NULL, *vertex_area = NULL, *sw = NULL, *cdist = NULL, *vnormal = NULL, *coincide = NULL;
   pair_search *search = NULL;
   sat_csc N;
@@ -371,10 +416,11 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   sw = sat_calloc(n, sizeof(double));
   search = sat_calloc(K ? K : 1, sizeof(pair_search));
   vnormal = sat_calloc(3 * n, sizeof(double));
+  compat = sat_malloc((K ? K : 1) * F);
   coincide = sat_calloc(2 * (K ? K : 1), sizeof(double));
   if (!g->grad || !g->area || !g->data_surface || !g->data_mvc || !g->pairs || !g->used_ptr || !g->sent_ptr ||
       !g->ent_ptr || !g->target_grad || !g->rhs || !g->x || !corr || !cdist || !vent || !car_of || !vertex_area || !sw ||
-      !search || !vnormal || !coincide)
+      !search || !vnormal || !coincide || !compat)
     goto oom;
   if (K) memcpy(g->pairs, in->pairs, K * sizeof(sat_gradient_pair));
 
@@ -497,21 +543,22 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   }
 
   /* per pair and target triangle: the nearest compatible mapped source triangle (every triangle, so
-   * that a triangle no pair covers can take its nearest pair's), and the carried triangles */
+   * that a triangle no pair covers can take its nearest pair's; the searches on all threads), and the
+   * carried triangles */
+  {
+    triangle_job tj_ = {in, search, m->triangles, X, F, corr, cdist, compat};
+    sat_parallel_for(F, g->threads, triangle_range, &tj_);
+  }
   size_t carried = 0;
   for (size_t k = 0; k < K; k++) {
-    const sat_gradient_pair *p = &in->pairs[k];
     for (size_t j = 0; j < F; j++) {
       const int32_t *tr = m->triangles + 3 * j;
       const int covered = omega_of(in, k, n, (size_t)tr[0]) > 0.0 || omega_of(in, k, n, (size_t)tr[1]) > 0.0 ||
                           omega_of(in, k, n, (size_t)tr[2]) > 0.0;
       car_of[k * F + j] = -1;
-      const double *a = X + 3 * (size_t)tr[0], *b = X + 3 * (size_t)tr[1], *c = X + 3 * (size_t)tr[2];
-      double q[3], nt[3];
-      for (int i = 0; i < 3; i++) q[i] = (a[i] + b[i] + c[i]) / 3.0;
-      unit_normal(a, b, c, nt);
-      int compatible = 1;
-      corr[k * F + j] = nearest_triangle(p, &search[k], q, nt, in->normal_cos, &cdist[k * F + j], NULL, &compatible);
+      double nt[3];
+      unit_normal(X + 3 * (size_t)tr[0], X + 3 * (size_t)tr[1], X + 3 * (size_t)tr[2], nt);
+      const int compatible = compat[k * F + j];
       if (!covered) {
         corr[k * F + j] = -1 - corr[k * F + j]; /* kept for an uncovered triangle's fallback */
         continue;
@@ -565,10 +612,9 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
         if (corr[k * F + j] < 0) corr[k * F + j] = INT32_MIN;
       continue;
     }
-    size_t best = 0;
-    for (size_t k = 1; k < K; k++)
-      if (cdist[k * F + j] < cdist[best * F + j]) best = k;
-    for (size_t k = 0; k < K; k++) corr[k * F + j] = k == best ? -1 - corr[k * F + j] : INT32_MIN;
+    /* every pair's nearest triangle, blended by nearness below, so that the gradient passes smoothly
+     * across a gap between regions */
+    for (size_t k = 0; k < K; k++) corr[k * F + j] = -1 - corr[k * F + j];
     g->uncovered++;
   }
 
@@ -647,7 +693,13 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
       /* a pair whose mapped surface passes through the triangle outweighs one whose does not (the
        * nearest triangle of a far surface is a guess); among far ones omega decides */
       const double u = in->sigma > 0.0 ? cdist[k * F + j] / (in->sigma * h) : INFINITY;
-      g->ent_w[e] = (w > 0.0 ? w : 1.0) * (exp(-u * u) * coincide[2 * k] + NEAR_FLOOR);
+      if (w > 0.0) {
+        g->ent_w[e] = w * (exp(-u * u) * coincide[2 * k] + NEAR_FLOOR);
+      } else {
+        /* a triangle no pair covers: each pair by the nearness of its mapped surface, (h / (d + h))^4 */
+        const double r = h / (cdist[k * F + j] + h);
+        g->ent_w[e] = r * r * r * r;
+      }
       /* the key scale, averaged over the corners the pair covers (1 where it covers none) */
       double ms = 0.0;
       int mc = 0;
@@ -726,7 +778,7 @@ cleanup:
     for (size_t k = 0; k < K; k++) search_free(&search[k]);
   sat_free(search);
   sat_csc_free(&N);
-  void *arrays[] = {corr, cdist, vent, car_of, vertex_area, sw, ti, tj, tx, map, vnormal, coincide};
+  void *arrays[] = {corr, cdist, vent, car_of, vertex_area, sw, ti, tj, tx, map, vnormal, coincide, compat};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   return st;
 }

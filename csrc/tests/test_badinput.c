@@ -377,10 +377,12 @@ static void test_zero_data_weight(sat_solver solver) {
   sat_pair p = axis_pair(axis, 3, axis, 3);
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the smoothing's data weights: the paper's path */
   opt.solver = solver;
   opt.smoothing.data = 0.0;
   expect_fail("all data weights zero (global)", &target, &src, &p, 1, &opt, SAT_ERROR_SOLVER, NULL);
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC;
   opt.solver = solver;
   p.smoothing.data = 0.0;
   /* A pair-level w^d = 0 is accepted: the pair's value reaches its 48 ROI vertices, but the two cap

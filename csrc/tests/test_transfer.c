@@ -104,6 +104,7 @@ static void test_self_transfer(void) {
   pair.scale = 1.0;
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
   opt.window = 0.0;
   opt.eq52 = SAT_EQ52_OFF;
   opt.solver = SAT_SOLVER_NONE;
@@ -152,6 +153,8 @@ static void test_threads_identical(void) {
     for (int threads = 1; threads <= 2; threads++) {
       sat_options opt;
       sat_options_defaults(&opt);
+      opt.transfer = SAT_TRANSFER_MVC;
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
       opt.threads = threads;
       if (!far) opt.far_field = 0.0;
       sat_transfer *tr = NULL;
@@ -193,6 +196,7 @@ static void test_static_source(sat_solver solver) {
   pairs[1].source_radius = pairs[1].target_radius = 0.45;
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
   opt.solver = solver;
   sat_transfer *tr = NULL;
   sat_error err;
@@ -224,6 +228,7 @@ static void test_translation(sat_solver solver) {
   pair.scale = 1.0;
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
   opt.solver = solver;
   sat_transfer *tr = NULL;
   sat_error err;
@@ -259,6 +264,7 @@ static void test_inbetween(void) {
   pair.target_radius = 0.3; /* leaves the cap centres and the far rings partly uncovered */
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
   opt.eq52 = SAT_EQ52_OFF;
   opt.align = SAT_ALIGN_OFF;
   opt.solver = SAT_SOLVER_NONE;
@@ -378,6 +384,7 @@ static void test_cancel(void) {
   sat_pair pair = axis_pair();
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
   int calls = 0;
   opt.progress = cancel_at_weights;
   opt.progress_user = &calls;
@@ -417,6 +424,7 @@ static void test_allocation_failures(void) {
   sat_pair pair = axis_pair();
   sat_options opt;
   sat_options_defaults(&opt);
+  opt.transfer = SAT_TRANSFER_MVC; /* the paper's path (test_gradient.c: the gradient transfer) */
   opt.solver = SAT_SOLVER_NONE; /* SuiteSparse allocates through its own malloc */
   opt.threads = 1;
   sat_allocator a = {fail_malloc, fail_realloc, plain_free, NULL};

@@ -106,6 +106,64 @@ static void bspline_point(const double *a, const double *b, const double *c, con
   for (int k = 0; k < 3; k++) r[k] = (w0 * a[k] + w1 * b[k] + w2 * c[k] + w3 * d[k]) / 6.0;
 }
 
+/* Step 1 of sat_sketch_resample, the cleaning: drops points closer than 1e-3 mean raw segment
+ * lengths to the last kept one; the last raw point replaces a too-close predecessor so that the
+ * stroke keeps its end. Writes the kept points to q (room for raw_count) and returns their count. */
+static size_t clean_points(const double *raw, size_t raw_count, double raw_length, double *q) {
+  const double min_gap = 1e-3 * raw_length / (double)(raw_count - 1);
+  size_t n = 1;
+  memcpy(q, raw, 3 * sizeof(double));
+  for (size_t i = 1; i < raw_count; i++) {
+    const double *p = raw + 3 * i;
+    if (sat_v3_dist(p, q + 3 * (n - 1)) >= min_gap) {
+      memcpy(q + 3 * n, p, 3 * sizeof(double));
+      n++;
+    } else if (i == raw_count - 1 && n > 1) {
+      memcpy(q + 3 * (n - 1), p, 3 * sizeof(double));
+    }
+  }
+  return n;
+}
+
+/* OPTION --sketch-presmooth m: half-step Laplacian passes on the control polygon, ends fixed. */
+static void presmooth_polygon(double *q, size_t n, size_t passes) {
+  for (size_t pass = 0; pass < passes && n > 2; pass++) {
+    double prev[3];
+    memcpy(prev, q, sizeof prev);
+    for (size_t i = 1; i + 1 < n; i++) {
+      double cur[3];
+      memcpy(cur, q + 3 * i, sizeof cur);
+      for (int a = 0; a < 3; a++) q[3 * i + a] = cur[a] + 0.5 * (0.5 * (prev[a] + q[3 * (i + 1) + a]) - cur[a]);
+      memcpy(prev, cur, sizeof prev);
+    }
+  }
+}
+
+/* Step 4: count points at uniform arc length k L / (count - 1) on the dense curve (cum: its
+ * cumulative chord lengths), both ends exact. */
+static void resample_uniform(const double *dense, const double *cum, size_t dense_count, double length, size_t count,
+                             double *r_points) {
+  memcpy(r_points, dense, 3 * sizeof(double));
+  size_t j = 0;
+  for (size_t k = 1; k + 1 < count; k++) {
+    const double s = (double)k * length / (double)(count - 1);
+    /* largest j with cum[j] <= s < cum[j + 1]; s increases with k, so search forward from the last j */
+    size_t lo = j, hi = dense_count - 1;
+    while (hi - lo > 1) {
+      size_t mid = lo + (hi - lo) / 2;
+      if (cum[mid] <= s)
+        lo = mid;
+      else
+        hi = mid;
+    }
+    j = lo;
+    const double seg = cum[j + 1] - cum[j];
+    const double f = seg > 0.0 ? (s - cum[j]) / seg : 0.0;
+    for (int a = 0; a < 3; a++) r_points[3 * k + a] = dense[3 * j + a] + f * (dense[3 * (j + 1) + a] - dense[3 * j + a]);
+  }
+  memcpy(r_points + 3 * (count - 1), dense + 3 * (dense_count - 1), 3 * sizeof(double));
+}
+
 sat_status sat_sketch_resample(const double *raw, size_t raw_count, double spacing, size_t presmooth,
                                double *r_points, size_t max_points, size_t *r_count, sat_error *err) {
   if (!raw || !r_points || !r_count)
@@ -140,35 +198,14 @@ sat_status sat_sketch_resample(const double *raw, size_t raw_count, double spaci
     st = sat_fail_oom(err, "sketch");
     goto cleanup;
   }
-  const double min_gap = 1e-3 * raw_length / (double)(raw_count - 1);
-  size_t n = 1;
-  memcpy(q, raw, 3 * sizeof(double));
-  for (size_t i = 1; i < raw_count; i++) {
-    const double *p = raw + 3 * i;
-    if (sat_v3_dist(p, q + 3 * (n - 1)) >= min_gap) {
-      memcpy(q + 3 * n, p, 3 * sizeof(double));
-      n++;
-    } else if (i == raw_count - 1 && n > 1) {
-      memcpy(q + 3 * (n - 1), p, 3 * sizeof(double));
-    }
-  }
+  size_t n = clean_points(raw, raw_count, raw_length, q);
   if (n < 2) {
     st = sat_fail(err, SAT_ERROR_GEOMETRY, "sketch", -1,
                   "after removing coincident samples, fewer than 2 of the %zu sketch points remain", raw_count);
     goto cleanup;
   }
 
-  /* OPTION --sketch-presmooth m: half-step Laplacian passes on the control polygon, ends fixed. */
-  for (size_t pass = 0; pass < presmooth && n > 2; pass++) {
-    double prev[3];
-    memcpy(prev, q, sizeof prev);
-    for (size_t i = 1; i + 1 < n; i++) {
-      double cur[3];
-      memcpy(cur, q + 3 * i, sizeof cur);
-      for (int a = 0; a < 3; a++) q[3 * i + a] = cur[a] + 0.5 * (0.5 * (prev[a] + q[3 * (i + 1) + a]) - cur[a]);
-      memcpy(prev, cur, sizeof prev);
-    }
-  }
+  presmooth_polygon(q, n, presmooth);
 
   /* 2–3. B-spline with phantom ends, 16 samples per span, cumulative chord lengths. */
   const size_t spans = n - 1, dense_count = SAMPLES_PER_SPAN * spans + 1;
@@ -203,25 +240,7 @@ sat_status sat_sketch_resample(const double *raw, size_t raw_count, double spaci
   const double want = floor(length / spacing + 0.5) + 1.0;
   size_t count = want >= (double)max_points ? max_points : (size_t)want;
   if (count < 8) count = 8;
-  memcpy(r_points, dense, 3 * sizeof(double));
-  size_t j = 0;
-  for (size_t k = 1; k + 1 < count; k++) {
-    const double s = (double)k * length / (double)(count - 1);
-    /* largest j with cum[j] <= s < cum[j + 1]; s increases with k, so search forward from the last j */
-    size_t lo = j, hi = dense_count - 1;
-    while (hi - lo > 1) {
-      size_t mid = lo + (hi - lo) / 2;
-      if (cum[mid] <= s)
-        lo = mid;
-      else
-        hi = mid;
-    }
-    j = lo;
-    const double seg = cum[j + 1] - cum[j];
-    const double f = seg > 0.0 ? (s - cum[j]) / seg : 0.0;
-    for (int a = 0; a < 3; a++) r_points[3 * k + a] = dense[3 * j + a] + f * (dense[3 * (j + 1) + a] - dense[3 * j + a]);
-  }
-  memcpy(r_points + 3 * (count - 1), dense + 3 * (dense_count - 1), 3 * sizeof(double));
+  resample_uniform(dense, cum, dense_count, length, count, r_points);
   *r_count = count;
 cleanup:
   sat_free(q);

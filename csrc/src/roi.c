@@ -118,9 +118,11 @@ static int nearest_within(const sat_polyline *line, const seg_block *blocks, siz
 
 static int sign_of(double x) { return (x > 0.0) - (x < 0.0); }
 
-sat_status sat_roi_compute(const double *positions, size_t vertex_count, const sat_polyline *line, double radius,
-                           const sat_plane *planes, size_t plane_count, int connected, const sat_adjacency *adjacency,
-                           uint8_t *r_mask, double *r_l, double *r_foot, size_t *r_count, sat_error *err) {
+/* The arguments of sat_roi_compute, before anything is allocated. */
+static sat_status check_roi_args(const double *positions, size_t vertex_count, const sat_polyline *line, double radius,
+                                 const sat_plane *planes, size_t plane_count, int connected,
+                                 const sat_adjacency *adjacency, const uint8_t *r_mask, const size_t *r_count,
+                                 sat_error *err) {
   if ((vertex_count > 0 && !positions) || !r_mask || !r_count)
     return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", -1, "ROI: the positions or an output array is missing");
   if (!line || !line->points || !line->cum || line->count < 2)
@@ -148,16 +150,75 @@ sat_status sat_roi_compute(const double *positions, size_t vertex_count, const s
       return sat_fail(err, SAT_ERROR_ARGUMENT, "roi", (long)v, "vertex %zu has a NaN or infinite coordinate", v);
   }
 
+  return SAT_OK;
+}
+
+/* roi_connected: keeps the members (mask 1) that the sketch reaches: seeds are the member nearest to
+ * each sketch point, then a breadth-first walk over edges whose two ends are members. Leaves mask
+ * 0/1 and returns the new count in *r_count. */
+static sat_status keep_connected(const double *positions, size_t vertex_count, const sat_polyline *line,
+                                 const sat_adjacency *adjacency, uint8_t *mask, size_t *r_count, sat_error *err) {
+  const size_t count = *r_count;
+  sat_status st = SAT_OK;
+  int32_t *members = sat_malloc(count * sizeof *members), *queue = sat_malloc(count * sizeof *queue);
+  double *member_pos = sat_malloc(3 * count * sizeof *member_pos);
+  sat_kdtree *tree = NULL;
+  if (!members || !member_pos || !queue) {
+    st = sat_fail_oom(err, "roi");
+    goto cleanup;
+  }
+  size_t m = 0;
+  for (size_t v = 0; v < vertex_count; v++)
+    if (mask[v]) {
+      members[m] = (int32_t)v;
+      memcpy(member_pos + 3 * m, positions + 3 * v, 3 * sizeof(double));
+      m++;
+    }
+  st = sat_kdtree_create(member_pos, count, &tree, err);
+  if (st != SAT_OK) goto cleanup;
+  /* mask: 1 = member not reached yet, 2 = reached */
+  size_t head = 0, tail = 0;
+  for (size_t k = 0; k < line->count; k++) {
+    int32_t nearest_member;
+    if (sat_kdtree_knn(tree, line->points + 3 * k, 1, &nearest_member, NULL) != 1) continue;
+    const int32_t v = members[nearest_member];
+    if (mask[v] == 1) {
+      mask[v] = 2;
+      queue[tail++] = v;
+    }
+  }
+  while (head < tail) {
+    const int32_t v = queue[head++];
+    for (size_t e = adjacency->ptr[v]; e < adjacency->ptr[v + 1]; e++) {
+      const int32_t u = adjacency->col[e];
+      if (mask[u] == 1) {
+        mask[u] = 2;
+        queue[tail++] = u;
+      }
+    }
+  }
+  *r_count = tail;
+  for (size_t v = 0; v < vertex_count; v++) mask[v] = mask[v] == 2;
+cleanup:
+  sat_free(members);
+  sat_free(member_pos);
+  sat_free(queue);
+  sat_kdtree_free(tree);
+  return st;
+}
+
+sat_status sat_roi_compute(const double *positions, size_t vertex_count, const sat_polyline *line, double radius,
+                           const sat_plane *planes, size_t plane_count, int connected, const sat_adjacency *adjacency,
+                           uint8_t *r_mask, double *r_l, double *r_foot, size_t *r_count, sat_error *err) {
+  sat_status st = check_roi_args(positions, vertex_count, line, radius, planes, plane_count, connected, adjacency,
+                                 r_mask, r_count, err);
+  if (st != SAT_OK) return st;
   const int use_components = connected && adjacency != NULL;
   const size_t block_count = (line->count - 2) / BLOCK + 1;
-  sat_status st = SAT_OK;
   seg_block *blocks = sat_malloc(block_count * sizeof *blocks);
   uint8_t *mask = sat_malloc(vertex_count ? vertex_count : 1);
   double *l = sat_malloc((vertex_count ? vertex_count : 1) * sizeof *l);
   double *foot = sat_malloc((vertex_count ? 3 * vertex_count : 1) * sizeof *foot);
-  int32_t *members = NULL, *queue = NULL;
-  double *member_pos = NULL;
-  sat_kdtree *tree = NULL;
   if (!blocks || !mask || !l || !foot) {
     st = sat_fail_oom(err, "roi");
     goto cleanup;
@@ -187,47 +248,8 @@ sat_status sat_roi_compute(const double *positions, size_t vertex_count, const s
   }
 
   if (use_components && count > 0) {
-    /* seeds: the member nearest to each sketch point; then a breadth-first walk over edges whose
-     * two ends are members */
-    members = sat_malloc(count * sizeof *members);
-    member_pos = sat_malloc(3 * count * sizeof *member_pos);
-    queue = sat_malloc(count * sizeof *queue);
-    if (!members || !member_pos || !queue) {
-      st = sat_fail_oom(err, "roi");
-      goto cleanup;
-    }
-    size_t m = 0;
-    for (size_t v = 0; v < vertex_count; v++)
-      if (mask[v]) {
-        members[m] = (int32_t)v;
-        memcpy(member_pos + 3 * m, positions + 3 * v, 3 * sizeof(double));
-        m++;
-      }
-    st = sat_kdtree_create(member_pos, count, &tree, err);
+    st = keep_connected(positions, vertex_count, line, adjacency, mask, &count, err);
     if (st != SAT_OK) goto cleanup;
-    /* mask: 1 = member not reached yet, 2 = reached */
-    size_t head = 0, tail = 0;
-    for (size_t k = 0; k < line->count; k++) {
-      int32_t nearest_member;
-      if (sat_kdtree_knn(tree, line->points + 3 * k, 1, &nearest_member, NULL) != 1) continue;
-      const int32_t v = members[nearest_member];
-      if (mask[v] == 1) {
-        mask[v] = 2;
-        queue[tail++] = v;
-      }
-    }
-    while (head < tail) {
-      const int32_t v = queue[head++];
-      for (size_t e = adjacency->ptr[v]; e < adjacency->ptr[v + 1]; e++) {
-        const int32_t u = adjacency->col[e];
-        if (mask[u] == 1) {
-          mask[u] = 2;
-          queue[tail++] = u;
-        }
-      }
-    }
-    count = tail;
-    for (size_t v = 0; v < vertex_count; v++) mask[v] = mask[v] == 2;
   }
 
   /* outputs, only now that nothing can fail */
@@ -243,10 +265,6 @@ cleanup:
   sat_free(mask);
   sat_free(l);
   sat_free(foot);
-  sat_free(members);
-  sat_free(member_pos);
-  sat_free(queue);
-  sat_kdtree_free(tree);
   return st;
 }
 

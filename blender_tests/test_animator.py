@@ -135,5 +135,148 @@ class StaleAfterScriptBindTest(unittest.TestCase):
         self.assertFalse(api.bind()["rebound"])
 
 
+class PanelMemoTest(unittest.TestCase):
+    def setUp(self):
+        support.require_core(self)
+        self.scene, self.src, self.tgt, self.pair = support.tube_scene()
+
+    def test_the_panels_stale_check_is_kept_until_a_change(self):
+        api.bind()
+        self.assertIsNone(bridge.stale_reason_for_drawing(self.scene))
+        self.tgt.location.x += 0.5  # no depsgraph update yet: the kept answer stands
+        self.assertIsNone(bridge.stale_reason_for_drawing(self.scene))
+        bpy.context.view_layer.update()  # the change reaches the handler: checked again
+        self.assertEqual(bridge.stale_reason_for_drawing(self.scene),
+                         "Stale: The target mesh or its placement changed.")
+        api.bind()
+        self.assertIsNone(bridge.stale_reason_for_drawing(self.scene))
+
+
+class MessagesTest(unittest.TestCase):
+    """The verbatim cases of #15: messages name the pair and the panel's labels."""
+
+    def setUp(self):
+        support.require_core(self)
+        self.scene, self.src, self.tgt, self.pair = support.tube_scene()
+        self.s = self.scene.sketch_transfer
+
+    def test_empty_region_names_the_pair_and_the_panel_label(self):
+        api.add_pair(self.src, name="second")  # the failing pair is not the first: no 0-based number
+        other = self.s.pairs["second"]
+        api.set_stroke(other, "source", support.world_points(self.src, [(0.0, 0.5 * i, 0.0) for i in range(4)]),
+                       placement="AS_IS")
+        api.set_stroke(other, "target", [(50.0, 50.0, 50.0), (51.0, 50.0, 50.0)], placement="AS_IS")
+        other.auto_target_radius = False
+        other.target_radius = 0.01
+        with self.assertRaises(api.Error) as cm:
+            api.bind()
+        message = str(cm.exception)
+        self.assertIn("Pair 'second'", message)
+        self.assertIn("Target Radius", message)
+        self.assertNotIn("target_radius", message)
+        self.assertNotIn("pair 1", message)
+        self.assertNotIn("ROI", message)
+
+    def test_points_collapsed_by_snapping_are_named_as_such(self):
+        cube = support.mesh_object("Box", [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)],
+                                   [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4),
+                                    (1, 5, 7, 3)])
+        self.s.target = cube
+        # beyond the corner (1, 1, 1): every point's nearest surface point is that corner
+        api.set_stroke(self.pair, "target", [(5.0, 5.0, 5.0), (6.0, 6.0, 6.0), (7.0, 7.0, 7.0)])
+        with self.assertRaises(api.Error) as cm:
+            api.bind()
+        message = str(cm.exception)
+        self.assertIn("The 3 points of the target stroke of pair 'axis' all land on one point of 'Box'", message)
+        self.assertNotIn("coincide", message)
+
+    def test_points_off_the_mesh_are_counted(self):
+        view = tuple(self.tgt.matrix_world.to_3x3() @ support.Vector((1.0, 0.0, 0.0)))
+        local = [(0.0, 0.3 + 0.6 * i, 0.0) for i in range(9)]  # the tube is 2.4 long: 5 points beyond it
+        api.set_stroke(self.pair, "target", support.world_points(self.tgt, local), view=view)
+        result = api.bind()
+        rec = result["diagnostics"][0]
+        self.assertEqual(rec["dropped"], {"source": 0, "target": 5})
+        self.assertFalse(rec["ok"])
+        self.assertIn("5 of the 9 points of the target stroke miss 'Tube'", rec["warnings"][0])
+
+    def test_the_target_as_a_source_is_refused(self):
+        self.pair.source = self.tgt
+        with self.assertRaises(api.Error) as cm:
+            api.bind()
+        self.assertIn("uses the target 'Tube' as its source", str(cm.exception))
+
+    def test_a_source_without_animation_is_reported(self):
+        self.src.data.shape_keys.animation_data_clear()
+        summary = api.bake()
+        self.assertEqual(len(summary["warnings"]), 1, summary["warnings"])
+        self.assertIn("The source 'Bender' does not move from frame 1 to 9", summary["warnings"][0])
+        self.assertEqual(api.bake()["warnings"], summary["warnings"])
+
+    def test_an_animated_source_bakes_without_warnings(self):
+        self.assertEqual(api.bake()["warnings"], [])
+        rec = api.bind()["diagnostics"][0]
+        self.assertTrue(rec["ok"], rec)
+        self.assertGreater(rec["source_region"], 0)
+        self.assertGreater(rec["target_region"], 0)
+
+    def test_a_jump_of_an_inside_stroke_is_found(self):
+        from sketch_transfer.bridge import diagnostics
+        steady = [c for i in range(20) for c in (0.0, 0.1 * i, 0.0)]
+        self.assertLess(diagnostics.largest_jump(steady)[0], 1.01)
+        jumped = steady[:-3] + [1.5, 1.8, 0.0]  # the last point lands in another part
+        ratio, where = diagnostics.largest_jump(jumped)
+        self.assertGreater(ratio, diagnostics.JUMP_FACTOR)
+        self.assertGreater(where, 0.75)
+
+
+class PairOperationsTest(unittest.TestCase):
+    def setUp(self):
+        support.require_core(self)
+        self.scene, self.src, self.tgt, self.pair = support.tube_scene()
+        self.s = self.scene.sketch_transfer
+
+    def test_reverse_makes_the_reversed_stroke_the_newest(self):
+        before = bridge.read_stroke(self.scene, self.pair, "target")
+        self.assertEqual(bpy.ops.sketch_transfer.stroke_reverse(which="TARGET"), {"FINISHED"})
+        after = bridge.read_stroke(self.scene, self.pair, "target")
+        self.assertEqual(len(after), len(before))
+        for a, b in zip(after, reversed(before)):
+            self.assertLess(max(abs(x - y) for x, y in zip(a, b)), 1e-6)
+        self.assertEqual(bridge.stale_reason(self.scene), "Not bound yet.")
+        api.bind()
+        bpy.ops.sketch_transfer.stroke_reverse(which="TARGET")
+        self.assertEqual(bridge.stale_reason(self.scene), "Stale: The target stroke of pair 'axis' changed.")
+
+    def test_duplicate_binds_like_the_original(self):
+        one = api.bind(force=True)["diagnostics"][0]
+        self.assertEqual(bpy.ops.sketch_transfer.pair_duplicate(), {"FINISHED"})
+        self.assertEqual([p.name for p in self.s.pairs], ["axis", "axis.001"])
+        copy = self.s.pairs["axis.001"]
+        self.assertNotEqual(copy.target_stroke.layer, self.pair.target_stroke.layer)  # its own layers
+        for which in ("source", "target"):
+            self.assertEqual(bridge.read_stroke(self.scene, copy, which), bridge.read_stroke(self.scene, self.pair,
+                                                                                            which))
+        two = api.bind()["diagnostics"]
+        self.assertEqual([d["target_region"] for d in two], [one["target_region"]] * 2)
+        self.assertEqual([d["source_region"] for d in two], [one["source_region"]] * 2)
+
+    def test_mute_and_solo_choose_the_pairs_bound(self):
+        bpy.ops.sketch_transfer.pair_duplicate()
+        self.assertEqual(api.bind()["info"]["pair_count"], 2)
+        self.s.pairs["axis.001"].mute = True
+        self.assertEqual(bridge.stale_reason(self.scene), "Stale: Pairs were added, removed, muted or soloed.")
+        self.assertEqual([d["name"] for d in api.bind()["diagnostics"]], ["axis"])
+        self.s.pairs["axis.001"].mute = False
+        self.s.pairs["axis.001"].solo = True
+        self.assertEqual([d["name"] for d in api.bind()["diagnostics"]], ["axis.001"])
+        self.s.pairs["axis.001"].solo = False
+        for p in self.s.pairs:
+            p.mute = True
+        with self.assertRaises(api.Error) as cm:
+            api.bind()
+        self.assertIn("All 2 pairs are muted", str(cm.exception))
+
+
 if __name__ == "__main__":
     support.run()

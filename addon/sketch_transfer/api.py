@@ -84,10 +84,13 @@ def stale_reason(scene=None):
 
 
 def bind(scene=None, force=False):
-    """Binds (only when an input changed, or ``force``). Returns {'rebound', 'info', 'pairs'}."""
+    """Binds (only when an input changed, or ``force``). Returns {'rebound', 'info', 'pairs',
+    'diagnostics', 'warnings'}: ``diagnostics`` per pair (region sizes, rejected and fallback rows,
+    dropped stroke points, warnings), ``warnings`` about the whole bind."""
     summary = bridge.BindJob(_scene(scene), force=force).run()
     bound = summary["bound"]
-    return {"rebound": summary["rebound"], "info": dict(bound.info), "pairs": list(bound.pair_infos)}
+    return {"rebound": summary["rebound"], "info": dict(bound.info), "pairs": list(bound.pair_infos),
+            "diagnostics": [dict(d) for d in bound.diagnostics], "warnings": list(bound.warnings)}
 
 
 def binding(scene=None):
@@ -100,7 +103,7 @@ def bake(scene=None, mode=None, cache_path=None):
     """Binds if needed, computes every output frame and replaces the target's previous bake.
 
     mode: 'RELATIVE', 'ABSOLUTE' or 'CACHE' (default: the panel's setting). Returns
-    {'frames', 'keys', 'mode', 'rebound', 'times'}.
+    {'frames', 'keys', 'mode', 'rebound', 'times', 'warnings'}.
     """
     return bridge.BakeJob(_scene(scene), mode=mode, cache_path=cache_path).run()
 

@@ -7,7 +7,7 @@ class in registration order (property groups before the groups and panels that u
 
 import bpy
 
-from . import bridge, operators, properties, ui
+from . import bridge, operators, overlay, properties, ui
 
 classes = properties.classes + operators.classes + ui.classes
 
@@ -19,9 +19,11 @@ def register():
     properties.register_properties()
     bridge.register_handlers()
     operators.register_handlers()
+    overlay.register()
 
 
 def unregister():
+    overlay.unregister()
     operators.unregister_handlers()
     bridge.unregister_handlers()
     bridge.forget()

@@ -10,7 +10,8 @@ here, so the rest of the add-on never branches on a version:
 * the grease-pencil draw mode, its datablock collection and its materials;
 * F-curves of an action (actions are layered, with slots, from 4.4, and ``Action.fcurves`` is gone
   in 5.0);
-* moving a modifier to the top of the stack (``ObjectModifiers.move`` does not exist in 3.4).
+* moving a modifier to the top of the stack (``ObjectModifiers.move`` does not exist in 3.4);
+* the overlay's built-in shader name (``3D_UNIFORM_COLOR`` before 4.0, ``UNIFORM_COLOR`` after).
 
 Stroke points are always returned in WORLD space as a list of (x, y, z) tuples.
 """
@@ -185,6 +186,13 @@ def leave_draw_mode(scene, view_layer, ob, saved, window=None):
                 bpy.ops.object.mode_set(mode=saved["mode"])
         except RuntimeError:  # that mode cannot be entered from here: stay in object mode
             pass
+
+
+def uniform_color_shader():
+    """The built-in flat-colour shader for the viewport overlay ('3D_UNIFORM_COLOR' until 3.6)."""
+    import gpu
+
+    return gpu.shader.from_builtin("UNIFORM_COLOR" if VERSION >= (4, 0, 0) else "3D_UNIFORM_COLOR")
 
 
 def in_draw_mode(ob):

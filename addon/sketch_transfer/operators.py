@@ -15,7 +15,7 @@ from bpy.types import Operator
 from mathutils import Vector
 
 from . import blender_versions, bridge
-from .properties import free_layer_name, pair_color, pair_layer_name
+from .properties import free_layer_name, pair_color, pair_layer_name, unique_name
 
 SKETCH_OBJECT_NAME = "Sketch Transfer Sketches"
 
@@ -50,6 +50,11 @@ class SKETCH_TRANSFER_OT_pair_add(Operator):
         if active is not None and active.type == "MESH" and active != settings.target:
             pair.source = active
         return {"FINISHED"}
+
+
+def free_pair_name(settings, name):
+    """``name`` made unique among the pairs (``name.001``, ...)."""
+    return unique_name(name, {p.name for p in settings.pairs})
 
 
 def add_pair(settings, name=None):
@@ -101,6 +106,87 @@ class SKETCH_TRANSFER_OT_pair_move(_PairOperator, Operator):
         if 0 <= j < len(settings.pairs):
             settings.pairs.move(i, j)
             settings.active_pair_index = j
+        return {"FINISHED"}
+
+
+def _write_stroke(scene, pair, which, points):
+    """Writes world-space ``points`` as the newest stroke the pair reads for ``which``."""
+    ref = getattr(pair, which + "_stroke")
+    rest = scene.sketch_transfer.rest_frame
+    if ref.kind == "LAYER" and blender_versions.is_gp_object(ref.object):
+        slot = blender_versions.material_slot(ref.object, pair.material) if pair.material is not None else 0
+        blender_versions.add_stroke(ref.object, ref.layer, points, rest, slot)
+    elif ref.kind == "ANNOTATION":
+        blender_versions.add_annotation_stroke(scene, ref.layer, points, rest)
+    else:
+        raise bridge.BridgeError("The %s stroke of pair '%s' is a Curve object: reverse its spline in Edit Mode "
+                                 "(Segments > Switch Direction)." % (which, pair.name))
+
+
+class SKETCH_TRANSFER_OT_stroke_reverse(_PairOperator, Operator):
+    """Reverse a stroke of the active pair (drawn the wrong way): its points, last first, become its newest stroke"""
+
+    bl_idname = "sketch_transfer.stroke_reverse"
+    bl_label = "Reverse Stroke"
+    bl_options = {"REGISTER", "UNDO"}
+
+    which: EnumProperty(items=(("SOURCE", "Source", "The source stroke"), ("TARGET", "Target", "The target stroke")))
+
+    def execute(self, context):
+        pair = _active_pair(context)
+        which = self.which.lower()
+        try:
+            points = bridge.read_stroke(context.scene, pair, which)
+            _write_stroke(context.scene, pair, which, list(reversed(points)))
+        except (bridge.BridgeError, RuntimeError) as e:
+            self.report({"ERROR"}, str(e).strip())
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Reversed the %s stroke of pair '%s' (%d points)." % (which, pair.name, len(points)))
+        return {"FINISHED"}
+
+
+_COPIED = ("source", "auto_source_radius", "source_radius", "auto_target_radius", "target_radius", "source_plane",
+           "target_plane", "weight", "auto_scale", "scale", "rotation", "mute", "show_overlay")
+
+
+class SKETCH_TRANSFER_OT_pair_duplicate(_PairOperator, Operator):
+    """Duplicate the active pair: its settings, keys and strokes (drawn again on the copy's own layers)"""
+
+    bl_idname = "sketch_transfer.pair_duplicate"
+    bl_label = "Duplicate Sketch Pair"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        scene = context.scene
+        settings = _settings(context)
+        original = _active_pair(context)
+        strokes = {}
+        for which in ("source", "target"):
+            try:
+                strokes[which] = bridge.read_stroke(scene, original, which)
+            except bridge.BridgeError:
+                strokes[which] = None  # not drawn yet: the copy has none either
+        name = free_pair_name(settings, original.name)
+        index = settings.active_pair_index
+        pair = add_pair(settings, name)
+        for attr in _COPIED:
+            setattr(pair, attr, getattr(original, attr))
+        for k in original.keys:
+            key = pair.keys.add()
+            key.at, key.weight, key.scale = k.at, k.weight, k.scale
+        for which in ("source", "target"):
+            src_ref, ref = getattr(original, which + "_stroke"), getattr(pair, which + "_stroke")
+            ref.placement, ref.has_view, ref.view = src_ref.placement, src_ref.has_view, src_ref.view
+            if strokes[which] is None:
+                continue
+            if src_ref.kind == "LAYER":
+                ob, layer, slot = stroke_layer(scene, pair, which)
+                blender_versions.add_stroke(ob, blender_versions.layer_name(layer), strokes[which],
+                                            settings.rest_frame, slot)
+            else:  # an annotation layer or a curve: the copy reads the same one
+                ref.kind, ref.object, ref.layer, ref.owned = src_ref.kind, src_ref.object, src_ref.layer, False
+        settings.pairs.move(len(settings.pairs) - 1, index + 1)
+        settings.active_pair_index = index + 1
         return {"FINISHED"}
 
 
@@ -448,6 +534,9 @@ class SKETCH_TRANSFER_OT_bind(_JobOperator, Operator):
                         % (info.get("covered_vertex_count", 0), info.get("target_vertex_count", 0),
                            info.get("pair_count", 0),
                            "; %d uncovered ones follow their neighbours" % following if following else ""))
+            for rec in bound.diagnostics:
+                for warning in rec["warnings"]:
+                    self.report({"WARNING"}, "Pair '%s': %s" % (rec["name"], warning))
         else:
             self.report({"INFO"}, "The binding is up to date.")
 
@@ -464,6 +553,8 @@ class SKETCH_TRANSFER_OT_bake(_JobOperator, Operator):
 
     def finish(self, context, summary):
         self.report({"INFO"}, "Baked %d frames (%d key frames)." % (summary["frames"], summary["keys"]))
+        for warning in summary.get("warnings", []):
+            self.report({"WARNING"}, warning)
 
 
 class SKETCH_TRANSFER_OT_preview(_JobOperator, Operator):
@@ -580,6 +671,8 @@ classes = (
     SKETCH_TRANSFER_OT_pair_add,
     SKETCH_TRANSFER_OT_pair_remove,
     SKETCH_TRANSFER_OT_pair_move,
+    SKETCH_TRANSFER_OT_pair_duplicate,
+    SKETCH_TRANSFER_OT_stroke_reverse,
     SKETCH_TRANSFER_OT_key_add,
     SKETCH_TRANSFER_OT_key_remove,
     SKETCH_TRANSFER_OT_draw_stroke,

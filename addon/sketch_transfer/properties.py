@@ -109,6 +109,13 @@ def free_layer_name(gp_data, base, keep=""):
     return unique_name(base, taken)
 
 
+def _redraw_views(self, context):
+    for window in getattr(context.window_manager, "windows", ()):
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
+
 def _pair_renamed(self, context):
     # Pair names are unique: messages and the regions name pairs, and a pair's layers follow its name.
     settings = self.id_data.sketch_transfer
@@ -168,6 +175,11 @@ class SKETCH_TRANSFER_PG_pair(PropertyGroup):
     material: PointerProperty(type=bpy.types.Material,
                               description="Colour shared by this pair's two strokes")
     serial: IntProperty(default=0, options={"HIDDEN"})
+    mute: BoolProperty(name="Mute", default=False, description="Leave this pair out of the bind")
+    solo: BoolProperty(name="Solo", default=False,
+                       description="Bind with the soloed pairs only (while any pair is soloed)")
+    show_overlay: BoolProperty(name="Show in Overlay", default=True, update=_redraw_views,
+                               description="Draw this pair's regions and stroke starts in the viewport overlay")
 
 
 class SKETCH_TRANSFER_PG_settings(PropertyGroup):
@@ -180,6 +192,10 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     next_serial: IntProperty(default=0, options={"HIDDEN"})
     sketch_object: PointerProperty(name="Sketches", type=bpy.types.Object,
                                    description="Grease-pencil object the Draw buttons draw into")
+    show_overlay: BoolProperty(name="Overlay", default=False, update=_redraw_views,
+                               description="Draw the last bind's regions in the 3D viewport: each pair's "
+                               "target and source region in its colour, uncovered target vertices in red "
+                               "and a dot at each stroke's start")
 
     # The global options of the transfer are added by add_option_properties() at registration,
     # one property per row of the core's option schema.

@@ -1,5 +1,11 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""The "Sketch Transfer" tab of the 3D viewport's sidebar."""
+"""The "Sketch Transfer" tab of the 3D viewport's sidebar.
+
+Drawing reads only what a bind or a change already computed (the bind's diagnostics, the kept
+stale check): nothing is hashed or recomputed on a redraw.
+"""
+
+import textwrap
 
 from bpy.types import Panel, UIList
 
@@ -15,6 +21,27 @@ def _active_pair(settings):
     return settings.pairs[i] if 0 <= i < len(settings.pairs) else None
 
 
+def wrapped(layout, context, text, icon="NONE"):
+    """``text`` as labels of lines that fit the region's width (the sidebar is narrow: about 35
+    characters at its default width); the icon on the first line only."""
+    region = context.region
+    width = region.width if region is not None else 300
+    scale = context.preferences.system.ui_scale if context.preferences is not None else 1.0
+    chars = max(14, int((width - 64 * scale) / (7.4 * scale)))  # measured: 3.4's default font and sidebar
+    col = layout.column(align=True)
+    for i, line in enumerate(textwrap.wrap(text, chars) or [""]):
+        col.label(text=line, icon=icon if i == 0 else "BLANK1" if icon != "NONE" else "NONE")
+    return col
+
+
+def pair_report(scene, pair):
+    """The last bind's diagnostics of ``pair`` (by name), or None when not bound with it."""
+    bound = bridge.cached(scene)
+    if bound is None:
+        return None
+    return next((d for d in bound.diagnostics if d["name"] == pair.name), None)
+
+
 class SKETCH_TRANSFER_UL_pairs(UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
         row = layout.row(align=True)
@@ -23,7 +50,13 @@ class SKETCH_TRANSFER_UL_pairs(UIList):
             sub.ui_units_x = 1.2
             sub.prop(item.material.grease_pencil, "color", text="")
         row.prop(item, "name", text="", emboss=False)
-        row.label(text=item.source.name if item.source else "(no source)", icon="MESH_DATA")
+        if item.source is None:  # the source itself shows under Active Pair (no room at the default width)
+            row.label(text="", icon="QUESTION")
+        rec = pair_report(context.scene, item)
+        if rec is not None and not rec["ok"]:
+            row.label(text="", icon="ERROR")  # the Active Pair's Bind Report says what
+        row.prop(item, "solo", text="", icon="SOLO_ON" if item.solo else "SOLO_OFF", emboss=False)
+        row.prop(item, "mute", text="", icon="CHECKBOX_DEHLT" if item.mute else "CHECKBOX_HLT", emboss=False)
 
 
 class SKETCH_TRANSFER_UL_keys(UIList):
@@ -49,25 +82,32 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
         settings = _settings(context)
         layout.prop(settings, "target")
         status = layout.box()
-        reason = bridge.stale_reason(scene)
+        reason = bridge.stale_reason_for_drawing(scene)
+        bound = bridge.cached(scene)
         if reason is None:
-            bound = bridge.cached(scene)
             info = bound.info
-            status.label(text="Bound: %d of %d vertices covered" % (info.get("covered_vertex_count", 0),
-                                                                    info.get("target_vertex_count", 0)),
-                         icon="CHECKMARK")
+            col = status.column(align=True)
+            col.label(text="Bound", icon="CHECKMARK")
+            wrapped(col, context, "%d of %d vertices covered" % (info.get("covered_vertex_count", 0),
+                                                                 info.get("target_vertex_count", 0)), icon="BLANK1")
+            problems = sum(1 for d in bound.diagnostics if not d["ok"])
+            if problems:
+                wrapped(col, context, "%d pair(s) with warnings" % problems, icon="ERROR")
             following = info.get("followed_vertex_count", 0) + info.get("rigid_vertex_count", 0)
             if following:
-                status.label(text="%d uncovered vertices follow their neighbours" % following, icon="INFO")
+                wrapped(status, context, "%d uncovered vertices follow their neighbours" % following, icon="INFO")
+            for warning in bound.warnings:
+                wrapped(status, context, warning, icon="INFO")
         else:
-            status.label(text=reason, icon="INFO" if bridge.cached(scene) is None else "ERROR")
+            wrapped(status, context, reason, icon="INFO" if bound is None else "ERROR")
         error = bridge.preview_error(scene)
         if error:
-            status.label(text="Preview stopped: %s" % error, icon="ERROR")
+            wrapped(status, context, "Preview stopped: %s" % error, icon="ERROR")
         rec = bridge.bake_record(settings.target) if settings.target is not None else None
         if rec:
             status.label(text="Baked: %d frames (%s)" % (len(rec.get("times", [])), rec.get("mode", "").lower()),
                          icon="SHAPEKEY_DATA")
+        layout.prop(settings, "show_overlay", icon="OVERLAY")
         row = layout.row(align=True)
         row.operator("sketch_transfer.bind", icon="LINKED")
         row.operator("sketch_transfer.preview", icon="PLAY", depress=bridge.preview_active(scene))
@@ -88,6 +128,7 @@ class SKETCH_TRANSFER_PT_pairs(_SidebarPanel, Panel):
         col = row.column(align=True)
         col.operator("sketch_transfer.pair_add", icon="ADD", text="")
         col.operator("sketch_transfer.pair_remove", icon="REMOVE", text="")
+        col.operator("sketch_transfer.pair_duplicate", icon="DUPLICATE", text="")
         col.separator()
         col.operator("sketch_transfer.pair_move", icon="TRIA_UP", text="").direction = "UP"
         col.operator("sketch_transfer.pair_move", icon="TRIA_DOWN", text="").direction = "DOWN"
@@ -100,6 +141,7 @@ def _draw_stroke(layout, context, pair, which):
     header.label(text="%s Stroke" % which.capitalize())
     op = header.operator("sketch_transfer.draw_stroke", text="Draw", icon="GREASEPENCIL")
     op.which = which.upper()
+    header.operator("sketch_transfer.stroke_reverse", text="", icon="ARROW_LEFTRIGHT").which = which.upper()
     box.prop(ref, "kind", text="From")
     if ref.kind == "ANNOTATION":
         data = blender_versions.annotation_data(context.scene)
@@ -133,6 +175,7 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         layout.use_property_decorate = False
         pair = _active_pair(_settings(context))
         layout.prop(pair, "source")
+        layout.prop(pair, "show_overlay", text="Overlay")
         _draw_stroke(layout, context, pair, "source")
         _draw_stroke(layout, context, pair, "target")
 
@@ -164,6 +207,33 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         col = row.column(align=True)
         col.operator("sketch_transfer.key_add", icon="ADD", text="")
         col.operator("sketch_transfer.key_remove", icon="REMOVE", text="")
+
+
+class SKETCH_TRANSFER_PT_pair_report(_SidebarPanel, Panel):
+    """What the last bind found for the active pair."""
+
+    bl_label = "Bind Report"
+    bl_parent_id = "SKETCH_TRANSFER_PT_pair"
+
+    def draw(self, context):
+        layout = self.layout
+        pair = _active_pair(_settings(context))
+        rec = pair_report(context.scene, pair) if pair is not None else None
+        if rec is None:
+            layout.label(text="Bind to see this pair's report", icon="INFO")
+            return
+        dropped = rec["dropped"]
+        for text, bad in (("Regions: %d source, %d target vertices" % (rec["source_region"], rec["target_region"]),
+                           False),
+                          ("Rejected weight rows: %d" % rec["rejected_rows"], rec["rejected_rows"] > 0),
+                          ("Fallback weight rows: %d" % rec["fallback_rows"], False),
+                          ("Dropped stroke points: %d source, %d target" % (dropped["source"], dropped["target"]),
+                           dropped["source"] + dropped["target"] > 0)):
+            wrapped(layout, context, text, icon="ERROR" if bad else "DOT")
+        for warning in rec["warnings"]:
+            wrapped(layout, context, warning, icon="ERROR")
+        if rec["ok"]:
+            layout.label(text="No warnings", icon="CHECKMARK")
 
 
 def _option_props(section):
@@ -232,8 +302,8 @@ class SKETCH_TRANSFER_PT_frames(_SidebarPanel, Panel):
         start, end = bridge.frame_range(context.scene)
         try:
             keys, outputs, spacing = bridge.output_plan(start, end, s.key_step, s.inbetweens)
-            layout.label(text="%d output frames, %d key frames, every %g frame(s)"
-                         % (len(outputs), len(keys), spacing))
+            wrapped(layout, context, "%d output frames, %d key frames, every %g frame(s)"
+                    % (len(outputs), len(keys), spacing))
         except bridge.BridgeError as e:
             layout.label(text=str(e), icon="ERROR")
 
@@ -261,6 +331,7 @@ classes = (
     SKETCH_TRANSFER_PT_main,
     SKETCH_TRANSFER_PT_pairs,
     SKETCH_TRANSFER_PT_pair,
+    SKETCH_TRANSFER_PT_pair_report,
     SKETCH_TRANSFER_PT_options,
     SKETCH_TRANSFER_PT_options_advanced,
     SKETCH_TRANSFER_PT_frames,

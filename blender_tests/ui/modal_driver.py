@@ -182,7 +182,7 @@ def step():
         win.event_simulate(type="LEFTMOUSE", value="RELEASE", x=pen[-1][0], y=pen[-1][1])
         state.update(phase="drawn", t=time.time())
         return 0.5
-    if phase == "drawn" and ops.pending_draws() and time.time() - state["t"] < 5.0:
+    if phase == "drawn" and ops.pending_draws() and time.time() - state["t"] < 30.0:
         return 0.2  # Draw's timer has not run yet
     if phase == "drawn":
         points = newest_source_stroke()

@@ -19,7 +19,8 @@ pc2            the PC2 point-cache file format
 pieces         a bake in pieces of output frames and their merge (bake.py --range/--merge, farm)
 export         OBJ sequence and FBX exports of the baked target
 preview        the live preview (a temporary shape key rewritten on frame change)
-handlers       save/load handlers (the preview key never goes into a saved file)
+handlers       save/load handlers (the preview key never goes into a saved file), the stale memo
+diagnostics    per-pair bind report: region sizes, rejected/fallback rows, dropped points, warnings
 ============== ==================================================================================
 
 Spaces: every position handed to the engine is in WORLD space — the target's rest mesh, the
@@ -30,14 +31,14 @@ before they are written as shape keys or a point cache.
 Nothing is written until a whole bake has been computed: a failure or a cancel leaves the file as
 it was. Bindings are cached per scene and recomputed only when an input changed
 (:func:`stale_reason` says which). Everything that differs between Blender versions is asked of
-``sketch_transfer.gpencil`` (the version adapter), never here.
+``sketch_transfer.blender_versions`` (the version adapter), never here.
 """
 
 from .bake_job import BakeJob
 from .bake_write import (BAKE_RECORD, CACHE_MODIFIER, KEY_PREFIX, PREVIEW_KEY, PREVIEW_RECORD, bake_record,
                          check_bake_mode, clear_bake, resolve_cache_path, user_shape_keys, write_bake)
 from .binding import (BindInputs, BindJob, Bound, ThreadedBind, bind_now, cached, ensure_bound, forget,
-                      prepare_bind, stale_reason, store)
+                      prepare_bind, stale_reason, stale_reason_for_drawing, store)
 from .errors import BridgeError, Cancelled
 from .export import export_fbx, export_obj_sequence
 from .frames import FrameRestore, frame_range, output_plan
@@ -54,6 +55,7 @@ __all__ = [
     "bake_record", "bind_now", "cached", "cheap_signature", "check_bake_mode", "clear_bake", "ensure_bound",
     "evaluated_world", "export_fbx", "export_obj_sequence", "forget", "frame_range", "output_plan",
     "prepare_bind", "preview_active", "preview_error", "preview_start", "preview_stop", "preview_stop_all",
-    "read_pc2", "read_stroke", "register_handlers", "resolve_cache_path", "settings_of", "stale_reason", "store",
+    "read_pc2", "read_stroke", "register_handlers", "resolve_cache_path", "settings_of", "stale_reason",
+    "stale_reason_for_drawing", "store",
     "transform_flat", "unregister_handlers", "user_shape_keys", "write_bake", "write_pc2",
 ]

@@ -68,15 +68,21 @@ class BakeJob:
             self._check_cancel()
             objects = [bpy.data.objects[name] for name in bound.source_names]
             key_results = []
+            moved = [False] * len(objects)  # per source: did it move over the key frames?
+            first_sources = None
             for i, frame in enumerate(keys):
                 yield 0.3 + 0.5 * i / len(keys), "Key frame %d (%d of %d)" % (frame, i + 1, len(keys))
                 self._check_cancel()
                 scene.frame_set(frame)
                 sources = _source_frame(bound, _depsgraph(), objects, frame)
+                if first_sources is None:
+                    first_sources = sources
+                else:
+                    moved = [m or a != b for m, a, b in zip(moved, first_sources, sources)]
                 try:
                     key_results.append(bound.binding.frame(sources))
                 except engine.EngineError as e:
-                    raise _engine_error(e) from None
+                    raise _engine_error(e, bound.binding.pair_names) from None
             inverse = bound.target_matrix.inverted()
             results = []
             for j, (time_, what) in enumerate(outputs):
@@ -90,7 +96,7 @@ class BakeJob:
                     try:
                         world = bound.binding.inbetween(key_results[a], key_results[b], t)
                     except engine.EngineError as e:
-                        raise _engine_error(e) from None
+                        raise _engine_error(e, bound.binding.pair_names) from None
                 results.append(transform_flat(world, inverse, "f"))
             self._check_cancel()
         yield 0.95, "Writing the bake"
@@ -98,5 +104,12 @@ class BakeJob:
         times = [t for t, _ in outputs]
         # The last step: no yield after writing, so a cancel can never come after the bake is written.
         write_bake(target, self.mode, times, results, spacing, self.cache_path)
+        warnings = []
+        if len(keys) > 1:
+            for name, m in zip(bound.source_names, moved):
+                if not m:
+                    warnings.append("The source '%s' does not move from frame %d to %d: its pairs bake the same "
+                                    "pose on every frame. Animate it, or check the frame range."
+                                    % (name, keys[0], keys[-1]))
         self.summary = {"frames": len(results), "keys": len(keys), "mode": self.mode,
-                        "rebound": recomputed, "times": times}
+                        "rebound": recomputed, "times": times, "warnings": warnings}

@@ -3,14 +3,16 @@
 bind run in a worker thread (the core releases the GIL) so that the UI stays live and Esc cancels.
 """
 
+import array
 import threading
 import time
 
 from .. import engine
+from . import diagnostics
 from .errors import BridgeError, Cancelled, _engine_error
 from .frames import FrameRestore
 from .inputs import (_check_pairs, _check_target, _first_difference, _options, _pair_settings, _source_objects,
-                     cheap_signature, read_stroke, settings_of)
+                     cheap_signature, read_stroke, settings_of, used_pairs)
 from .meshdata import _co, _depsgraph, _digest, _triangles, evaluated_world, transform_flat
 from .placement import _has_view, _sketch, _Surface
 
@@ -27,6 +29,7 @@ class BindInputs:
         self.pairs = []
         self.options = {}
         self.signature = {}
+        self.stroke_notes = []        # per pair: {'source'/'target': {"points", "dropped", "placement", "mesh"}}
 
 
 class Bound:
@@ -38,8 +41,15 @@ class Bound:
         self.target_name = inputs.target_name
         self.target_matrix = inputs.target_matrix
         self.source_names = inputs.source_names
+        # world rest positions, for the viewport overlay (overlay.py)
+        self.target_positions = inputs.target.positions
+        self.source_positions = [m.positions for m in inputs.sources]
         self.info = binding.info()
         self.pair_infos = [binding.pair_info(k) for k in range(binding.pair_count)]
+        # The panel's per-pair diagnostics, made here once (never on a redraw).
+        self.diagnostics = [diagnostics.pair_diagnostics(binding, k, p["name"], notes)
+                            for k, (p, notes) in enumerate(zip(inputs.pairs, inputs.stroke_notes))]
+        self.warnings = diagnostics.bind_warnings(self.info)
 
 
 _BOUND = {}  # scene name -> Bound
@@ -55,10 +65,25 @@ def cached(scene):
 
 def forget(scene=None):
     """Drops the cached binding of ``scene`` (all scenes when None)."""
+    _STALE.clear()
     if scene is None:
         _BOUND.clear()
     else:
         _BOUND.pop(_scene_key(scene), None)
+
+
+# The panel's stale check, kept between redraws: reading every vertex and stroke on each redraw
+# costs milliseconds on a large target. Dropped on every depsgraph update (handlers.py), bind and
+# forget, so what the panel shows is never older than the last change.
+_STALE = {}  # scene name -> stale_reason()
+
+
+def stale_reason_for_drawing(scene):
+    """:func:`stale_reason`, computed at most once between two changes of the file."""
+    key = _scene_key(scene)
+    if key not in _STALE:
+        _STALE[key] = stale_reason(scene)
+    return _STALE[key]
 
 
 def stale_reason(scene):
@@ -114,18 +139,43 @@ def prepare_bind(scene):
                 surfaces[key] = _Surface(mesh.positions, mesh.triangles)
             return surfaces[key]
 
-        for k, pair in enumerate(settings.pairs):
+        for k, pair in enumerate(used_pairs(settings)):
             d = _pair_settings(pair)
             d["source"] = index[k]
             src_mesh = inputs.sources[index[k]]
-            for which, mesh, key in (("source", src_mesh, index[k]), ("target", inputs.target, "target")):
+            notes = {}
+            for which, mesh, key, mesh_name in (("source", src_mesh, index[k], pair.source.name),
+                                                ("target", inputs.target, "target", target.name)):
                 points = read_stroke(scene, pair, which)
                 ref = getattr(pair, which + "_stroke")
                 placed = ref.placement != "AS_IS" and not _has_view(ref)
-                d[which + "_sketch"] = _sketch(points, ref, surface_of(key, mesh) if placed else None)
+                sketch = _sketch(points, ref, surface_of(key, mesh) if placed else None)
+                d[which + "_sketch"] = sketch
+                note = {"points": len(points), "dropped": 0, "placement": ref.placement, "mesh": mesh_name}
+                if placed and _coincide(sketch["points"]) and not _coincide(array.array("d", [c for p in points
+                                                                                             for c in p])):
+                    raise BridgeError(
+                        "The %d points of the %s stroke of pair '%s' all land on one point of '%s' when placed "
+                        "%s: with no view direction stored, each point goes to the nearest surface point. "
+                        "Draw the stroke over the part from a 3D view, or use the placement As Drawn."
+                        % (len(points), which, pair.name, mesh_name,
+                           "inside" if ref.placement == "INSIDE" else "on the surface"))
+                if ref.placement != "AS_IS" and _has_view(ref) and surface_of(key, mesh) is not None:
+                    note["dropped"] = diagnostics.dropped_points(points, ref.view,
+                                                                 2 if ref.placement == "INSIDE" else 1,
+                                                                 surface_of(key, mesh))
+                notes[which] = note
             inputs.pairs.append(d)
+            inputs.stroke_notes.append(notes)
         inputs.options = _options(settings)
     return inputs
+
+
+def _coincide(flat):
+    """True when every point of the flat xyz array is the first one (to 1e-12 of the stroke's size)."""
+    if len(flat) < 6:
+        return True
+    return all(abs(flat[i] - flat[i % 3]) <= 1e-12 * (1.0 + abs(flat[i % 3])) for i in range(3, len(flat)))
 
 
 def bind_now(inputs, progress=None):
@@ -133,11 +183,12 @@ def bind_now(inputs, progress=None):
     try:
         binding = engine.bind(inputs.target, inputs.sources, inputs.pairs, inputs.options, progress)
     except engine.EngineError as e:
-        raise _engine_error(e) from None
+        raise _engine_error(e, [p["name"] for p in inputs.pairs]) from None
     return Bound(inputs, binding)
 
 
 def store(scene, bound):
+    _STALE.clear()
     _BOUND[_scene_key(scene)] = bound
 
 

@@ -1,11 +1,12 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""File handlers: the preview key never goes into a saved file, and loading a file drops the
-cached bindings and previews (they name objects of the old file).
+"""File handlers: the preview key never goes into a saved file, loading a file drops the cached
+bindings and previews (they name objects of the old file), and any change drops the panel's kept
+stale check.
 """
 
 import bpy
 
-from .binding import _BOUND
+from .binding import _BOUND, _STALE
 from .preview import _PREVIEW, _on_frame_change, _preview_write, _remove_preview_key, preview_stop_all
 
 
@@ -27,14 +28,21 @@ def _on_save_post(*_args):
 
 
 @bpy.app.handlers.persistent
+def _on_depsgraph_update(*_args):
+    _STALE.clear()  # the panel checks again on its next redraw
+
+
+@bpy.app.handlers.persistent
 def _on_load_pre(*_args):
     _PREVIEW.clear()
     _BOUND.clear()
+    _STALE.clear()
     if _on_frame_change in bpy.app.handlers.frame_change_post:
         bpy.app.handlers.frame_change_post.remove(_on_frame_change)
 
 
-_FILE_HANDLERS = (("save_pre", _on_save_pre), ("save_post", _on_save_post), ("load_pre", _on_load_pre))
+_FILE_HANDLERS = (("save_pre", _on_save_pre), ("save_post", _on_save_post), ("load_pre", _on_load_pre),
+                  ("depsgraph_update_post", _on_depsgraph_update))
 
 
 def register_handlers():

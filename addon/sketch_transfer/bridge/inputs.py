@@ -27,10 +27,18 @@ def _check_target(settings):
     return ob
 
 
+def used_pairs(settings):
+    """The pairs a bind uses: the soloed ones if any pair is soloed, else all not muted."""
+    solo = [p for p in settings.pairs if p.solo]
+    return solo if solo else [p for p in settings.pairs if not p.mute]
+
+
 def _check_pairs(settings):
     if len(settings.pairs) == 0:
         raise BridgeError("Add at least one sketch pair.")
-    for pair in settings.pairs:
+    if not used_pairs(settings):
+        raise BridgeError("All %d pairs are muted: unmute one." % len(settings.pairs))
+    for pair in used_pairs(settings):
         src = pair.source
         if src is None:
             raise BridgeError("Pair '%s' has no source object: choose an animated mesh." % pair.name)
@@ -38,11 +46,14 @@ def _check_pairs(settings):
             raise BridgeError("The source of pair '%s' ('%s') is not a mesh." % (pair.name, src.name))
         if src.mode == "EDIT":
             raise BridgeError("Leave Edit Mode on the source '%s' first." % src.name)
+        if src == settings.target:
+            raise BridgeError("Pair '%s' uses the target '%s' as its source: the target would play the motion "
+                              "on top of itself. Choose another, animated mesh as the source." % (pair.name, src.name))
 
 
 def _distinct_sources(settings):
     out = []
-    for pair in settings.pairs:
+    for pair in used_pairs(settings):
         if pair.source is not None and pair.source.type == "MESH" and pair.source not in out:
             out.append(pair.source)
     return out
@@ -51,7 +62,7 @@ def _distinct_sources(settings):
 def _source_objects(settings):
     """Distinct source objects in pair order, and each pair's index into them."""
     objects, index = [], []
-    for pair in settings.pairs:
+    for pair in used_pairs(settings):
         if pair.source not in objects:
             objects.append(pair.source)
         index.append(objects.index(pair.source))
@@ -133,8 +144,8 @@ def cheap_signature(scene):
                                             [(m.name, m.type, m.show_viewport) for m in src.modifiers])
     sig["rest frame"] = settings.rest_frame
     sig["options"] = _digest(sorted(_options(settings).items()))
-    sig["pair count"] = len(settings.pairs)
-    for k, pair in enumerate(settings.pairs):
+    sig["pair count"] = len(used_pairs(settings))
+    for k, pair in enumerate(used_pairs(settings)):
         src = pair.source
         src_part = ("none",) if src is None else (src.name, src.data.name if src.type == "MESH" else src.type)
         sig["pair %d" % k] = _digest(src_part, sorted(_pair_settings(pair).items()))
@@ -151,14 +162,15 @@ def _reason(key, settings):
     if key == "options":
         return "the global options changed"
     if key == "pair count":
-        return "pairs were added or removed"
+        return "pairs were added, removed, muted or soloed"
     if key.startswith("source rest"):
         return "the rest pose of source '%s' changed" % key[len("source rest "):]
     if key.startswith("source "):
         return "the mesh or modifiers of source '%s' changed" % key[len("source "):]
     words = key.split(" ")
     k = int(words[1])
-    name = settings.pairs[k].name if k < len(settings.pairs) else str(k)
+    pairs = used_pairs(settings)
+    name = pairs[k].name if k < len(pairs) else str(k)
     if len(words) == 2:
         return "the settings of pair '%s' changed" % name
     return "the %s stroke of pair '%s' changed" % (words[2], name)

@@ -2,12 +2,17 @@
 """Bind, bake and live-preview speed of the horse gallop -> camel job inside Blender (issue 5).
 
   blender -b --factory-startup --python-exit-code 1 --python bench/blender_bake.py -- [--frames N] [--profile]
+  xvfb-run -a -s "-screen 0 1280x800x24" blender --factory-startup --python-exit-code 1 \
+      --python bench/blender_bake.py -- --redraw     # with a window: each frame change plus one redraw
 
 Builds the scene the add-on user would have: the horse gallop as an animated mesh (24 OBJ frames as
 shape keys keyed over time), the camel as target, and the 8 stroke pairs of examples/horse-camel/job.json
 drawn as grease-pencil strokes (inside placement, side view), with their ROI radii and separating planes.
 Prints the bind time, the bake time per frame (reading the evaluated source, the engine, writing shape
-keys), and the time of a frame change with the live preview on and off.
+keys), and the time of a frame change with the live preview on and off. --redraw (needs a window, not -b)
+also times each frame change followed by a redraw of the window and its buffer swap
+(wm.redraw_timer DRAW_WIN_SWAP, one iteration), baked and with the live preview; under Xvfb the
+drawing is Mesa's software OpenGL, so the difference of the two is the meaningful figure.
 """
 import json
 import math
@@ -83,19 +88,30 @@ def main():
     camel.shape_key_clear() if False else None
     # frame changes: with the bake playing, then with the live preview instead
     api.clear()
-    def frame_changes():
+    redraw = "--redraw" in argv and not bpy.app.background
+
+    def frame_changes(draw=False):
         times = []
         for f in range(1, frames + 1):
             t = time.perf_counter()
             scene.frame_set(f)
+            if draw:
+                window = bpy.context.window_manager.windows[0]
+                with bpy.context.temp_override(window=window, screen=window.screen):
+                    bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
             times.append(time.perf_counter() - t)
         return statistics.median(times)
+    if redraw:  # the bake playing, with a redraw (the shape keys exist again after a re-bake)
+        api.bake()
+        baked_draw = frame_changes(True)
+        api.clear()
     plain = frame_changes()
     api.preview(True)
     scene.frame_set(1)
     before = dict(api.binding().info()["seconds"])
     preview = frame_changes()
     after = api.binding().info()["seconds"]
+    preview_draw = frame_changes(True) if redraw else None
     engine_stages = {k: 1000 * (after[k] - before[k]) / frames for k in ("deform", "align", "smooth")}
     if "--profile" in argv:  # where a preview frame goes: cProfile over 24 more frame changes
         import cProfile
@@ -114,6 +130,35 @@ def main():
     print(f"blender_bake: frame change without preview {1000 * plain:.1f} ms, with live preview "
           f"{1000 * preview:.1f} ms (median over {frames} frames); engine stages per preview frame (ms): "
           + ", ".join(f"{k} {v:.1f}" for k, v in engine_stages.items()))
+    if redraw:
+        print(f"blender_bake: with a redraw after each frame change: baked {1000 * baked_draw:.1f} ms, live preview "
+              f"{1000 * preview_draw:.1f} ms (difference {1000 * (preview_draw - baked_draw):.1f} ms); "
+              f"renderer {gpu_renderer()}")
+    elif "--redraw" in argv:
+        print("blender_bake: --redraw needs a window (run without -b, e.g. under xvfb-run)")
 
 
-main()
+def gpu_renderer():
+    try:
+        import gpu
+        return gpu.platform.renderer_get()
+    except Exception as exc:  # noqa: BLE001 (only a label)
+        return f"unknown ({exc})"
+
+
+def run_in_window():
+    """With a window, the script's own run comes before the window exists: measure from a timer."""
+    try:
+        main()
+    except Exception:  # noqa: BLE001 (print and quit with an error code, like --python-exit-code)
+        import traceback
+        traceback.print_exc()
+        os._exit(1)
+    sys.stdout.flush()
+    os._exit(0)  # Blender 3.4 under Xvfb can crash in its own exit path after a long session
+
+
+if "--redraw" in sys.argv and not bpy.app.background:
+    bpy.app.timers.register(run_in_window, first_interval=1.0)
+else:
+    main()

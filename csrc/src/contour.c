@@ -215,26 +215,14 @@ static size_t normalized_index(size_t k, size_t n, size_t marker, int reversed) 
   return (marker + step) % n;
 }
 
-sat_status sat_contour_correspond(const double *contours, const size_t *counts, const size_t *markers,
-                                  size_t frame_count, double *r_points, sat_error *err) {
-  sat_status status = SAT_OK;
-  double *cum = NULL;     /* closed cumulative length of one normalized frame, n_f + 1 */
-  double *param = NULL;   /* frame 0's normalized arc-length parameters t_i, n_0 */
-  signed char *reversed = NULL;
-
-  sat_error_clear(err);
-  if (!contours || !counts || !markers || !r_points) {
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "contour", -1,
-                    "Contour correspondence needs contours, counts, markers and r_points; one of them is NULL.");
-  }
-  if (frame_count == 0) {
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "contour", -1,
-                    "Contour correspondence was given 0 frames; it needs at least 1.");
-  }
-
-  /* Validate every frame before touching the output, so a failure leaves r_points as it was. */
-  size_t max_count = 0, offset = 0;
-  double area0 = 0.0;
+/* Every frame checked before the output is touched, so a failure leaves r_points as it was:
+ * counts, markers, finite points, a length and an orientation. *r_max_count: the largest count;
+ * *r_area0: frame 0's doubled signed area. */
+static sat_status check_frames(const double *contours, const size_t *counts, const size_t *markers, size_t frame_count,
+                               size_t *r_max_count, double *r_area0, sat_error *err) {
+  size_t offset = 0;
+  *r_max_count = 0;
+  *r_area0 = 0.0;
   for (size_t f = 0; f < frame_count; f++) {
     size_t n = counts[f];
     if (n < 3) {
@@ -267,10 +255,56 @@ sat_status sat_contour_correspond(const double *contours, const size_t *counts, 
       return sat_fail(err, SAT_ERROR_GEOMETRY, "contour", (long)f,
                       "Frame %zu has a contour of signed area %g, so its orientation is undefined.", f, 0.5 * a2);
     }
-    if (f == 0) area0 = a2;
-    if (n > max_count) max_count = n;
+    if (f == 0) *r_area0 = a2;
+    if (n > *r_max_count) *r_max_count = n;
     offset += n;
   }
+  return SAT_OK;
+}
+
+/* Frame f (n points at c, normalized by its marker and orientation) resampled at frame 0's
+ * parameters: q_i^f = c^f(t_i), the segment k with cum[k] <= s < cum[k+1] found by binary search. */
+static void resample_frame(const double *c, size_t n, size_t marker, int reversed, const double *cum,
+                           const double *param, size_t n0, double *out) {
+  const double total = cum[n];
+  for (size_t i = 0; i < n0; i++) {
+    double s = param[i] * total;
+    size_t lo = 0, hi = n;  /* invariant: cum[lo] <= s, and s < cum[hi] unless hi == n */
+    while (hi - lo > 1) {
+      size_t mid = lo + (hi - lo) / 2;
+      if (cum[mid] <= s) lo = mid; else hi = mid;
+    }
+    double seg = cum[lo + 1] - cum[lo];
+    double u = seg > 0.0 ? (s - cum[lo]) / seg : 0.0;
+    if (u > 1.0) u = 1.0;
+    const double *a = c + 2 * normalized_index(lo, n, marker, reversed);
+    const double *b = c + 2 * normalized_index((lo + 1) % n, n, marker, reversed);
+    out[2 * i] = a[0] + u * (b[0] - a[0]);
+    out[2 * i + 1] = a[1] + u * (b[1] - a[1]);
+  }
+}
+
+sat_status sat_contour_correspond(const double *contours, const size_t *counts, const size_t *markers,
+                                  size_t frame_count, double *r_points, sat_error *err) {
+  sat_status status = SAT_OK;
+  double *cum = NULL;     /* closed cumulative length of one normalized frame, n_f + 1 */
+  double *param = NULL;   /* frame 0's normalized arc-length parameters t_i, n_0 */
+  signed char *reversed = NULL;
+
+  sat_error_clear(err);
+  if (!contours || !counts || !markers || !r_points) {
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "contour", -1,
+                    "Contour correspondence needs contours, counts, markers and r_points; one of them is NULL.");
+  }
+  if (frame_count == 0) {
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "contour", -1,
+                    "Contour correspondence was given 0 frames; it needs at least 1.");
+  }
+
+  size_t max_count, offset;
+  double area0;
+  status = check_frames(contours, counts, markers, frame_count, &max_count, &area0, err);
+  if (status != SAT_OK) return status;
   size_t n0 = counts[0];
   size_t out_doubles;
   if (sat_mul_size(frame_count, n0, &out_doubles) != 0 || out_doubles > SIZE_MAX / 2) {
@@ -320,22 +354,7 @@ sat_status sat_contour_correspond(const double *contours, const size_t *counts, 
         param[k] = cum[k] / total;
       }
     } else {
-      /* q_i^f = c^f(t_i): the segment k with cum[k] <= s < cum[k+1] by binary search. */
-      for (size_t i = 0; i < n0; i++) {
-        double s = param[i] * total;
-        size_t lo = 0, hi = n;  /* invariant: cum[lo] <= s, and s < cum[hi] unless hi == n */
-        while (hi - lo > 1) {
-          size_t mid = lo + (hi - lo) / 2;
-          if (cum[mid] <= s) lo = mid; else hi = mid;
-        }
-        double seg = cum[lo + 1] - cum[lo];
-        double u = seg > 0.0 ? (s - cum[lo]) / seg : 0.0;
-        if (u > 1.0) u = 1.0;
-        const double *a = c + 2 * normalized_index(lo, n, markers[f], reversed[f]);
-        const double *b = c + 2 * normalized_index((lo + 1) % n, n, markers[f], reversed[f]);
-        out[2 * i] = a[0] + u * (b[0] - a[0]);
-        out[2 * i + 1] = a[1] + u * (b[1] - a[1]);
-      }
+      resample_frame(c, n, markers[f], reversed[f], cum, param, n0, out);
     }
     offset += n;
   }

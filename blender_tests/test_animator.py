@@ -278,5 +278,33 @@ class PairOperationsTest(unittest.TestCase):
         self.assertIn("All 2 pairs are muted", str(cm.exception))
 
 
+class StaleBakeTest(unittest.TestCase):
+    def setUp(self):
+        support.require_core(self)
+        self.scene, self.src, self.tgt, self.pair = support.tube_scene()
+
+    def reason(self):
+        bpy.context.view_layer.update()
+        return bridge.stale_bake_for_drawing(self.scene, bridge.bake_record(self.tgt))
+
+    def test_a_changed_stroke_animation_or_range_makes_the_bake_stale(self):
+        api.bake()
+        self.assertIsNone(self.reason())
+        api.set_stroke(self.pair, "target", support.world_points(self.tgt, [(0.0, 0.5 * i, 0.0) for i in range(5)]),
+                       placement="AS_IS")
+        self.assertEqual(self.reason(), "Bake stale: The target stroke of pair 'axis' changed since the bake.")
+        api.bake()
+        self.assertIsNone(self.reason())
+        key = self.src.data.shape_keys
+        fc = next(fc for fc in blender_versions.fcurves_of(key, key.animation_data.action))
+        fc.keyframe_points[0].co.y += 0.5  # the source's animation
+        self.assertEqual(self.reason(), "Bake stale: The animation of source 'Bender' changed since the bake.")
+        api.bake()
+        self.assertIsNone(self.reason())
+        self.scene.sketch_transfer.inbetweens = 1
+        self.assertEqual(self.reason(),
+                         "Bake stale: The frame range, key step or in-betweens changed since the bake.")
+
+
 if __name__ == "__main__":
     support.run()

@@ -107,6 +107,9 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
         if rec:
             status.label(text="Baked: %d frames (%s)" % (len(rec.get("times", [])), rec.get("mode", "").lower()),
                          icon="SHAPEKEY_DATA")
+            stale = bridge.stale_bake_for_drawing(scene, rec)
+            if stale:
+                wrapped(status, context, stale, icon="ERROR")
         layout.prop(settings, "show_overlay", icon="OVERLAY")
         row = layout.row(align=True)
         row.operator("sketch_transfer.bind", icon="LINKED")

@@ -20,6 +20,7 @@ pieces         a bake in pieces of output frames and their merge (bake.py --rang
 export         OBJ sequence and FBX exports of the baked target
 preview        the live preview (a temporary shape key rewritten on frame change)
 handlers       save/load handlers (the preview key never goes into a saved file), the stale memo
+bake_state     whether the bake on the target still matches the inputs (the stale-bake line)
 diagnostics    per-pair bind report: region sizes, rejected/fallback rows, dropped points, warnings
 ============== ==================================================================================
 
@@ -38,7 +39,8 @@ from .bake_job import BakeJob
 from .bake_write import (BAKE_RECORD, CACHE_MODIFIER, KEY_PREFIX, PREVIEW_KEY, PREVIEW_RECORD, bake_record,
                          check_bake_mode, clear_bake, resolve_cache_path, user_shape_keys, write_bake)
 from .binding import (BindInputs, BindJob, Bound, ThreadedBind, bind_now, cached, ensure_bound, forget,
-                      prepare_bind, stale_reason, stale_reason_for_drawing, store)
+                      prepare_bind, stale_bake_for_drawing, stale_reason, stale_reason_for_drawing,
+                      store)
 from .errors import BridgeError, Cancelled
 from .export import export_fbx, export_obj_sequence
 from .frames import FrameRestore, frame_range, output_plan
@@ -56,6 +58,6 @@ __all__ = [
     "evaluated_world", "export_fbx", "export_obj_sequence", "forget", "frame_range", "output_plan",
     "prepare_bind", "preview_active", "preview_error", "preview_start", "preview_stop", "preview_stop_all",
     "read_pc2", "read_stroke", "register_handlers", "resolve_cache_path", "settings_of", "stale_reason",
-    "stale_reason_for_drawing", "store",
+    "stale_bake_for_drawing", "stale_reason_for_drawing", "store",
     "transform_flat", "unregister_handlers", "user_shape_keys", "write_bake", "write_pc2",
 ]

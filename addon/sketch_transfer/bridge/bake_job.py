@@ -8,7 +8,8 @@ it was.
 import bpy
 
 from .. import engine
-from .bake_write import check_bake_mode, resolve_cache_path, write_bake
+from .bake_state import record_inputs
+from .bake_write import BAKE_RECORD, check_bake_mode, resolve_cache_path, write_bake
 from .binding import _bind_steps, _source_frame, cached, prepare_bind
 from .errors import Cancelled, _engine_error
 from .frames import FrameRestore, frame_range, output_plan
@@ -104,6 +105,8 @@ class BakeJob:
         times = [t for t, _ in outputs]
         # The last step: no yield after writing, so a cancel can never come after the bake is written.
         write_bake(target, self.mode, times, results, spacing, self.cache_path)
+        rec = target[BAKE_RECORD]
+        rec["inputs"] = record_inputs(scene, bound)  # for the panel's stale-bake line (bake_state.py)
         warnings = []
         if len(keys) > 1:
             for name, m in zip(bound.source_names, moved):

@@ -10,7 +10,7 @@ import time
 from .. import engine
 from . import diagnostics
 from .errors import BridgeError, Cancelled, _engine_error
-from .frames import FrameRestore
+from .frames import FrameRestore, frame_range
 from .inputs import (_check_pairs, _check_target, _first_difference, _options, _pair_settings, _source_objects,
                      cheap_signature, read_stroke, settings_of, used_pairs)
 from .meshdata import _co, _depsgraph, _digest, _triangles, evaluated_world, transform_flat
@@ -75,15 +75,50 @@ def forget(scene=None):
 # The panel's stale check, kept between redraws: reading every vertex and stroke on each redraw
 # costs milliseconds on a large target. Dropped on every depsgraph update (handlers.py), bind and
 # forget, so what the panel shows is never older than the last change.
-_STALE = {}  # scene name -> stale_reason()
+_STALE = {}  # scene name (or ("bake", name)) -> (settings key, answer)
+
+
+def _settings_key(scene):
+    """A cheap digest of the panel's own settings (no vertex, no stroke point): a change of a
+    property does not always reach the depsgraph handler (in `blender -b` it may not)."""
+    settings = settings_of(scene)
+    refs = [(p.name, p.mute, p.solo, tuple((r.kind, r.layer, r.placement, r.has_view, tuple(r.view),
+                                            r.object.name if r.object else "")
+                                           for r in (p.source_stroke, p.target_stroke)))
+            for p in settings.pairs]
+    return _digest(sorted(_options(settings).items()), [sorted(_pair_settings(p).items()) for p in settings.pairs],
+                   refs, settings.target.name if settings.target else "", settings.rest_frame,
+                   tuple(frame_range(scene)), settings.key_step, settings.inbetweens)
+
+
+def _kept(key, scene, compute):
+    try:
+        skey = _settings_key(scene)
+    except Exception:  # drawing must never fail: check every time
+        skey = None
+    entry = _STALE.get(key)
+    if entry is None or skey is None or entry[0] != skey:
+        entry = (skey, compute())
+        _STALE[key] = entry
+    return entry[1]
 
 
 def stale_reason_for_drawing(scene):
-    """:func:`stale_reason`, computed at most once between two changes of the file."""
-    key = _scene_key(scene)
-    if key not in _STALE:
-        _STALE[key] = stale_reason(scene)
-    return _STALE[key]
+    """:func:`stale_reason`, computed again only after a depsgraph update or a settings change."""
+    return _kept(_scene_key(scene), scene, lambda: stale_reason(scene))
+
+
+def stale_bake_for_drawing(scene, rec):
+    """bake_state.stale_bake_reason, kept like :func:`stale_reason_for_drawing`."""
+    from .bake_state import stale_bake_reason
+
+    def compute():
+        try:
+            return stale_bake_reason(scene, rec)
+        except Exception as e:  # drawing must never fail
+            return "Cannot check the bake: %s" % e
+
+    return _kept(("bake", _scene_key(scene)), scene, compute)
 
 
 def stale_reason(scene):

@@ -53,7 +53,8 @@ from .preview import preview_active, preview_error, preview_start, preview_stop,
 
 __all__ = [
     "BAKE_RECORD", "CACHE_MODIFIER", "KEY_PREFIX", "PREVIEW_KEY", "PREVIEW_RECORD",
-    "BakeJob", "BindInputs", "bake_piece", "merge_pieces", "output_frame_count", "BindJob", "Bound", "BridgeError", "Cancelled", "FrameRestore", "ThreadedBind",
+    "BakeJob", "BindInputs", "bake_piece", "merge_pieces", "output_frame_count", "BindJob", "Bound", "BridgeError",
+    "Cancelled", "FrameRestore", "ThreadedBind",
     "bake_record", "bind_now", "cached", "cheap_signature", "check_bake_mode", "clear_bake", "ensure_bound",
     "evaluated_world", "export_fbx", "export_obj_sequence", "forget", "frame_range", "output_plan",
     "prepare_bind", "preview_active", "preview_error", "preview_start", "preview_stop", "preview_stop_all",

@@ -70,6 +70,59 @@ sat_mvc_kind sat_mvc_weights(const double x[3], const double *cage, size_t cage_
                                NULL, r_sum_all);
 }
 
+/* Unit directions u_j = (p_j - x) / |p_j - x| and 1 / |p_j - x| of every cage vertex. Returns 0, with
+ * the vertex in *r_on_vertex, when x lies on a cage vertex (within MVC_EPS_DIST of the cage size). */
+static int unit_directions(const double x[3], const double *cage, size_t cage_count, double *inv_dist, double *dir,
+                           size_t *r_on_vertex) {
+  const double eps_d = MVC_EPS_DIST * sat_bbox_diagonal(cage, cage_count);
+  for (size_t j = 0; j < cage_count; j++) {
+    double e[3];
+    sat_v3_sub(e, cage + 3 * j, x);
+    const double d = sqrt(sat_v3_dot(e, e));
+    if (d <= eps_d) {
+      *r_on_vertex = j;
+      return 0;
+    }
+    const double inv = 1.0 / d;
+    inv_dist[j] = inv;
+    dir[3 * j + 0] = e[0] * inv;
+    dir[3 * j + 1] = e[1] * inv;
+    dir[3 * j + 2] = e[2] * inv;
+  }
+  return 1;
+}
+
+/* x inside triangle tri: the weights are its barycentrics alone (see below). */
+static sat_mvc_kind on_face(const int32_t *tri, const double sin_theta[3], const double *inv_dist, const uint8_t *mu,
+                            size_t cage_count, double *r_weights, double *r_sum_all) {
+  /* x lies inside this triangle: 2D barycentrics b_k = sin(theta_k) d_{k-1} d_{k+1}. A virtual
+   * vertex is at infinity, so its own share vanishes and its distance drops out of the other
+   * two (D = 1), which is the exact limit of a far vertex (SPEC §3.1). */
+  double b[3], bc[3], sum_b = 0.0, sum_bc = 0.0;
+  for (int k = 0; k < 3; k++) {
+    const int32_t km = tri[(k + 2) % 3], kp = tri[(k + 1) % 3];
+    const double dist_m = 1.0 / inv_dist[km], dist_p = 1.0 / inv_dist[kp];
+    const double dm = (!mu || mu[km]) ? dist_m : 1.0;
+    const double dp = (!mu || mu[kp]) ? dist_p : 1.0;
+    b[k] = (!mu || mu[tri[k]]) ? sin_theta[k] * dm * dp : 0.0;
+    bc[k] = sin_theta[k] * dist_m * dist_p;
+    sum_b += b[k];
+    sum_bc += bc[k];
+  }
+  /* earlier triangles may have accumulated general weights: the face decides alone */
+  memset(r_weights, 0, cage_count * sizeof(double));
+  if (!(sum_b > 0.0)) return SAT_MVC_DEGENERATE;
+  double sum_bc_real = 0.0;
+  for (int k = 0; k < 3; k++) {
+    r_weights[tri[k]] += b[k] / sum_b;
+    if (!mu || mu[tri[k]]) sum_bc_real += bc[k];
+  }
+  /* Scaled like the returned weights, the all-real barycentrics sum to sum_bc / sum_bc_real,
+   * so sum(weights) / sum_all is the real share 1 - lambda_C of the closed coordinates. */
+  if (r_sum_all) *r_sum_all = sum_bc_real > 0.0 ? sum_bc / sum_bc_real : HUGE_VAL;
+  return SAT_MVC_ON_FACE;
+}
+
 sat_mvc_kind sat_mvc_weights_edges(const double x[3], const double *cage, size_t cage_count, const uint8_t *mu,
                                    const int32_t *triangles, size_t triangle_count, const int32_t *tri_edges,
                                    const int32_t *edges, size_t edge_count, double *r_weights, double *scratch,
@@ -82,26 +135,16 @@ sat_mvc_kind sat_mvc_weights_edges(const double x[3], const double *cage, size_t
   memset(r_weights, 0, cage_count * sizeof(double));
   if (r_sum_all) *r_sum_all = 0.0;
 
-  const double eps_d = MVC_EPS_DIST * sat_bbox_diagonal(cage, cage_count);
-  for (size_t j = 0; j < cage_count; j++) {
-    double e[3];
-    sat_v3_sub(e, cage + 3 * j, x);
-    const double d = sqrt(sat_v3_dot(e, e));
-    if (d <= eps_d) {
-      if (!mu || mu[j]) {
-        /* interpolation property: lambda = e_j */
-        r_weights[j] = 1.0;
-        if (r_sum_all) *r_sum_all = 1.0;
-        return SAT_MVC_ON_VERTEX;
-      }
-      /* x sits on a virtual vertex: its direction, the only thing it contributes, is undefined */
-      return SAT_MVC_DEGENERATE;
+  size_t on_vertex;
+  if (!unit_directions(x, cage, cage_count, inv_dist, dir, &on_vertex)) {
+    if (!mu || mu[on_vertex]) {
+      /* interpolation property: lambda = e_j */
+      r_weights[on_vertex] = 1.0;
+      if (r_sum_all) *r_sum_all = 1.0;
+      return SAT_MVC_ON_VERTEX;
     }
-    const double inv = 1.0 / d;
-    inv_dist[j] = inv;
-    dir[3 * j + 0] = e[0] * inv;
-    dir[3 * j + 1] = e[1] * inv;
-    dir[3 * j + 2] = e[2] * inv;
+    /* x sits on a virtual vertex: its direction, the only thing it contributes, is undefined */
+    return SAT_MVC_DEGENERATE;
   }
 
   /* with an edge table, each edge's arc once (an interior edge serves two triangles) */
@@ -132,32 +175,7 @@ sat_mvc_kind sat_mvc_weights_edges(const double x[3], const double *cage, size_t
 
     const double h = 0.5 * (theta[0] + theta[1] + theta[2]);
     if (MVC_PI - h < MVC_EPS) {
-      /* x lies inside this triangle: 2D barycentrics b_k = sin(theta_k) d_{k-1} d_{k+1}. A virtual
-       * vertex is at infinity, so its own share vanishes and its distance drops out of the other
-       * two (D = 1), which is the exact limit of a far vertex (SPEC §3.1). */
-      double b[3], bc[3], sum_b = 0.0, sum_bc = 0.0;
-      for (int k = 0; k < 3; k++) {
-        const int32_t km = tri[(k + 2) % 3], kp = tri[(k + 1) % 3];
-        const double dist_m = 1.0 / inv_dist[km], dist_p = 1.0 / inv_dist[kp];
-        const double dm = (!mu || mu[km]) ? dist_m : 1.0;
-        const double dp = (!mu || mu[kp]) ? dist_p : 1.0;
-        b[k] = (!mu || mu[tri[k]]) ? sin_theta[k] * dm * dp : 0.0;
-        bc[k] = sin_theta[k] * dist_m * dist_p;
-        sum_b += b[k];
-        sum_bc += bc[k];
-      }
-      /* earlier triangles may have accumulated general weights: the face decides alone */
-      memset(r_weights, 0, cage_count * sizeof(double));
-      if (!(sum_b > 0.0)) return SAT_MVC_DEGENERATE;
-      double sum_bc_real = 0.0;
-      for (int k = 0; k < 3; k++) {
-        r_weights[tri[k]] += b[k] / sum_b;
-        if (!mu || mu[tri[k]]) sum_bc_real += bc[k];
-      }
-      /* Scaled like the returned weights, the all-real barycentrics sum to sum_bc / sum_bc_real,
-       * so sum(weights) / sum_all is the real share 1 - lambda_C of the closed coordinates. */
-      if (r_sum_all) *r_sum_all = sum_bc_real > 0.0 ? sum_bc / sum_bc_real : HUGE_VAL;
-      return SAT_MVC_ON_FACE;
+      return on_face(tri, sin_theta, inv_dist, mu, cage_count, r_weights, r_sum_all);
     }
 
     /* h = sum of the half arcs: sin h, cos h by the addition formulas from the half-chords, and

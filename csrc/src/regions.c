@@ -522,6 +522,102 @@ void sat_fill_free(sat_fill *f) {
 
 const sat_fill_stats *sat_fill_get_stats(const sat_fill *f) { return &f->stats; }
 
+/* The harmonic part of the fill: the Laplacian over the uncovered vertices (edge weights 1 / len),
+ * factored once; its right-hand side and solution buffers. */
+static sat_status fill_harmonic(sat_fill *f, const sat_graph *g, sat_error *err) {
+  sat_status st = SAT_OK;
+  int32_t *ti = NULL, *tj = NULL;
+  double *tx = NULL;
+  sat_csc L = {0};
+  size_t nz = 0;
+  for (size_t i = 0; i < f->unknown_count; i++) {
+    const int32_t v = f->unknown[i];
+    nz += 1 + (g->ptr[v + 1] - g->ptr[v]);
+  }
+  ti = sat_malloc(nz * sizeof *ti);
+  tj = sat_malloc(nz * sizeof *tj);
+  tx = sat_malloc(nz * sizeof *tx);
+  f->rhs = sat_malloc(3 * f->unknown_count * sizeof *f->rhs);
+  f->sol = sat_malloc(3 * f->unknown_count * sizeof *f->sol);
+  if (!ti || !tj || !tx || !f->rhs || !f->sol) {
+    st = sat_fail_oom(err, "regions");
+    goto cleanup;
+  }
+  size_t z = 0;
+  for (size_t i = 0; i < f->unknown_count; i++) {
+    const int32_t v = f->unknown[i];
+    double diag = 0.0;
+    for (size_t e = g->ptr[v]; e < g->ptr[v + 1]; e++) {
+      const int32_t u = g->col[e];
+      const double w = g->len[e] > 0.0 ? 1.0 / g->len[e] : 0.0;
+      diag += w;
+      if (f->index[u] >= 0) {
+        ti[z] = (int32_t)i;
+        tj[z] = f->index[u];
+        tx[z] = -w;
+        z++;
+      }
+    }
+    ti[z] = tj[z] = (int32_t)i;
+    tx[z] = diag > 0.0 ? diag : 1.0;
+    z++;
+  }
+  st = sat_csc_from_triplets(f->unknown_count, ti, tj, tx, z, &L, err);
+  if (st != SAT_OK) goto cleanup;
+  st = sat_factor_create(&L, SAT_SOLVER_CHOLMOD, &f->factor, err);
+  if (st != SAT_OK) goto cleanup;
+cleanup:
+  sat_free(ti);
+  sat_free(tj);
+  sat_free(tx);
+  sat_csc_free(&L);
+  return st;
+}
+
+/* The rigid part of the fill: for each group (a component no region reaches), the nearest covered
+ * vertex over all its vertices, the component that one lies in, and up to RIGID_ANCHORS covered
+ * anchors of that component near it. 0, or -1 when out of memory. */
+static int rigid_anchors(sat_fill *f, const sat_graph *g, const double *X, const sat_kdtree *cov_tree,
+                         const int32_t *cov_index, const int32_t *comp_group) {
+  const size_t n = g->n;
+  /* nearest covered vertex of each group over all its vertices */
+  double *best = sat_malloc(f->group_count * sizeof *best);
+  int32_t *best_v = sat_malloc(f->group_count * sizeof *best_v);
+  if (!best || !best_v) {
+    sat_free(best);
+    sat_free(best_v);
+    return -1;
+  }
+  for (size_t i = 0; i < f->group_count; i++) {
+    best[i] = INFINITY;
+    best_v[i] = -1;
+  }
+  for (size_t v = 0; v < n; v++) {
+    const int32_t grp = comp_group[g->component[v]];
+    if (grp < 0) continue;
+    f->rigid_vertex_group[v] = grp;
+    int32_t q;
+    double d2;
+    if (sat_kdtree_knn(cov_tree, X + 3 * v, 1, &q, &d2) == 1 && d2 < best[grp]) {
+      best[grp] = d2;
+      best_v[grp] = cov_index[q];
+    }
+    f->stats.rigid_vertices++;
+  }
+  int32_t nn[2 * RIGID_ANCHORS];
+  for (size_t i = 0; i < f->group_count; i++) {
+    rigid_group *gr = &f->groups[i];
+    const int32_t a = best_v[i];
+    gr->follows = g->component[a];
+    const size_t got = sat_kdtree_knn(cov_tree, X + 3 * (size_t)a, 2 * RIGID_ANCHORS, nn, NULL);
+    for (size_t j = 0; j < got && gr->anchor_count < RIGID_ANCHORS; j++)
+      if (g->component[cov_index[nn[j]]] == gr->follows) gr->anchors[gr->anchor_count++] = cov_index[nn[j]];
+  }
+  sat_free(best);
+  sat_free(best_v);
+  return 0;
+}
+
 sat_status sat_fill_create(const sat_graph *g, const double *X, const uint8_t *covered, sat_fill **r_fill,
                            sat_error *err) {
   *r_fill = NULL;
@@ -529,10 +625,9 @@ sat_status sat_fill_create(const sat_graph *g, const double *X, const uint8_t *c
   sat_status st = SAT_OK;
   sat_fill *f = sat_calloc(1, sizeof *f);
   size_t *comp_covered = sat_calloc(nc + 1, sizeof *comp_covered);
-  int32_t *ti = NULL, *tj = NULL, *cov_index = NULL, *comp_group = NULL;
-  double *tx = NULL, *cov_pos = NULL;
+  int32_t *cov_index = NULL, *comp_group = NULL;
+  double *cov_pos = NULL;
   sat_kdtree *cov_tree = NULL;
-  sat_csc L = {0};
   if (!f || !comp_covered) goto oom;
   f->n = n;
   f->graph = g;
@@ -561,42 +656,7 @@ sat_status sat_fill_create(const sat_graph *g, const double *X, const uint8_t *c
   f->stats.harmonic_vertices = f->unknown_count;
 
   /* harmonic: L_UU d_U = -L_UC d_C with L = sum over edges of (d_u - d_w) / len */
-  if (f->unknown_count) {
-    size_t nz = 0;
-    for (size_t i = 0; i < f->unknown_count; i++) {
-      const int32_t v = f->unknown[i];
-      nz += 1 + (g->ptr[v + 1] - g->ptr[v]);
-    }
-    ti = sat_malloc(nz * sizeof *ti);
-    tj = sat_malloc(nz * sizeof *tj);
-    tx = sat_malloc(nz * sizeof *tx);
-    f->rhs = sat_malloc(3 * f->unknown_count * sizeof *f->rhs);
-    f->sol = sat_malloc(3 * f->unknown_count * sizeof *f->sol);
-    if (!ti || !tj || !tx || !f->rhs || !f->sol) goto oom;
-    size_t z = 0;
-    for (size_t i = 0; i < f->unknown_count; i++) {
-      const int32_t v = f->unknown[i];
-      double diag = 0.0;
-      for (size_t e = g->ptr[v]; e < g->ptr[v + 1]; e++) {
-        const int32_t u = g->col[e];
-        const double w = g->len[e] > 0.0 ? 1.0 / g->len[e] : 0.0;
-        diag += w;
-        if (f->index[u] >= 0) {
-          ti[z] = (int32_t)i;
-          tj[z] = f->index[u];
-          tx[z] = -w;
-          z++;
-        }
-      }
-      ti[z] = tj[z] = (int32_t)i;
-      tx[z] = diag > 0.0 ? diag : 1.0;
-      z++;
-    }
-    st = sat_csc_from_triplets(f->unknown_count, ti, tj, tx, z, &L, err);
-    if (st != SAT_OK) goto fail;
-    st = sat_factor_create(&L, SAT_SOLVER_CHOLMOD, &f->factor, err);
-    if (st != SAT_OK) goto fail;
-  }
+  if (f->unknown_count && (st = fill_harmonic(f, g, err)) != SAT_OK) goto fail;
 
   /* rigid: components with no covered vertex follow the nearest covered component */
   for (size_t c = 0; c < nc; c++) comp_group[c] = -1;
@@ -621,41 +681,7 @@ sat_status sat_fill_create(const sat_graph *g, const double *X, const uint8_t *c
         f->groups[gi].component = (int32_t)c;
         comp_group[c] = (int32_t)gi++;
       }
-    /* nearest covered vertex of each group over all its vertices */
-    double *best = sat_malloc(f->group_count * sizeof *best);
-    int32_t *best_v = sat_malloc(f->group_count * sizeof *best_v);
-    if (!best || !best_v) {
-      sat_free(best);
-      sat_free(best_v);
-      goto oom;
-    }
-    for (size_t i = 0; i < f->group_count; i++) {
-      best[i] = INFINITY;
-      best_v[i] = -1;
-    }
-    for (size_t v = 0; v < n; v++) {
-      const int32_t grp = comp_group[g->component[v]];
-      if (grp < 0) continue;
-      f->rigid_vertex_group[v] = grp;
-      int32_t q;
-      double d2;
-      if (sat_kdtree_knn(cov_tree, X + 3 * v, 1, &q, &d2) == 1 && d2 < best[grp]) {
-        best[grp] = d2;
-        best_v[grp] = cov_index[q];
-      }
-      f->stats.rigid_vertices++;
-    }
-    int32_t nn[2 * RIGID_ANCHORS];
-    for (size_t i = 0; i < f->group_count; i++) {
-      rigid_group *gr = &f->groups[i];
-      const int32_t a = best_v[i];
-      gr->follows = g->component[a];
-      const size_t got = sat_kdtree_knn(cov_tree, X + 3 * (size_t)a, 2 * RIGID_ANCHORS, nn, NULL);
-      for (size_t j = 0; j < got && gr->anchor_count < RIGID_ANCHORS; j++)
-        if (g->component[cov_index[nn[j]]] == gr->follows) gr->anchors[gr->anchor_count++] = cov_index[nn[j]];
-    }
-    sat_free(best);
-    sat_free(best_v);
+    if (rigid_anchors(f, g, X, cov_tree, cov_index, comp_group) != 0) goto oom;
     f->stats.rigid_components = f->group_count;
   } else {
     f->group_count = 0;
@@ -671,13 +697,9 @@ fail:
 done:
   sat_free(comp_covered);
   sat_free(comp_group);
-  sat_free(ti);
-  sat_free(tj);
-  sat_free(tx);
   sat_free(cov_pos);
   sat_free(cov_index);
   sat_kdtree_free(cov_tree);
-  sat_csc_free(&L);
   return st;
 }
 

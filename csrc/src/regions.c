@@ -304,6 +304,70 @@ void sat_split_free(sat_split *s) {
   memset(s, 0, sizeof *s);
 }
 
+/* Multi-source Dijkstra from every stroke's seeds at once: r->dmin, the surface distance to the
+ * nearest stroke, and r->label, which stroke that is (the geodesic Voronoi cells). -1: out of memory. */
+static int voronoi_labels(const sat_graph *g, const seed_list *seeds, size_t count, sat_split *r, heap *h) {
+  for (size_t k = 0; k < count; k++)
+    for (size_t i = 0; i < seeds[k].count; i++) {
+      const int32_t v = seeds[k].vertex[i];
+      const double d = seeds[k].d0[i];
+      if (d < r->dmin[v]) {
+        r->dmin[v] = d;
+        r->label[v] = (int32_t)k;
+        if (heap_push(h, d, v) < 0) return -1;
+      }
+    }
+  while (h->size) {
+    double d;
+    int32_t v;
+    heap_pop(h, &d, &v);
+    if (d > r->dmin[v]) continue;
+    for (size_t e = g->ptr[v]; e < g->ptr[v + 1]; e++) {
+      const int32_t u = g->col[e];
+      const double nd = d + g->len[e];
+      if (nd < r->dmin[u]) {
+        r->dmin[u] = nd;
+        r->label[u] = r->label[v];
+        if (heap_push(h, nd, u) < 0) return -1;
+      }
+    }
+  }
+  return 0;
+}
+
+/* Stroke k's own distances d_k from its seeds, pruned where d_k >= d_min + extent outside its
+ * Voronoi cell; the vertices reached go to touched (*r_nt of them), their d_k to dk. -1: out of memory. */
+static int stroke_distances(const sat_graph *g, const seed_list *seed, int32_t k, double extent, const sat_split *r,
+                            double *dk, int32_t *touched, size_t *r_nt, heap *h) {
+  h->size = 0;
+  for (size_t i = 0; i < seed->count; i++) {
+    const int32_t v = seed->vertex[i];
+    const double d = seed->d0[i];
+    if (!(d < r->dmin[v] + extent) && r->label[v] != k) continue;
+    if (d < dk[v]) {
+      if (dk[v] == INFINITY) touched[(*r_nt)++] = v;
+      dk[v] = d;
+      if (heap_push(h, d, v) < 0) return -1;
+    }
+  }
+  while (h->size) {
+    double d;
+    int32_t v;
+    heap_pop(h, &d, &v);
+    if (d > dk[v]) continue;
+    for (size_t e = g->ptr[v]; e < g->ptr[v + 1]; e++) {
+      const int32_t u = g->col[e];
+      const double nd = d + g->len[e];
+      if (nd < dk[u] && (nd < r->dmin[u] + extent || r->label[u] == k)) {
+        if (dk[u] == INFINITY) touched[(*r_nt)++] = u;
+        dk[u] = nd;
+        if (heap_push(h, nd, u) < 0) return -1;
+      }
+    }
+  }
+  return 0;
+}
+
 sat_status sat_split_compute(const sat_graph *g, const double *X, const sat_kdtree *tree,
                              const sat_split_stroke *strokes, size_t count, sat_split *r, sat_error *err) {
   memset(r, 0, sizeof *r);
@@ -338,63 +402,14 @@ sat_status sat_split_compute(const sat_graph *g, const double *X, const sat_kdtr
   }
 
   /* all strokes at once: d_min and the Voronoi label */
-  for (size_t k = 0; k < count; k++)
-    for (size_t i = 0; i < seeds[k].count; i++) {
-      const int32_t v = seeds[k].vertex[i];
-      const double d = seeds[k].d0[i];
-      if (d < r->dmin[v]) {
-        r->dmin[v] = d;
-        r->label[v] = (int32_t)k;
-        if (heap_push(&h, d, v) < 0) goto oom;
-      }
-    }
-  while (h.size) {
-    double d;
-    int32_t v;
-    heap_pop(&h, &d, &v);
-    if (d > r->dmin[v]) continue;
-    for (size_t e = g->ptr[v]; e < g->ptr[v + 1]; e++) {
-      const int32_t u = g->col[e];
-      const double nd = d + g->len[e];
-      if (nd < r->dmin[u]) {
-        r->dmin[u] = nd;
-        r->label[u] = r->label[v];
-        if (heap_push(&h, nd, u) < 0) goto oom;
-      }
-    }
-  }
+  if (voronoi_labels(g, seeds, count, r, &h) < 0) goto oom;
 
   /* per stroke, pruned at d_k >= d_min + extent: membership and blend weights */
   for (size_t k = 0; k < count; k++) {
     const double extent = strokes[k].extent, band = strokes[k].band;
     const int source_side = extent > band;
     size_t nt = 0;
-    h.size = 0;
-    for (size_t i = 0; i < seeds[k].count; i++) {
-      const int32_t v = seeds[k].vertex[i];
-      const double d = seeds[k].d0[i];
-      if (!(d < r->dmin[v] + extent) && r->label[v] != (int32_t)k) continue;
-      if (d < dk[v]) {
-        if (dk[v] == INFINITY) touched[nt++] = v;
-        dk[v] = d;
-        if (heap_push(&h, d, v) < 0) goto oom;
-      }
-    }
-    while (h.size) {
-      double d;
-      int32_t v;
-      heap_pop(&h, &d, &v);
-      if (d > dk[v]) continue;
-      for (size_t e = g->ptr[v]; e < g->ptr[v + 1]; e++) {
-        const int32_t u = g->col[e];
-        const double nd = d + g->len[e];
-        if (nd < dk[u] && (nd < r->dmin[u] + extent || r->label[u] == (int32_t)k)) {
-          if (dk[u] == INFINITY) touched[nt++] = u;
-          dk[u] = nd;
-          if (heap_push(&h, nd, u) < 0) goto oom;
-        }
-      }
-    }
+    if (stroke_distances(g, &seeds[k], (int32_t)k, extent, r, dk, touched, &nt, &h) < 0) goto oom;
     qsort(touched, nt, sizeof *touched, cmp_i32);
     if (r->ptr[k] + nt > cap) {
       size_t want = 2 * cap > r->ptr[k] + nt ? 2 * cap : r->ptr[k] + nt;

@@ -306,5 +306,33 @@ class StaleBakeTest(unittest.TestCase):
                          "Bake stale: The frame range, key step or in-betweens changed since the bake.")
 
 
+class ExportTest(unittest.TestCase):
+    def setUp(self):
+        support.require_core(self)
+        self.scene, self.src, self.tgt, self.pair = support.tube_scene()
+
+    def test_export_without_a_bake_is_an_error(self):
+        import tempfile
+        with tempfile.TemporaryDirectory() as tmp:
+            with self.assertRaises(RuntimeError) as cm:
+                bpy.ops.sketch_transfer.export_obj(directory=tmp)
+            self.assertIn("'Tube' has no bake to export", str(cm.exception))
+            with self.assertRaises(api.Error):
+                api.export_fbx(os.path.join(tmp, "x.fbx"))
+            self.assertEqual(os.listdir(tmp), [])
+
+    def test_a_failed_obj_sequence_leaves_no_files(self):
+        import tempfile
+        api.bake()
+        with tempfile.TemporaryDirectory() as tmp:
+            blocker = os.path.join(tmp, "Tube_0005.obj")
+            os.mkdir(blocker)  # frame 5 cannot be written: a folder holds its name
+            with self.assertRaises(OSError):
+                api.export_obj_sequence(tmp, start=1, end=9)
+            self.assertEqual(os.listdir(tmp), ["Tube_0005.obj"])  # frames 1-4 were removed again
+            os.rmdir(blocker)
+            self.assertEqual(len(api.export_obj_sequence(tmp, start=1, end=9)), 9)
+
+
 if __name__ == "__main__":
     support.run()

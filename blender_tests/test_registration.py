@@ -25,7 +25,9 @@ class RegistrationTest(unittest.TestCase):
                 self.assertTrue(name.startswith("SKETCH_TRANSFER_OT_"), name)
                 verb = name[len("SKETCH_TRANSFER_OT_"):]
                 self.assertEqual(cls.bl_idname, "sketch_transfer." + verb)
-                self.assertEqual(cls.bl_options, {"REGISTER", "UNDO"}, name)
+                # exports change no data, so they make no undo step
+                self.assertEqual(cls.bl_options, {"REGISTER"} if verb.startswith("export_") else {"REGISTER", "UNDO"},
+                                 name)
                 self.assertTrue(cls.__doc__, name + " has no tooltip")
             elif issubclass(cls, bpy.types.Panel):
                 self.assertTrue(name.startswith("SKETCH_TRANSFER_PT_"), name)

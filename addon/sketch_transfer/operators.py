@@ -609,7 +609,7 @@ class SKETCH_TRANSFER_OT_export_obj(Operator):
 
     bl_idname = "sketch_transfer.export_obj"
     bl_label = "Export OBJ Sequence"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = {"REGISTER"}  # an export changes no data: no undo step
 
     directory: StringProperty(subtype="DIR_PATH")
 
@@ -630,6 +630,9 @@ class SKETCH_TRANSFER_OT_export_obj(Operator):
         except OSError as e:
             self.report({"ERROR"}, "Cannot write the OBJ sequence: %s." % e.strerror)
             return {"CANCELLED"}
+        except bridge.BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
         self.report({"INFO"}, "Wrote %d OBJ files to %s." % (len(paths), self.directory))
         return {"FINISHED"}
 
@@ -639,7 +642,7 @@ class SKETCH_TRANSFER_OT_export_fbx(Operator):
 
     bl_idname = "sketch_transfer.export_fbx"
     bl_label = "Export FBX"
-    bl_options = {"REGISTER", "UNDO"}
+    bl_options = {"REGISTER"}  # an export changes no data: no undo step
 
     filepath: StringProperty(subtype="FILE_PATH")
     filter_glob: StringProperty(default="*.fbx", options={"HIDDEN"})

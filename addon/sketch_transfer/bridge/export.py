@@ -7,19 +7,41 @@ import os
 import bpy
 
 from .. import objio
+from .bake_write import bake_record
 from .errors import BridgeError
 from .frames import FrameRestore, frame_range
 from .meshdata import _co, _depsgraph, transform_flat
 
 
+def require_bake(ob):
+    """An export of a target without a bake would be its static mesh: refused."""
+    if bake_record(ob) is None:
+        raise BridgeError("'%s' has no bake to export: press Bake first (without one the export would "
+                          "hold the static mesh)." % ob.name)
+
+
 def export_obj_sequence(scene, ob, directory, start=None, end=None):
     """Writes the evaluated ``ob`` at each integer frame as ``<name>_<frame>.obj`` (world space,
-    Blender's axes: Z up). Returns the list of file paths written."""
+    Blender's axes: Z up). Returns the list of file paths written. On a failure the files written
+    so far are removed again: no partial sequence is left."""
+    require_bake(ob)
+    paths = []
+    try:
+        return _write_obj_sequence(scene, ob, directory, start, end, paths)
+    except BaseException:
+        for path in paths:
+            try:
+                os.remove(path)
+            except OSError:
+                pass
+        raise
+
+
+def _write_obj_sequence(scene, ob, directory, start, end, paths):
     if start is None or end is None:
         start, end = frame_range(scene)
     directory = bpy.path.abspath(directory)
     stem = bpy.path.clean_name(ob.name)
-    paths = []
     with FrameRestore(scene):
         for frame in range(start, end + 1):
             scene.frame_set(frame)
@@ -47,6 +69,7 @@ def export_fbx(scene, ob, filepath):
     only when "All Actions" and "NLA Strips" are off (the bake's action lives on the shape-key
     datablock, not on the object).
     """
+    require_bake(ob)
     try:
         with bpy.context.temp_override(selected_objects=[ob], active_object=ob, object=ob):
             result = bpy.ops.export_scene.fbx(filepath=bpy.path.abspath(filepath), use_selection=True,

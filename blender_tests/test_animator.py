@@ -261,6 +261,22 @@ class PairOperationsTest(unittest.TestCase):
         self.assertEqual([d["target_region"] for d in two], [one["target_region"]] * 2)
         self.assertEqual([d["source_region"] for d in two], [one["source_region"]] * 2)
 
+    def test_mirror_adds_the_opposite_sides_pair(self):
+        self.pair.name = "left leg"
+        # a pair on one side of each tube: x > 0 in the objects' local frames
+        api.set_stroke(self.pair, "source", support.world_points(self.src, [(0.1, 0.5 * i, 0.0) for i in range(5)]),
+                       placement="AS_IS")
+        api.set_stroke(self.pair, "target", support.world_points(self.tgt, [(0.15, 0.6 * i, 0.0) for i in range(5)]),
+                       placement="AS_IS")
+        self.assertEqual(bpy.ops.sketch_transfer.pair_mirror(axis="X"), {"FINISHED"})
+        self.assertEqual([p.name for p in self.s.pairs], ["left leg", "right leg"])
+        mirrored = self.s.pairs["right leg"]
+        for which, ob, x in (("source", self.src, -0.1), ("target", self.tgt, -0.15)):
+            inv = ob.matrix_world.inverted()
+            for p in bridge.read_stroke(self.scene, mirrored, which):
+                self.assertAlmostEqual((inv @ support.Vector(p)).x, x, places=5)
+        self.assertEqual(len(api.bind()["diagnostics"]), 2)
+
     def test_mute_and_solo_choose_the_pairs_bound(self):
         bpy.ops.sketch_transfer.pair_duplicate()
         self.assertEqual(api.bind()["info"]["pair_count"], 2)

@@ -149,6 +149,42 @@ _COPIED = ("source", "auto_source_radius", "source_radius", "auto_target_radius"
            "target_plane", "weight", "auto_scale", "scale", "rotation", "mute", "show_overlay")
 
 
+def copy_pair(context, original, name, transform=None):
+    """A copy of ``original`` named ``name`` right after it: settings, keys and strokes (drawn again
+    on the copy's own layers). ``transform(which, points)`` may change the stroke points first."""
+    scene = context.scene
+    settings = _settings(context)
+    strokes = {}
+    for which in ("source", "target"):
+        try:
+            strokes[which] = bridge.read_stroke(scene, original, which)
+        except bridge.BridgeError:
+            strokes[which] = None  # not drawn yet: the copy has none either
+        if strokes[which] is not None and transform is not None:
+            strokes[which] = transform(which, strokes[which])
+    index = settings.active_pair_index
+    pair = add_pair(settings, free_pair_name(settings, name))
+    for attr in _COPIED:
+        setattr(pair, attr, getattr(original, attr))
+    for k in original.keys:
+        key = pair.keys.add()
+        key.at, key.weight, key.scale = k.at, k.weight, k.scale
+    for which in ("source", "target"):
+        src_ref, ref = getattr(original, which + "_stroke"), getattr(pair, which + "_stroke")
+        ref.placement, ref.has_view, ref.view = src_ref.placement, src_ref.has_view, src_ref.view
+        if strokes[which] is None:
+            continue
+        if src_ref.kind == "LAYER" or transform is not None:
+            ob, layer, slot = stroke_layer(scene, pair, which)
+            blender_versions.add_stroke(ob, blender_versions.layer_name(layer), strokes[which],
+                                        settings.rest_frame, slot)
+        else:  # an annotation layer or a curve: the copy reads the same one
+            ref.kind, ref.object, ref.layer, ref.owned = src_ref.kind, src_ref.object, src_ref.layer, False
+    settings.pairs.move(len(settings.pairs) - 1, index + 1)
+    settings.active_pair_index = index + 1
+    return settings.pairs[index + 1]
+
+
 class SKETCH_TRANSFER_OT_pair_duplicate(_PairOperator, Operator):
     """Duplicate the active pair: its settings, keys and strokes (drawn again on the copy's own layers)"""
 
@@ -157,36 +193,63 @@ class SKETCH_TRANSFER_OT_pair_duplicate(_PairOperator, Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        scene = context.scene
-        settings = _settings(context)
+        copy_pair(context, _active_pair(context), _active_pair(context).name)
+        return {"FINISHED"}
+
+
+_SIDES = (("left", "right"), ("Left", "Right"), ("LEFT", "RIGHT"), ("front", "back"), ("Front", "Back"))
+
+
+def mirrored_name(name):
+    """'front left leg' -> 'front right leg'; a name without a side gets ' mirror'."""
+    for a, b in _SIDES:
+        if a in name:
+            return name.replace(a, b)
+        if b in name:
+            return name.replace(b, a)
+    return name + " mirror"
+
+
+class SKETCH_TRANSFER_OT_pair_mirror(_PairOperator, Operator):
+    """Add the opposite side's pair: the strokes mirrored across a plane of each object (local axis = 0)"""
+
+    bl_idname = "sketch_transfer.pair_mirror"
+    bl_label = "Mirror Sketch Pair"
+    bl_options = {"REGISTER", "UNDO"}
+
+    axis: EnumProperty(name="Axis", default="X",
+                       items=(("X", "X", "Across each object's local YZ plane"),
+                              ("Y", "Y", "Across each object's local XZ plane"),
+                              ("Z", "Z", "Across each object's local XY plane")))
+
+    def execute(self, context):
         original = _active_pair(context)
-        strokes = {}
-        for which in ("source", "target"):
-            try:
-                strokes[which] = bridge.read_stroke(scene, original, which)
-            except bridge.BridgeError:
-                strokes[which] = None  # not drawn yet: the copy has none either
-        name = free_pair_name(settings, original.name)
-        index = settings.active_pair_index
-        pair = add_pair(settings, name)
-        for attr in _COPIED:
-            setattr(pair, attr, getattr(original, attr))
-        for k in original.keys:
-            key = pair.keys.add()
-            key.at, key.weight, key.scale = k.at, k.weight, k.scale
-        for which in ("source", "target"):
-            src_ref, ref = getattr(original, which + "_stroke"), getattr(pair, which + "_stroke")
-            ref.placement, ref.has_view, ref.view = src_ref.placement, src_ref.has_view, src_ref.view
-            if strokes[which] is None:
-                continue
-            if src_ref.kind == "LAYER":
-                ob, layer, slot = stroke_layer(scene, pair, which)
-                blender_versions.add_stroke(ob, blender_versions.layer_name(layer), strokes[which],
-                                            settings.rest_frame, slot)
-            else:  # an annotation layer or a curve: the copy reads the same one
-                ref.kind, ref.object, ref.layer, ref.owned = src_ref.kind, src_ref.object, src_ref.layer, False
-        settings.pairs.move(len(settings.pairs) - 1, index + 1)
-        settings.active_pair_index = index + 1
+        target = _settings(context).target
+        meshes = {"source": original.source, "target": target}
+        if meshes["source"] is None or target is None:
+            self.report({"ERROR"}, "Pair '%s' needs its source and the target to mirror across them." % original.name)
+            return {"CANCELLED"}
+        a = "XYZ".index(self.axis)
+
+        def mirror(which, points):
+            m = meshes[which].matrix_world
+            inv = m.inverted()
+            out = []
+            for p in points:
+                q = inv @ Vector(p)
+                q[a] = -q[a]
+                out.append(tuple(m @ q))
+            return out
+
+        pair = copy_pair(context, original, mirrored_name(original.name), mirror)
+        for which in ("source", "target"):  # a view direction mirrors too
+            ref = getattr(pair, which + "_stroke")
+            if ref.has_view:
+                m3 = meshes[which].matrix_world.to_3x3()
+                d = m3.inverted() @ Vector(ref.view)
+                d[a] = -d[a]
+                ref.view = m3 @ d
+        self.report({"INFO"}, "Added pair '%s', mirrored across %s." % (pair.name, self.axis))
         return {"FINISHED"}
 
 
@@ -675,6 +738,7 @@ classes = (
     SKETCH_TRANSFER_OT_pair_remove,
     SKETCH_TRANSFER_OT_pair_move,
     SKETCH_TRANSFER_OT_pair_duplicate,
+    SKETCH_TRANSFER_OT_pair_mirror,
     SKETCH_TRANSFER_OT_stroke_reverse,
     SKETCH_TRANSFER_OT_key_add,
     SKETCH_TRANSFER_OT_key_remove,

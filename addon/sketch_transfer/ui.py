@@ -132,6 +132,7 @@ class SKETCH_TRANSFER_PT_pairs(_SidebarPanel, Panel):
         col.operator("sketch_transfer.pair_add", icon="ADD", text="")
         col.operator("sketch_transfer.pair_remove", icon="REMOVE", text="")
         col.operator("sketch_transfer.pair_duplicate", icon="DUPLICATE", text="")
+        col.operator("sketch_transfer.pair_mirror", icon="MOD_MIRROR", text="")
         col.separator()
         col.operator("sketch_transfer.pair_move", icon="TRIA_UP", text="").direction = "UP"
         col.operator("sketch_transfer.pair_move", icon="TRIA_DOWN", text="").direction = "DOWN"

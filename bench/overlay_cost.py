@@ -35,7 +35,7 @@ sys.path.insert(0, ADDON)
 import sketch_transfer  # noqa: E402
 
 sketch_transfer.register()
-from sketch_transfer import api, cli  # noqa: E402
+from sketch_transfer import api, shapes  # noqa: E402
 
 SHOT = _arg("--shot")
 JSON = _arg("--json")
@@ -55,18 +55,18 @@ def mesh(name, positions, tris):
 def scene():
     for ob in list(bpy.data.objects):
         bpy.data.objects.remove(ob)
-    rest, tris = cli.tube(0.2, 2.0, 20, 16)
+    rest, tris = shapes.tube(0.2, 2.0, 20, 16)
     src = mesh("Bender", rest, tris)
     src.shape_key_add(name="Basis", from_mix=False)
     kb = src.shape_key_add(name="bend", from_mix=False)
-    bent = cli.bend(rest, 0.5 * math.pi, 2.0)
+    bent = shapes.bend(rest, 0.5 * math.pi, 2.0)
     kb.data.foreach_set("co", [float(c) for c in bent])
     kb.value = 0.0
     kb.keyframe_insert("value", frame=1)
     kb.value = 1.0
     kb.keyframe_insert("value", frame=9)
     src.location = (-1.5, 0.0, 0.0)
-    tpos, ttris = cli.tube(0.35, 2.4, 150, 148)
+    tpos, ttris = shapes.tube(0.35, 2.4, 150, 148)
     tgt = mesh("Target", tpos, ttris)
     tgt.location = (1.0, 0.0, 0.0)
     bpy.context.view_layer.update()

@@ -93,9 +93,6 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
             problems = sum(1 for d in bound.diagnostics if not d["ok"])
             if problems:
                 wrapped(col, context, "%d pair(s) with warnings" % problems, icon="ERROR")
-            following = info.get("followed_vertex_count", 0) + info.get("rigid_vertex_count", 0)
-            if following:
-                wrapped(status, context, "%d uncovered vertices follow their neighbours" % following, icon="INFO")
             for warning in bound.warnings:
                 wrapped(status, context, warning, icon="INFO")
         else:

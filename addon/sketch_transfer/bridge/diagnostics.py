@@ -89,8 +89,10 @@ def bind_warnings(info):
     """Sentences about the whole bind (uncovered vertices, fallback rows)."""
     out = []
     uncovered = info.get("target_vertex_count", 0) - info.get("covered_vertex_count", 0)
+    following = info.get("followed_vertex_count", 0) + info.get("rigid_vertex_count", 0)
     if uncovered:
-        out.append("%d of %d target vertices are in no pair's region." % (uncovered, info["target_vertex_count"]))
+        out.append("%d of %d target vertices are in no pair's region%s." % (
+            uncovered, info["target_vertex_count"], "; they follow their neighbours" if following else ""))
     if info.get("fallback_rows"):
         out.append("%d weight rows used the keep-centroid or Shepard fallback." % info["fallback_rows"])
     return out

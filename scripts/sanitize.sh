@@ -18,8 +18,9 @@ start=$(date +%s)
 
 mkdir -p "$B/src"
 # Mirror the sources (cp -p keeps the files' times, so rebuilds stay incremental).
-rm -rf "$B/src/csrc" "$B/src/addon"
-cp -Rp "$ROOT/csrc" "$ROOT/addon" "$ROOT/CMakeLists.txt" "$B/src/"
+rm -rf "$B/src/csrc" "$B/src/addon" "$B/src/scripts" "$B/src/docs" "$B/src/bench"
+# scripts/, docs/ and bench/ too: test_option_schema regenerates the docs' tables, test_quality_harness imports bench/
+cp -Rp "$ROOT/csrc" "$ROOT/addon" "$ROOT/scripts" "$ROOT/docs" "$ROOT/bench" "$ROOT/CMakeLists.txt" "$B/src/"
 find "$B/src/addon" \( -name '__pycache__' -o -name '*.so' \) -prune -exec rm -rf {} +
 ln -sfn "$ROOT/examples" "$B/src/examples"
 if [ -d "$ROOT/../shared" ]; then ln -sfn "$(cd "$ROOT/../shared" && pwd)" "$B/shared"; fi

@@ -372,25 +372,46 @@ static void triangle_range(void *user, size_t begin, size_t end, int thread) {
   }
 }
 
-sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err) {
-  *r_gradient = NULL;
-  const sat_mesh *m = in->rest;
-  if (!m || !m->triangles || m->triangle_count == 0)
-    return sat_fail(err, SAT_ERROR_ARGUMENT, STAGE, -1, "the gradient-domain transfer needs a triangle-mesh target");
-  if (!(in->spacing > 0.0))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, STAGE, -1, "the target's mean edge length is %g", in->spacing);
-  sat_status st = SAT_OK;
-  const size_t n = m->vertex_count, F = m->triangle_count, K = in->pair_count;
-  const double *X = m->positions;
-  const double h = in->spacing, h2 = h * h;
-  int32_t *corr = NULL, *ti = NULL, *tj = NULL, *map = NULL, *vent = NULL, *car_of = NULL;
-  uint8_t *compat = NULL;
-  double *tx = NULL, *vertex_area = NULL, *sw = NULL, *cdist = NULL, *vnormal = NULL, *coincide = NULL;
-  pair_search *search = NULL;
+/* What the steps of sat_gradient_create share: the input, the handle being built and the scratch
+ * buffers of the bind, all freed by build_free (the handle itself by the caller on failure). */
+typedef struct build {
+  const sat_gradient_input *in;
+  sat_gradient *g;
+  size_t n, F, K;
+  const double *X;
+  double h, h2;
+  int32_t *corr;        /* K F: per pair and target triangle, its correspondence (encoded, see below) */
+  double *cdist;        /* K F: distance to that nearest mapped triangle */
+  uint8_t *compat;      /* K F: whether its normal was compatible */
+  int32_t *vent;        /* K n: a (vertex, pair)'s surface entry, -1 for none */
+  int32_t *car_of;      /* K F: a (pair, triangle)'s carried index, -1 for none */
+  int32_t *map;         /* ROI triangle -> used index, for one pair at a time */
+  double *vertex_area;  /* n */
+  double *sw;           /* n: the surface weight s_v */
+  double *vnormal;      /* 3 n: area-weighted unit vertex normals */
+  double *coincide;     /* 2 K */
+  pair_search *search;  /* K */
+  int32_t *ti, *tj;     /* triplets of the normal matrix */
+  double *tx;
   sat_csc N;
-  memset(&N, 0, sizeof N);
-  sat_gradient *g = sat_calloc(1, sizeof *g);
-  if (!g) return sat_fail_oom(err, STAGE);
+} build;
+
+static void build_free(build *b) {
+  if (b->search)
+    for (size_t k = 0; k < b->K; k++) search_free(&b->search[k]);
+  sat_free(b->search);
+  sat_csc_free(&b->N);
+  void *arrays[] = {b->corr, b->cdist, b->vent, b->car_of, b->vertex_area, b->sw, b->ti,
+                    b->tj,   b->tx,    b->map,  b->vnormal, b->coincide,   b->compat};
+  for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
+}
+
+/* The handle's fixed-size arrays and the bind's scratch; returns 0, or -1 when out of memory. */
+static int build_alloc(build *b) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const sat_mesh *m = in->rest;
+  const size_t n = b->n, F = b->F, K = b->K;
   g->n = n;
   g->tri_count = F;
   g->tris = m->triangles;
@@ -408,22 +429,31 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   g->target_grad = sat_malloc(9 * F * sizeof(double));
   g->rhs = sat_malloc(3 * n * sizeof(double));
   g->x = sat_malloc(3 * n * sizeof(double));
-  corr = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
-  cdist = sat_malloc((K ? K : 1) * F * sizeof(double));
-  vent = sat_malloc((K ? K : 1) * n * sizeof(int32_t));
-  car_of = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
-  vertex_area = sat_calloc(n, sizeof(double));
-  sw = sat_calloc(n, sizeof(double));
-  search = sat_calloc(K ? K : 1, sizeof(pair_search));
-  vnormal = sat_calloc(3 * n, sizeof(double));
-  compat = sat_malloc((K ? K : 1) * F);
-  coincide = sat_calloc(2 * (K ? K : 1), sizeof(double));
+  b->corr = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
+  b->cdist = sat_malloc((K ? K : 1) * F * sizeof(double));
+  b->vent = sat_malloc((K ? K : 1) * n * sizeof(int32_t));
+  b->car_of = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
+  b->vertex_area = sat_calloc(n, sizeof(double));
+  b->sw = sat_calloc(n, sizeof(double));
+  b->search = sat_calloc(K ? K : 1, sizeof(pair_search));
+  b->vnormal = sat_calloc(3 * n, sizeof(double));
+  b->compat = sat_malloc((K ? K : 1) * F);
+  b->coincide = sat_calloc(2 * (K ? K : 1), sizeof(double));
   if (!g->grad || !g->area || !g->data_surface || !g->data_mvc || !g->pairs || !g->used_ptr || !g->sent_ptr ||
-      !g->ent_ptr || !g->target_grad || !g->rhs || !g->x || !corr || !cdist || !vent || !car_of || !vertex_area || !sw ||
-      !search || !vnormal || !coincide || !compat)
-    goto oom;
+      !g->ent_ptr || !g->target_grad || !g->rhs || !g->x || !b->corr || !b->cdist || !b->vent || !b->car_of ||
+      !b->vertex_area || !b->sw || !b->search || !b->vnormal || !b->coincide || !b->compat)
+    return -1;
   if (K) memcpy(g->pairs, in->pairs, K * sizeof(sat_gradient_pair));
+  return 0;
+}
 
+/* Rest hat-function gradients and areas, vertex areas and normals, and each pair's search tree. */
+static sat_status build_rest(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const sat_mesh *m = in->rest;
+  const size_t n = b->n, F = b->F, K = b->K;
+  const double *X = b->X;
   /* rest hat-function gradients and areas: g_i = n x (opposite edge) / (2 a) */
   double total_area = 0.0;
   for (size_t j = 0; j < F; j++) {
@@ -446,75 +476,81 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
       sat_v3_sub(e, p[(c + 2) % 3], p[(c + 1) % 3]);
       sat_v3_cross(r, nn, e);
       for (int i = 0; i < 3; i++) gj[3 * c + i] = r[i] / twice;
-      vertex_area[tr[c]] += g->area[j] / 3.0;
-      for (int i = 0; i < 3; i++) vnormal[3 * (size_t)tr[c] + i] += nn[i] * g->area[j];
+      b->vertex_area[tr[c]] += g->area[j] / 3.0;
+      for (int i = 0; i < 3; i++) b->vnormal[3 * (size_t)tr[c] + i] += nn[i] * g->area[j];
     }
   }
-  if (!(total_area > 0.0)) {
-    st = sat_fail(err, SAT_ERROR_GEOMETRY, STAGE, -1, "every one of the target's %zu triangles has zero area", F);
-    goto fail;
-  }
+  if (!(total_area > 0.0))
+    return sat_fail(err, SAT_ERROR_GEOMETRY, STAGE, -1, "every one of the target's %zu triangles has zero area", F);
   for (size_t v = 0; v < n; v++) {
-    const double l = sat_v3_length(vnormal + 3 * v);
+    const double l = sat_v3_length(b->vnormal + 3 * v);
     if (l > 0.0)
-      for (int i = 0; i < 3; i++) vnormal[3 * v + i] /= l;
+      for (int i = 0; i < 3; i++) b->vnormal[3 * v + i] /= l;
   }
   for (size_t k = 0; k < K; k++) {
-    st = search_build(&in->pairs[k], &search[k], err);
-    if (st != SAT_OK) goto fail;
+    const sat_status st = search_build(&in->pairs[k], &b->search[k], err);
+    if (st != SAT_OK) return st;
   }
+  return SAT_OK;
+}
 
-  /* surface entries: every covered (vertex, pair) gets its closest point on the pair's mapped surface */
+/* Surface entries: every covered (vertex, pair) gets its closest point on the pair's mapped surface,
+ * its nearness, the pair's coincidence and the normalized weights of the carried positions. */
+static sat_status build_surface(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const size_t n = b->n, K = b->K;
+  const double *X = b->X;
+  const double h = b->h;
+  double *coincide = b->coincide;
   for (size_t v = 0; v < n; v++) {
     size_t c = 0;
     for (size_t k = 0; k < K; k++)
       if (omega_of(in, k, n, v) > 0.0) c++;
     g->sent_ptr[v + 1] = g->sent_ptr[v] + c;
   }
-  {
-    const size_t S = g->sent_ptr[n] ? g->sent_ptr[n] : 1;
-    g->sent_pair = sat_malloc(S * sizeof(int32_t));
-    g->sent_src = sat_malloc(3 * S * sizeof(int32_t));
-    g->sent_b = sat_malloc(3 * S * sizeof(double));
-    g->sent_w = sat_malloc(S * sizeof(double));
-    g->sent_kappa = sat_malloc(S * sizeof(double));
-    g->sent_gscale = sat_malloc(S * sizeof(double));
-    g->sent_rot = sat_malloc(9 * S * sizeof(double));
-    g->sent_q = sat_malloc(3 * S * sizeof(double));
-    g->sent_u = sat_calloc(3 * S, sizeof(double));
-    if (!g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot || !g->sent_q ||
-        !g->sent_u)
-      goto oom;
-  }
+  const size_t S = g->sent_ptr[n] ? g->sent_ptr[n] : 1;
+  g->sent_pair = sat_malloc(S * sizeof(int32_t));
+  g->sent_src = sat_malloc(3 * S * sizeof(int32_t));
+  g->sent_b = sat_malloc(3 * S * sizeof(double));
+  g->sent_w = sat_malloc(S * sizeof(double));
+  g->sent_kappa = sat_malloc(S * sizeof(double));
+  g->sent_gscale = sat_malloc(S * sizeof(double));
+  g->sent_rot = sat_malloc(9 * S * sizeof(double));
+  g->sent_q = sat_malloc(3 * S * sizeof(double));
+  g->sent_u = sat_calloc(3 * S, sizeof(double));
+  if (!g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot ||
+      !g->sent_q || !g->sent_u)
+    return sat_fail_oom(err, STAGE);
   /* pass 1: closest points and their nearness nu = exp(-(d / (sigma h))^2), times how well the
    * vertex normal agrees with the mapped triangle's (a surface that only crosses the target's is not
    * near it: along the crossing the normals differ) */
   for (size_t v = 0; v < n; v++) {
     size_t e = g->sent_ptr[v];
     for (size_t k = 0; k < K; k++) {
-      vent[k * n + v] = -1;
+      b->vent[k * n + v] = -1;
       const double om = omega_of(in, k, n, v);
       if (!(om > 0.0)) continue;
       const sat_gradient_pair *p = &in->pairs[k];
-      double d, b[3];
-      const int32_t f = nearest_triangle(p, &search[k], X + 3 * v, vnormal + 3 * v, -2.0, &d, b, NULL);
+      double d, bc[3];
+      const int32_t f = nearest_triangle(p, &b->search[k], X + 3 * v, b->vnormal + 3 * v, -2.0, &d, bc, NULL);
       const int32_t *sr = p->triangles + 3 * (size_t)f;
       g->sent_pair[e] = (int32_t)k;
       memcpy(g->sent_src + 3 * e, sr, 3 * sizeof(int32_t));
-      memcpy(g->sent_b + 3 * e, b, sizeof b);
+      memcpy(g->sent_b + 3 * e, bc, sizeof bc);
       for (int i = 0; i < 3; i++)
-        g->sent_q[3 * e + i] = b[0] * p->mapped[3 * (size_t)sr[0] + i] + b[1] * p->mapped[3 * (size_t)sr[1] + i] +
-                               b[2] * p->mapped[3 * (size_t)sr[2] + i];
+        g->sent_q[3 * e + i] = bc[0] * p->mapped[3 * (size_t)sr[0] + i] + bc[1] * p->mapped[3 * (size_t)sr[1] + i] +
+                               bc[2] * p->mapped[3 * (size_t)sr[2] + i];
       g->sent_kappa[e] = p->length_ratio * motion_of(in, k, n, v);
       g->sent_gscale[e] = p->scale * motion_of(in, k, n, v);
       triangle_rotation(p, sr, g->sent_rot + 9 * e);
       const double u = in->sigma > 0.0 ? d / (in->sigma * h) : INFINITY;
-      const double c = sat_v3_dot(vnormal + 3 * v, search[k].normal + 3 * (size_t)f);
+      const double c = sat_v3_dot(b->vnormal + 3 * v, b->search[k].normal + 3 * (size_t)f);
       const double agree = fmin(1.0, fmax(0.0, (c - NORMAL_AGREE_LO) / (NORMAL_AGREE_HI - NORMAL_AGREE_LO)));
       g->sent_w[e] = exp(-u * u) * agree;
-      vent[k * n + v] = (int32_t)e;
-      coincide[2 * k] += vertex_area[v] * om * g->sent_w[e];
-      coincide[2 * k + 1] += vertex_area[v] * om;
+      b->vent[k * n + v] = (int32_t)e;
+      coincide[2 * k] += b->vertex_area[v] * om * g->sent_w[e];
+      coincide[2 * k + 1] += b->vertex_area[v] * om;
       e++;
     }
   }
@@ -538,15 +574,25 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
     }
     /* the surface weight: as near as the nearest pair's surface (the carried position itself is the
      * mean over the pairs by omega times nearness, so a pair whose surface is near wins) */
-    sw[v] = near;
+    b->sw[v] = near;
     for (size_t q = g->sent_ptr[v]; q < e; q++) g->sent_w[q] = wsum > 0.0 ? g->sent_w[q] / wsum : 0.0;
   }
+  return SAT_OK;
+}
 
-  /* per pair and target triangle: the nearest compatible mapped source triangle (every triangle, so
-   * that a triangle no pair covers can take its nearest pair's; the searches on all threads), and the
-   * carried triangles */
+/* Per pair and target triangle: the nearest compatible mapped source triangle (every triangle, so
+ * that a triangle no pair covers can take its nearest pair's; the searches on all threads), the
+ * carried triangles and the fallback of the uncovered ones. */
+static sat_status build_carried(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const sat_mesh *m = in->rest;
+  const size_t n = b->n, F = b->F, K = b->K;
+  const double *X = b->X;
+  const double h = b->h;
+  int32_t *corr = b->corr, *car_of = b->car_of;
   {
-    triangle_job tj_ = {in, search, m->triangles, X, F, corr, cdist, compat};
+    triangle_job tj_ = {in, b->search, m->triangles, X, F, corr, b->cdist, b->compat};
     sat_parallel_for(F, g->threads, triangle_range, &tj_);
   }
   size_t carried = 0;
@@ -558,7 +604,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
       car_of[k * F + j] = -1;
       double nt[3];
       unit_normal(X + 3 * (size_t)tr[0], X + 3 * (size_t)tr[1], X + 3 * (size_t)tr[2], nt);
-      const int compatible = compat[k * F + j];
+      const int compatible = b->compat[k * F + j];
       if (!covered) {
         corr[k * F + j] = -1 - corr[k * F + j]; /* kept for an uncovered triangle's fallback */
         continue;
@@ -566,8 +612,9 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
       if (!compatible) g->incompatible++;
       /* carried: all three corners within sigma h of this pair's surface, the projected triangle not
        * collapsed (a quarter of the area at least) and facing the same way */
+      const int32_t *vent = b->vent;
       const int32_t e0 = vent[k * n + (size_t)tr[0]], e1 = vent[k * n + (size_t)tr[1]], e2 = vent[k * n + (size_t)tr[2]];
-      if (e0 < 0 || e1 < 0 || e2 < 0 || !(g->area[j] > 0.0) || !(coincide[2 * k] >= 0.5)) continue;
+      if (e0 < 0 || e1 < 0 || e2 < 0 || !(g->area[j] > 0.0) || !(b->coincide[2 * k] >= 0.5)) continue;
       int near = 1;
       const int32_t es[3] = {e0, e1, e2};
       for (int i = 0; i < 3 && near; i++) {
@@ -588,14 +635,14 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   g->carried_count = carried;
   g->car_sent = sat_malloc(3 * (carried ? carried : 1) * sizeof(int32_t));
   g->car_qinv = sat_malloc(9 * (carried ? carried : 1) * sizeof(double));
-  if (!g->car_sent || !g->car_qinv) goto oom;
+  if (!g->car_sent || !g->car_qinv) return sat_fail_oom(err, STAGE);
   for (size_t k = 0; k < K; k++)
     for (size_t j = 0; j < F; j++) {
       const int32_t c = car_of[k * F + j];
       if (c < 0) continue;
       const int32_t *tr = m->triangles + 3 * j;
       int32_t *cs = g->car_sent + 3 * (size_t)c;
-      for (int i = 0; i < 3; i++) cs[i] = vent[k * n + (size_t)tr[i]];
+      for (int i = 0; i < 3; i++) cs[i] = b->vent[k * n + (size_t)tr[i]];
       double V[9];
       if (!edge_frame(g->sent_q + 3 * (size_t)cs[0], g->sent_q + 3 * (size_t)cs[1], g->sent_q + 3 * (size_t)cs[2], V) ||
           sat_m3_inverse(V, g->car_qinv + 9 * (size_t)c) != 0)
@@ -617,13 +664,23 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
     for (size_t k = 0; k < K; k++) corr[k * F + j] = -1 - corr[k * F + j];
     g->uncovered++;
   }
+  return SAT_OK;
+}
 
-  /* the used source triangles per pair (a map from ROI triangle to used index) */
+/* The used source triangles per pair (a map from ROI triangle to used index), their rest inverse
+ * and rotation; corr becomes a global used index or a carried reference. */
+static sat_status build_used(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const size_t F = b->F, K = b->K;
+  int32_t *corr = b->corr;
+  const int32_t *car_of = b->car_of;
   size_t used_total = 0, max_t = 1;
   for (size_t k = 0; k < K; k++)
     if (in->pairs[k].triangle_count > max_t) max_t = in->pairs[k].triangle_count;
-  map = sat_malloc(max_t * sizeof(int32_t));
-  if (!map) goto oom;
+  b->map = sat_malloc(max_t * sizeof(int32_t));
+  if (!b->map) return sat_fail_oom(err, STAGE);
+  int32_t *map = b->map;
   for (size_t k = 0; k < K; k++) {
     const size_t T = in->pairs[k].triangle_count;
     for (size_t f = 0; f < T; f++) map[f] = -1;
@@ -639,7 +696,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   g->used_vinv = sat_malloc(9 * (used_total ? used_total : 1) * sizeof(double));
   g->used_rot = sat_malloc(9 * (used_total ? used_total : 1) * sizeof(double));
   g->used_m = sat_malloc(9 * (used_total ? used_total : 1) * sizeof(double));
-  if (!g->used_tri || !g->used_vinv || !g->used_rot || !g->used_m) goto oom;
+  if (!g->used_tri || !g->used_vinv || !g->used_rot || !g->used_m) return sat_fail_oom(err, STAGE);
   for (size_t k = 0; k < K; k++) {
     const sat_gradient_pair *p = &in->pairs[k];
     const size_t T = p->triangle_count;
@@ -668,9 +725,19 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
       corr[k * F + j] = (int32_t)g->used_ptr[k] + map[f]; /* now a global used index */
     }
   }
+  return SAT_OK;
+}
 
-  /* per target triangle entries: omega = the mean of the pair's omega over the corners (1 for the
-   * nearest pair of an uncovered triangle) */
+/* Per target triangle entries: omega = the mean of the pair's omega over the corners (1 for the
+ * nearest pair of an uncovered triangle), then the per-vertex data weights. */
+static sat_status build_entries(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const sat_mesh *m = in->rest;
+  const size_t n = b->n, F = b->F, K = b->K;
+  const double h = b->h, h2 = b->h2;
+  const int32_t *corr = b->corr;
+  const double *cdist = b->cdist, *coincide = b->coincide;
   for (size_t j = 0; j < F; j++) {
     size_t c = 0;
     for (size_t k = 0; k < K; k++)
@@ -681,7 +748,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   g->ent_ref = sat_malloc((E ? E : 1) * sizeof(int32_t));
   g->ent_w = sat_malloc((E ? E : 1) * sizeof(double));
   g->ent_motion = sat_malloc((E ? E : 1) * sizeof(double));
-  if (!g->ent_ref || !g->ent_w || !g->ent_motion) goto oom;
+  if (!g->ent_ref || !g->ent_w || !g->ent_motion) return sat_fail_oom(err, STAGE);
   for (size_t j = 0; j < F; j++) {
     size_t e = g->ent_ptr[j];
     const int32_t *tr = m->triangles + 3 * j;
@@ -727,59 +794,85 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
     }
     r = osum > 0.0 ? r / osum : 0.0;
     /* an isolated vertex has no area and no gradient term: the data term alone places it */
-    const double a = vertex_area[v] > 0.0 ? vertex_area[v] : h2;
-    g->data_surface[v] = in->data_weight * sw[v] * a / h2;
+    const double a = b->vertex_area[v] > 0.0 ? b->vertex_area[v] : h2;
+    g->data_surface[v] = in->data_weight * b->sw[v] * a / h2;
     /* a vertex no pair covers has no MVC position (the rest stands in): it follows its triangles'
      * gradients, the data term only keeping the system definite */
     g->data_mvc[v] = (osum > 0.0 ? in->data_floor * (r > 0.01 ? r : 0.01) : UNCOVERED_DATA) * a / h2;
   }
+  return SAT_OK;
+}
 
-  /* the normal matrix sum_j a_j G_j^T G_j + D (both triangles stored) */
-  {
-    const size_t nz = 9 * F + n;
-    ti = sat_malloc(nz * sizeof(int32_t));
-    tj = sat_malloc(nz * sizeof(int32_t));
-    tx = sat_malloc(nz * sizeof(double));
-    if (!ti || !tj || !tx) goto oom;
-    size_t z = 0;
-    for (size_t j = 0; j < F; j++) {
-      if (!(g->area[j] > 0.0)) continue;
-      const int32_t *tr = m->triangles + 3 * j;
-      const double *gj = g->grad + 9 * j;
-      for (int a = 0; a < 3; a++)
-        for (int b = 0; b < 3; b++) {
-          ti[z] = tr[a];
-          tj[z] = tr[b];
-          tx[z] = g->area[j] * sat_v3_dot(gj + 3 * a, gj + 3 * b);
-          z++;
-        }
-    }
-    for (size_t v = 0; v < n; v++) {
-      ti[z] = (int32_t)v;
-      tj[z] = (int32_t)v;
-      tx[z] = g->data_surface[v] + g->data_mvc[v];
-      z++;
-    }
-    st = sat_csc_from_triplets(n, ti, tj, tx, z, &N, err);
-    if (st != SAT_OK) goto fail;
-    g->matrix_nonzeros = (size_t)N.colptr[n];
-    st = sat_factor_create(&N, in->solver == SAT_SOLVER_UMFPACK ? SAT_SOLVER_UMFPACK : SAT_SOLVER_CHOLMOD, &g->factor,
-                           err);
-    if (st != SAT_OK) goto fail;
+/* The normal matrix sum_j a_j G_j^T G_j + D (both triangles stored), factored once. */
+static sat_status build_factor(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const sat_mesh *m = in->rest;
+  const size_t n = b->n, F = b->F;
+  const size_t nz = 9 * F + n;
+  b->ti = sat_malloc(nz * sizeof(int32_t));
+  b->tj = sat_malloc(nz * sizeof(int32_t));
+  b->tx = sat_malloc(nz * sizeof(double));
+  if (!b->ti || !b->tj || !b->tx) return sat_fail_oom(err, STAGE);
+  int32_t *ti = b->ti, *tj = b->tj;
+  double *tx = b->tx;
+  size_t z = 0;
+  for (size_t j = 0; j < F; j++) {
+    if (!(g->area[j] > 0.0)) continue;
+    const int32_t *tr = m->triangles + 3 * j;
+    const double *gj = g->grad + 9 * j;
+    for (int a = 0; a < 3; a++)
+      for (int c = 0; c < 3; c++) {
+        ti[z] = tr[a];
+        tj[z] = tr[c];
+        tx[z] = g->area[j] * sat_v3_dot(gj + 3 * a, gj + 3 * c);
+        z++;
+      }
   }
-  *r_gradient = g;
-  goto cleanup;
-oom:
-  st = sat_fail_oom(err, STAGE);
-fail:
-  sat_gradient_free(g);
-cleanup:
-  if (search)
-    for (size_t k = 0; k < K; k++) search_free(&search[k]);
-  sat_free(search);
-  sat_csc_free(&N);
-  void *arrays[] = {corr, cdist, vent, car_of, vertex_area, sw, ti, tj, tx, map, vnormal, coincide, compat};
-  for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
+  for (size_t v = 0; v < n; v++) {
+    ti[z] = (int32_t)v;
+    tj[z] = (int32_t)v;
+    tx[z] = g->data_surface[v] + g->data_mvc[v];
+    z++;
+  }
+  sat_status st = sat_csc_from_triplets(n, ti, tj, tx, z, &b->N, err);
+  if (st != SAT_OK) return st;
+  g->matrix_nonzeros = (size_t)b->N.colptr[n];
+  return sat_factor_create(&b->N, in->solver == SAT_SOLVER_UMFPACK ? SAT_SOLVER_UMFPACK : SAT_SOLVER_CHOLMOD,
+                           &g->factor, err);
+}
+
+sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err) {
+  *r_gradient = NULL;
+  const sat_mesh *m = in->rest;
+  if (!m || !m->triangles || m->triangle_count == 0)
+    return sat_fail(err, SAT_ERROR_ARGUMENT, STAGE, -1, "the gradient-domain transfer needs a triangle-mesh target");
+  if (!(in->spacing > 0.0))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, STAGE, -1, "the target's mean edge length is %g", in->spacing);
+  build b;
+  memset(&b, 0, sizeof b);
+  b.in = in;
+  b.n = m->vertex_count;
+  b.F = m->triangle_count;
+  b.K = in->pair_count;
+  b.X = m->positions;
+  b.h = in->spacing;
+  b.h2 = b.h * b.h;
+  b.g = sat_calloc(1, sizeof *b.g);
+  if (!b.g) return sat_fail_oom(err, STAGE);
+  sat_status st = build_alloc(&b) == 0 ? SAT_OK : sat_fail_oom(err, STAGE);
+  if (st == SAT_OK) st = build_rest(&b, err);
+  if (st == SAT_OK) st = build_surface(&b, err);
+  if (st == SAT_OK) st = build_carried(&b, err);
+  if (st == SAT_OK) st = build_used(&b, err);
+  if (st == SAT_OK) st = build_entries(&b, err);
+  if (st == SAT_OK) st = build_factor(&b, err);
+  /* the one cleanup path: the scratch always, the handle unless it is returned */
+  if (st == SAT_OK)
+    *r_gradient = b.g;
+  else
+    sat_gradient_free(b.g);
+  build_free(&b);
   return st;
 }
 

@@ -35,6 +35,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from sketch_transfer import objio, pngread, sources2d  # noqa: E402
+from pycoverage import Hang, Tracer  # noqa: E402
 
 MAX_INPUT = 256 * 1024
 TIME_LIMIT = 10
@@ -95,28 +96,6 @@ def mutate(rng, raw, kind):
     if kind == "png" and rng.random() < 0.5:
         out = fix_crcs(out)
     return out
-
-
-class Tracer:
-    def __init__(self, watched):
-        self.watched = watched
-        self.lines = set()
-        self.new = False
-
-    def __call__(self, frame, event, arg):
-        return self.local if frame.f_code.co_filename in self.watched else None
-
-    def local(self, frame, event, arg):
-        if event == "line":
-            key = (frame.f_code.co_filename, frame.f_lineno)
-            if key not in self.lines:
-                self.lines.add(key)
-                self.new = True
-        return self.local
-
-
-class Hang(Exception):
-    pass
 
 
 def _on_alarm(signum, frame):

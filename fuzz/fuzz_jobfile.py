@@ -29,6 +29,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from sketch_transfer import jobfile  # noqa: E402
+from pycoverage import Hang, Tracer  # noqa: E402
 
 MAX_INPUT = 64 * 1024
 TIME_LIMIT = 10        # seconds per input: a slower load_job is a finding (a hang)
@@ -119,29 +120,6 @@ def mutate_bytes(rng, raw):
     return bytes(b)
 
 
-class Tracer:
-    def __init__(self):
-        self.lines = set()
-        self.new = False
-
-    def __call__(self, frame, event, arg):
-        if frame.f_code.co_filename in WATCHED:
-            return self.local
-        return None
-
-    def local(self, frame, event, arg):
-        if event == "line":
-            key = (frame.f_code.co_filename, frame.f_lineno)
-            if key not in self.lines:
-                self.lines.add(key)
-                self.new = True
-        return self.local
-
-
-class Hang(Exception):
-    pass
-
-
 def _on_alarm(signum, frame):
     raise Hang(f"load_job took more than {TIME_LIMIT} s")
 
@@ -191,7 +169,7 @@ def main():
             text = f.read()
         base = os.path.join(ROOT, "examples", name.split("__")[0])
         seeds.append((text, base if os.path.isdir(base) else os.path.join(ROOT, "examples")))
-    tracer = Tracer()
+    tracer = Tracer(WATCHED)
     if args.replay:
         bad = 0
         for p in args.replay:

@@ -404,7 +404,7 @@ def main(argv=None):
     t_start = time.perf_counter()
     load_start = os.getloadavg()
     if quality_cases.shared_data() is None:
-        print("quality: shared data not found (../shared/data or $SAT_SHARED_DATA); nothing to measure",
+        print("quality: shared data not found (../shared/data, or set $SKETCH_TRANSFER_DATA); nothing to measure",
               file=sys.stderr)
         return 2
     cache = os.path.abspath(args.cache) if args.cache else quality_cases.default_cache()

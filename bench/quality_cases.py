@@ -30,6 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.normpath(os.path.join(HERE, ".."))
 sys.path.insert(0, os.path.join(REPO, "addon"))
 from sketch_transfer import objio  # noqa: E402
+from sketch_transfer.tests import prerequisites  # noqa: E402
 
 import quality_metrics as qm  # noqa: E402
 
@@ -38,11 +39,9 @@ SIMILARITY = {"scale": 1.7, "axis": (0.0, 1.0, 0.0), "degrees": 30.0, "shift": (
 
 
 def shared_data():
-    """The shared data folder ($SAT_SHARED_DATA, /work/shared/data or ../shared/data), or None."""
-    for candidate in (os.environ.get("SAT_SHARED_DATA"), "/work/shared/data", os.path.join(REPO, "..", "shared", "data")):
-        if candidate and os.path.isdir(os.path.join(candidate, "horse-gallop")):
-            return os.path.abspath(candidate)
-    return None
+    """The shared data folder, or None: the tests' lookup ($SKETCH_TRANSFER_DATA, $SAT_SHARED_DATA, then
+    ../shared/data beside the repository; sketch_transfer/tests/prerequisites.py)."""
+    return prerequisites.folder()
 
 
 def default_cache():
@@ -151,7 +150,7 @@ class Remesh:
     def __init__(self, cache, data=None):
         data = data or shared_data()
         if data is None:
-            raise RuntimeError("shared data not found: ../shared/data (or set SAT_SHARED_DATA)")
+            raise RuntimeError("shared data not found: ../shared/data (or set SKETCH_TRANSFER_DATA)")
         self.data = data
         d = _remesh_data(cache, data)
         self.rest_mesh = objio.read_obj(os.path.join(data, "horse-gallop", "0001.obj"))

@@ -134,6 +134,26 @@ class StaleAfterScriptBindTest(unittest.TestCase):
         self.assertIsNone(api.stale_reason())
         self.assertFalse(api.bind()["rebound"])
 
+    def test_keyed_target_and_plane_set_by_a_script(self):
+        # The case (#15): a script sets a keyed plane and a keyed target somewhere else and
+        # binds. The bind reads them at the rest frame, where their keys put them back; a signature
+        # taken from the script's values said "The settings of pair ... changed" (the plane) and
+        # "The target mesh or its placement changed" right after bind(), and the next preview bound again.
+        plane = bpy.data.objects.new("cut", None)
+        self.scene.collection.objects.link(plane)
+        plane.location = (2.0, 1.5, 0.3)
+        plane.keyframe_insert("location", frame=1)
+        self.pair.target_plane = plane
+        self.tgt.keyframe_insert("location", frame=1)
+        bpy.context.view_layer.update()
+        plane.location.x += 0.1  # the script's values, not keyed; no depsgraph update
+        self.tgt.location.x += 0.25
+        self.assertTrue(api.bind()["rebound"])
+        self.assertIsNone(api.stale_reason())
+        self.assertFalse(api.bind()["rebound"])
+        bound = bridge.cached(self.scene)
+        self.assertEqual(tuple(bound.target_matrix.translation), tuple(self.tgt.matrix_world.translation))
+
 
 class PanelMemoTest(unittest.TestCase):
     def setUp(self):

@@ -139,11 +139,7 @@ def prepare_bind(scene):
     target = _check_target(settings)
     _check_pairs(settings)
     inputs = BindInputs()
-    # A script that made or moved an object since the last depsgraph update leaves matrix_world
-    # stale until one runs; evaluate first, or the signature would hold the old matrices and the
-    # binding would look stale right after it was made.
-    _depsgraph()
-    inputs.signature = cheap_signature(scene)
+    rest_digests = {}
     with FrameRestore(scene, always=True):
         scene.frame_set(settings.rest_frame)  # also when already there: re-evaluates animated values
         depsgraph = _depsgraph()
@@ -164,7 +160,7 @@ def prepare_bind(scene):
                                   % ob.name)
             inputs.sources.append(engine.Mesh(positions, tris))
             inputs.source_names.append(ob.name)
-            inputs.signature["source rest " + ob.name] = _digest(positions)
+            rest_digests["source rest " + ob.name] = _digest(positions)
         surfaces = {}
 
         def surface_of(key, mesh):
@@ -203,6 +199,13 @@ def prepare_bind(scene):
             inputs.pairs.append(d)
             inputs.stroke_notes.append(notes)
         inputs.options = _options(settings)
+    # The signature is read here, after the frame was set back (FrameRestore evaluates the scene),
+    # not before the bind: a script's value that no depsgraph update has applied yet (a moved
+    # object) or that the animation overrides (a keyed object set somewhere else) is then what the
+    # bind used and what every later check reads, not what the script wrote. Read before, the
+    # binding was stale right after bind() and the next preview bound again (#15).
+    inputs.signature = cheap_signature(scene)
+    inputs.signature.update(rest_digests)
     return inputs
 
 

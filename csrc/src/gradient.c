@@ -66,6 +66,10 @@ struct sat_gradient {
   double *used_vinv;        /* 9 per used triangle */
   double *used_rot;         /* 9 per used triangle */
   double *used_m;           /* 9 per used triangle: this frame's carried gradient */
+  /* the polar factors of used_m, computed once per frame per used triangle instead of once per
+   * blended entry (made at the first frame, see frame_cache): 18 per used triangle, Q then Q^T M */
+  double *used_qp;
+  uint8_t *used_need;       /* per used triangle: a blend of several entries reads its used_qp */
   /* surface entries: per target vertex, per pair covering it, its closest point on the mapped source
    * surface: source corners, barycentrics, weight, motion factor s0 s, rotation, the point q */
   size_t *sent_ptr;         /* n + 1 */
@@ -228,8 +232,9 @@ static void scale_motion(double m[9], double s) {
 void sat_gradient_free(sat_gradient *g) {
   if (!g) return;
   void *arrays[] = {g->grad, g->area, g->data_surface, g->data_mvc, g->pairs, g->used_ptr, g->used_tri,
-                    g->used_vinv, g->used_rot, g->used_m, g->sent_ptr, g->sent_pair, g->sent_src, g->sent_b,
-                    g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u, g->car_sent, g->car_qinv,
+                    g->used_vinv, g->used_rot, g->used_m, g->used_qp, g->used_need, g->sent_ptr, g->sent_pair,
+                    g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u,
+                    g->car_sent, g->car_qinv,
                     g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->target_grad, g->rhs, g->x};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   sat_factor_free(g->factor);
@@ -880,11 +885,6 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
  * Per frame
  * --------------------------------------------------------------------------------------------- */
 
-typedef struct frame_job {
-  sat_gradient *g;
-  size_t k;
-} frame_job;
-
 /* M = R (V~ V^-1) R^T of source triangle sr in frame P (I for a zero-area rest triangle, vinv = 0). */
 static void carried_source_gradient(const double *P, const int32_t *sr, const double *vinv, const double *R,
                                     double M[9]) {
@@ -910,17 +910,30 @@ static void carried_source_gradient(const double *P, const int32_t *sr, const do
   sat_m3_mul(RS, Rt, M);
 }
 
-/* M = R (V~ V^-1) R^T for the used triangles [begin, end) of pair k. */
+/* M = Q P, the polar decomposition that blend_range needs, written as Q then P = Q^T M. */
+static void polar_split(const double M[9], double r_q[9], double r_p[9]) {
+  double qt[9];
+  sat_polar_fast(M, 0, r_q);
+  sat_m3_transpose(r_q, qt);
+  sat_m3_mul(qt, M, r_p);
+}
+
+/* M = R (V~ V^-1) R^T for the used triangles [begin, end) of all pairs (one index over the pairs'
+ * used ranges), and the polar factors of those that a blend needs (bit-identical to factoring M in
+ * blend_range, where each used triangle was factored once per entry that read it: 93k factorings
+ * a frame for 18.7k used triangles, horse -> camel with 30 pairs). */
 static void source_range(void *user, size_t begin, size_t end, int thread) {
   (void)thread;
-  const frame_job *jb = user;
-  sat_gradient *g = jb->g;
-  const sat_gradient_pair *p = &g->pairs[jb->k];
-  const double *P = g->frame[p->source];
-  const size_t base = g->used_ptr[jb->k];
-  for (size_t u = base + begin; u < base + end; u++)
-    carried_source_gradient(P, p->triangles + 3 * (size_t)g->used_tri[u], g->used_vinv + 9 * u, g->used_rot + 9 * u,
-                            g->used_m + 9 * u);
+  sat_gradient *g = user;
+  size_t k = 0;
+  while (k + 1 < g->pair_count && g->used_ptr[k + 1] <= begin) k++;
+  for (size_t u = begin; u < end; u++) {
+    while (g->used_ptr[k + 1] <= u) k++;
+    const sat_gradient_pair *p = &g->pairs[k];
+    carried_source_gradient(g->frame[p->source], p->triangles + 3 * (size_t)g->used_tri[u], g->used_vinv + 9 * u,
+                            g->used_rot + 9 * u, g->used_m + 9 * u);
+    if (g->used_need[u]) polar_split(g->used_m + 9 * u, g->used_qp + 18 * u, g->used_qp + 18 * u + 9);
+  }
 }
 
 /* Carried displacements u = R (sum b_i dP_i) of the surface entries [begin, end) (unscaled). The
@@ -990,11 +1003,16 @@ static void blend_range(void *user, size_t begin, size_t end, int thread) {
     /* rotations and stretches blended apart: Q = polar(sum w Q_k), P = sum w P_k / sum w */
     double qs[9] = {0}, ps[9] = {0}, wsum = 0.0;
     for (size_t e = e0; e < e1; e++) {
-      double M[9], q[9], qt[9], p[9];
-      entry_gradient(g, e, M);
-      sat_polar_fast(M, 0, q);
-      sat_m3_transpose(q, qt);
-      sat_m3_mul(qt, M, p);
+      double qp[18];
+      const double *q = qp, *p = qp + 9;
+      if (g->ent_ref[e] >= 0 && g->ent_motion[e] == 1.0) {
+        q = g->used_qp + 18 * (size_t)g->ent_ref[e]; /* factored once this frame (source_range) */
+        p = q + 9;
+      } else {
+        double M[9];
+        entry_gradient(g, e, M);
+        polar_split(M, qp, qp + 9);
+      }
       const double w = g->ent_w[e];
       for (int i = 0; i < 9; i++) {
         qs[i] += w * q[i];
@@ -1011,15 +1029,38 @@ static void blend_range(void *user, size_t begin, size_t end, int thread) {
 
 /* Entries below which a second thread costs more than it saves. */
 #define GRADIENT_MIN_WORK 20000
+/* Used source triangles below which a second thread costs more than it saves (each is a 3 x 3
+ * gradient and, for most, a polar decomposition: about 0.3 us, against about 50 us to start a thread) */
+#define SOURCE_MIN_WORK 2000
+
+/* The first frame's one-time set-up: which used triangles a blend of several entries reads with
+ * the motion unscaled (those are factored once in source_range), and room for their factors.
+ * Returns 0, or -1 when out of memory. */
+static int frame_cache(sat_gradient *g) {
+  const size_t U = g->used_ptr[g->pair_count];
+  g->used_need = sat_calloc(U ? U : 1, 1);
+  g->used_qp = sat_malloc(18 * (U ? U : 1) * sizeof(double));
+  if (!g->used_need || !g->used_qp) {
+    sat_free(g->used_need);
+    sat_free(g->used_qp);
+    g->used_need = NULL;
+    g->used_qp = NULL;
+    return -1;
+  }
+  for (size_t j = 0; j < g->tri_count; j++) {
+    if (g->ent_ptr[j + 1] - g->ent_ptr[j] < 2) continue;
+    for (size_t e = g->ent_ptr[j]; e < g->ent_ptr[j + 1]; e++)
+      if (g->ent_ref[e] >= 0 && g->ent_motion[e] == 1.0) g->used_need[g->ent_ref[e]] = 1;
+  }
+  return 0;
+}
 
 sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_positions, const double *data_positions,
                               double *r_x, sat_error *err) {
+  if (!g->used_need && frame_cache(g) != 0) return sat_fail_oom(err, STAGE);
   g->frame = source_positions;
-  for (size_t k = 0; k < g->pair_count; k++) {
-    frame_job jb = {g, k};
-    const size_t count = g->used_ptr[k + 1] - g->used_ptr[k];
-    sat_parallel_for(count, count >= GRADIENT_MIN_WORK ? g->threads : 1, source_range, &jb);
-  }
+  const size_t U = g->used_ptr[g->pair_count];
+  sat_parallel_for(U, U >= SOURCE_MIN_WORK ? g->threads : 1, source_range, g);
   const size_t n = g->n, S = g->sent_ptr[n];
   sat_parallel_for(S, S >= GRADIENT_MIN_WORK ? g->threads : 1, surface_range, g);
   sat_parallel_for(g->tri_count, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1, blend_range, g);

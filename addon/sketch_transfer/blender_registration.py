@@ -7,9 +7,9 @@ class in registration order (property groups before the groups and panels that u
 
 import bpy
 
-from . import bridge, operators, overlay, properties, ui
+from . import bridge, io_operators, operators, overlay, properties, ui
 
-classes = properties.classes + operators.classes + ui.classes
+classes = properties.classes + operators.classes + io_operators.classes + ui.classes
 
 
 def register():
@@ -20,9 +20,11 @@ def register():
     bridge.register_handlers()
     operators.register_handlers()
     overlay.register()
+    io_operators.register_menus()
 
 
 def unregister():
+    io_operators.unregister_menus()
     overlay.unregister()
     operators.unregister_handlers()
     bridge.unregister_handlers()

@@ -29,7 +29,7 @@ from array import array
 from . import engine, limits, objio, pngread, sources2d
 
 __all__ = ["FORMAT", "JobError", "Job", "Source", "SourceFrames", "LoadedJob", "load_job", "parse_job",
-           "load_meshes", "LIMITS"]
+           "load_meshes", "sequence_source", "LIMITS"]
 
 FORMAT = "sketch-transfer-job/1"
 
@@ -466,6 +466,14 @@ def _parse_source(src, path, base_dir, names):
     source = Source(name, frames, src[kind], kind=kind, spec=spec, offset=offset, step=step, loop=loop)
     source.contours = contours
     return source
+
+
+def sequence_source(frames, base_dir, *, offset=0.0, step=1.0, name="sequence"):
+    """A 3D Source from a sequence given as a job's source is: ``frames`` a glob pattern (sorted by
+    name) or a list of files, with ``offset`` and ``step``, validated by the same code as a job file's
+    source (the add-on's sequence import reads its files this way). Raises JobError whose ``field`` is
+    'source.frames', 'source.offset' or 'source.step'."""
+    return _parse_source({"name": name, "frames": frames, "offset": offset, "step": step}, "source", base_dir, {})
 
 
 def parse_job(data, base_dir):

@@ -175,7 +175,9 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         pair = _active_pair(_settings(context))
-        layout.prop(pair, "source")
+        row = layout.row(align=True)
+        row.prop(pair, "source")
+        row.operator("sketch_transfer.import_sequence", text="", icon="IMPORT").set_pair_source = True
         layout.prop(pair, "show_overlay", text="Overlay")
         _draw_stroke(layout, context, pair, "source")
         _draw_stroke(layout, context, pair, "target")

@@ -22,6 +22,7 @@ preview        the live preview (a temporary shape key rewritten on frame change
 handlers       save/load handlers (the preview key never goes into a saved file), the stale memo
 bake_state     whether the bake on the target still matches the inputs (the stale-bake line)
 diagnostics    per-pair bind report: region sizes, rejected/fallback rows, dropped points, warnings
+sequence       importing an OBJ/PLY sequence or pose set as one animated source mesh
 ============== ==================================================================================
 
 Spaces: every position handed to the engine is in WORLD space — the target's rest mesh, the

@@ -1,0 +1,137 @@
+# SPDX-License-Identifier: GPL-3.0-or-later
+"""Getting animation in: File > Import > Mesh Sequence as Source (OBJ/PLY), also in the panel.
+
+The reading and writing is bridge.sequence's; this module holds the operator and its menu entry.
+"""
+
+import os
+
+import bpy
+from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy.types import Operator, OperatorFileListElement
+
+from .bridge import BridgeError, sequence
+
+
+class SKETCH_TRANSFER_OT_import_sequence(Operator):
+    """Import an OBJ or PLY sequence, or a set of pose files, as one animated mesh to use as a source"""
+
+    bl_idname = "sketch_transfer.import_sequence"
+    bl_label = "Import Mesh Sequence"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    directory: StringProperty(subtype="DIR_PATH", options={"SKIP_SAVE"})
+    files: CollectionProperty(type=OperatorFileListElement, options={"HIDDEN", "SKIP_SAVE"})
+    filter_glob: StringProperty(default="*.obj;*.ply", options={"HIDDEN"})
+    use: EnumProperty(
+        name="Files", default="PATTERN",
+        items=(("PATTERN", "Folder Pattern", "Every file of the folder that matches Pattern, sorted by name "
+                                             "(a job file's source 'frames')"),
+               ("SELECTED", "Selected Files", "The files selected in the file browser, sorted by name "
+                                              "(a set of poses)")))
+    pattern: StringProperty(name="Pattern", default="*.obj",
+                            description="Glob pattern of the files in the folder, e.g. *.obj, pose_*.ply")
+    offset: FloatProperty(name="Offset", default=0.0, soft_min=-1000.0, soft_max=1000.0,
+                          description="Frames after the scene's start at which the first file is shown "
+                                      "(a job's source 'offset')")
+    step: FloatProperty(name="Step", default=1.0, min=0.001, max=10000.0,
+                        description="Timeline frames per file: each file is held this long "
+                                    "(a job's source 'step')")
+    rest_file: IntProperty(name="Rest File", default=1, min=1,
+                           description="Which file (counted from 1, in order) is the mesh itself and its rest "
+                                       "pose; before the start the first file is shown")
+    store: EnumProperty(
+        name="Store As", default="SHAPE_KEYS",
+        items=(("SHAPE_KEYS", "Shape Keys", "One shape key per file, keyed on for its frames"),
+               ("CACHE", "Point Cache", "A PC2 file and a Mesh Cache modifier: for long sequences")))
+    cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="",
+                               description="The .pc2 file to write (empty: next to the .blend file)")
+    y_up: BoolProperty(name="Y Up", default=True,
+                       description="The files are Y up (most OBJ/PLY files): rotate the object to Blender's Z up, "
+                                   "as Blender's importers do; the vertices stay as in the files")
+    name: StringProperty(name="Name", default="", description="Object name (empty: the folder's name)")
+    set_pair_source: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop(self, "use")
+        if self.use == "PATTERN":
+            layout.prop(self, "pattern")
+        layout.prop(self, "offset")
+        layout.prop(self, "step")
+        layout.prop(self, "rest_file")
+        layout.prop(self, "store")
+        if self.store == "CACHE":
+            layout.prop(self, "cache_path")
+        layout.prop(self, "y_up")
+        layout.prop(self, "name")
+
+    def _files(self):
+        directory = self.directory or os.path.dirname(self.filepath)
+        if self.use == "SELECTED":
+            names = sorted(f.name for f in self.files if f.name)
+            if not names and self.filepath and os.path.isfile(self.filepath):
+                names = [os.path.basename(self.filepath)]
+            if not names:
+                raise BridgeError("Select the files to import (or use Folder Pattern).")
+            return [os.path.join(directory, n) for n in names], directory
+        if not directory:
+            raise BridgeError("Choose the folder of the sequence.")
+        return self.pattern or "*.obj", directory
+
+    def execute(self, context):
+        wm = context.window_manager
+        started = [False]
+
+        def progress(i, n):
+            if not started[0]:
+                wm.progress_begin(0, n)
+                started[0] = True
+            wm.progress_update(i)
+
+        try:
+            files, directory = self._files()
+            ob = sequence.import_sequence(context, files, bpy.path.abspath(directory), offset=self.offset,
+                                          step=self.step, rest=self.rest_file - 1, mode=self.store,
+                                          name=self.name or None, y_up=self.y_up, cache_path=self.cache_path,
+                                          progress=progress)
+        except BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        finally:
+            if started[0]:
+                wm.progress_end()
+        rec = ob[sequence.SEQUENCE_RECORD]
+        count = len(rec["files"])
+        if self.set_pair_source:
+            settings = context.scene.sketch_transfer
+            i = settings.active_pair_index
+            if 0 <= i < len(settings.pairs):
+                settings.pairs[i].source = ob
+        self.report({"INFO"} if count > 1 else {"WARNING"},
+                    "Imported '%s': %d file%s, %s." % (ob.name, count, "" if count == 1 else "s",
+                                                       "shape keys" if self.store == "SHAPE_KEYS" else "point cache")
+                    + ("" if count > 1 else " One file makes no animation."))
+        return {"FINISHED"}
+
+
+def menu_import(self, context):
+    self.layout.operator(SKETCH_TRANSFER_OT_import_sequence.bl_idname, text="Mesh Sequence as Source (.obj/.ply)")
+
+
+classes = (SKETCH_TRANSFER_OT_import_sequence,)
+
+
+def register_menus():
+    bpy.types.TOPBAR_MT_file_import.append(menu_import)
+
+
+def unregister_menus():
+    bpy.types.TOPBAR_MT_file_import.remove(menu_import)

@@ -7,8 +7,9 @@ Each DIR holds a `sketch_transfer` package (a copy of addon/sketch_transfer with
 _sat.abi3.so). The case (bench/engine_case.py's JSON, default: L0, 8 pairs, CHOLMOD, 1 bind, 12 key
 frames) runs once per build per round, the builds in turn, so that a change of the machine's load
 affects all of them alike. Printed per build: the median over rounds of the case's first bind, its
-per-frame wall, CPU (process CPU seconds, all threads) and stage medians, and each figure's ratio to the first build; the load average of
-every round is printed too. Wall times on a loaded machine are only comparable as these ratios.
+per-frame wall, CPU (process CPU seconds, all threads) and stage medians, the first bind's weights and
+factorize stages, and each figure's ratio to the first build; the load average of every round is
+printed too. Wall times on a loaded machine are only comparable as these ratios.
 """
 
 import argparse
@@ -30,10 +31,13 @@ def run(pkg_dir, case):
     raw = json.loads(out)
     med = statistics.median
     frames = raw["frames"]
-    row = {"bind": raw["binds"][0]["wall"], "bind cpu": raw["binds"][0]["cpu"], "frame": med(f["wall"] for f in frames),
-           "frame cpu": med(f["cpu"] for f in frames)}
-    for stage in frames[0]["stages"]:
+    row = {"bind": raw["binds"][0]["wall"], "bind cpu": raw["binds"][0]["cpu"]}
+    if frames:
+        row.update({"frame": med(f["wall"] for f in frames), "frame cpu": med(f["cpu"] for f in frames)})
+    for stage in frames[0]["stages"] if frames else ():
         row[stage] = med(f["stages"][stage] for f in frames)
+    for stage in ("weights", "factorize"):  # the bind's two big stages (factorize: the gradient stage too)
+        row["bind " + stage] = raw["binds"][0]["stages"][stage]
     return row
 
 

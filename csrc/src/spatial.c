@@ -329,8 +329,80 @@ static void kd_finish(kd_query *s, int32_t *r_index, double *r_dist2) {
   }
 }
 
+/* A small k (the common case: 1 to 24 here) keeps its best entries in a sorted array with their
+ * distances and indices instead of the heap, which recomputes the distances on every comparison
+ * (measured: the correspondence searches of the gradient transfer, 24 candidates a query, spent 40 %
+ * of their time in heap_sift_down). The visit and its pruning are those of kd_visit with the same
+ * worst entry, so the result (the k smallest under (distance, index)) and its order are the same. */
+#define KD_SORTED_MAX 32
+
+typedef struct kd_sorted {
+  const sat_kdtree *tree;
+  const double *q;
+  size_t cap, size;
+  double d2[KD_SORTED_MAX];
+  int32_t index[KD_SORTED_MAX]; /* original indices, ascending by (d2, index) */
+} kd_sorted;
+
+static void kd_visit_sorted(kd_sorted *s, int32_t node) {
+  const sat_kdtree *t = s->tree;
+  const kd_node *nd = &t->nodes[node];
+  if (nd->left < 0) {
+    for (uint32_t i = nd->begin; i < nd->end; i++) {
+      const double d2 = point_dist2(t->pts + 3 * (size_t)i, s->q);
+      if (!(d2 < INFINITY)) continue; /* as kd_visit: a non-finite distance is never a neighbour */
+      const int32_t id = t->idx[i];
+      size_t at = s->size;
+      if (at == s->cap) {
+        if (!(d2 < s->d2[at - 1] || (d2 == s->d2[at - 1] && id < s->index[at - 1]))) continue;
+        at--; /* the worst entry drops out */
+      } else {
+        s->size++;
+      }
+      while (at > 0 && (d2 < s->d2[at - 1] || (d2 == s->d2[at - 1] && id < s->index[at - 1]))) {
+        s->d2[at] = s->d2[at - 1];
+        s->index[at] = s->index[at - 1];
+        at--;
+      }
+      s->d2[at] = d2;
+      s->index[at] = id;
+    }
+    return;
+  }
+  int32_t c[2] = {nd->left, nd->right};
+  double lb[2] = {box_dist2(&t->nodes[c[0]], s->q), box_dist2(&t->nodes[c[1]], s->q)};
+  if (lb[1] < lb[0]) {
+    int32_t tc = c[0];
+    c[0] = c[1];
+    c[1] = tc;
+    double tl = lb[0];
+    lb[0] = lb[1];
+    lb[1] = tl;
+  }
+  for (int k = 0; k < 2; k++) {
+    if (!(lb[k] < INFINITY)) continue;
+    if (s->size == s->cap) {
+      const double wd = s->d2[s->cap - 1];
+      const int32_t wi = s->index[s->cap - 1];
+      if (!(wd > lb[k] || (wd == lb[k] && wi > t->nodes[c[k]].min_index))) continue;
+    }
+    kd_visit_sorted(s, c[k]);
+  }
+}
+
 size_t sat_kdtree_knn(const sat_kdtree *tree, const double q[3], size_t k, int32_t *r_index, double *r_dist2) {
   if (!tree || !q || !r_index || k == 0 || tree->count == 0) return 0;
+  if (k <= KD_SORTED_MAX) {
+    kd_sorted s;
+    s.tree = tree;
+    s.q = q;
+    s.cap = k < tree->count ? k : tree->count;
+    s.size = 0;
+    kd_visit_sorted(&s, 0);
+    memcpy(r_index, s.index, s.size * sizeof *r_index);
+    if (r_dist2) memcpy(r_dist2, s.d2, s.size * sizeof *r_dist2);
+    return s.size;
+  }
   kd_query s = {tree, q, r_index, k < tree->count ? k : tree->count, 0, 0.0, 0, INFINITY, 0};
   kd_visit(&s, 0);
   kd_finish(&s, r_index, r_dist2);

@@ -127,7 +127,7 @@ static int kd_compare(const double *pts, size_t n, const double *queries, size_t
   int32_t *idx = malloc((n + 5) * sizeof(int32_t));
   double *d2 = malloc((n + 5) * sizeof(double));
   int bad = 0;
-  const size_t ks[] = {1, 2, 6, 8, 17, 64};
+  const size_t ks[] = {1, 2, 6, 8, 17, 24, 32, 33, 64}; /* 32: the last of the sorted-array path */
   for (size_t qi = 0; qi < nq; qi++) {
     const double *q = queries + 3 * qi;
     brute_sorted(pts, n, q, ref);

@@ -132,13 +132,24 @@ def preview(enable=True, scene=None):
         bridge.preview_stop(sc)
 
 
-def export_obj_sequence(directory, scene=None, start=None, end=None):
-    """Writes the target at each frame as ``<target>_<frame>.obj`` in ``directory``; returns the paths."""
+def export_obj_sequence(directory, scene=None, start=None, end=None, exporter="AUTO"):
+    """Writes the target at each frame as ``<target>_<frame>.obj`` in ``directory``; returns the paths.
+    exporter: 'AUTO' (Blender's wm.obj_export where it exists), 'BLENDER' or 'BUILTIN' (the add-on's
+    own writer, every double exactly)."""
     sc = _scene(scene)
     ob = sc.sketch_transfer.target
     if ob is None:
         raise Error("Choose a target mesh first.")
-    return bridge.export_obj_sequence(sc, ob, directory, start, end)
+    return bridge.export_obj_sequence(sc, ob, directory, start, end, exporter)
+
+
+def export_alembic(filepath, scene=None, start=None, end=None):
+    """Writes the baked target as one Alembic file (where this Blender was built with Alembic)."""
+    sc = _scene(scene)
+    ob = sc.sketch_transfer.target
+    if ob is None:
+        raise Error("Choose a target mesh first.")
+    return bridge.export_alembic(sc, ob, filepath, start, end)
 
 
 def export_fbx(filepath, scene=None):

@@ -1,7 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Getting animation in: File > Import > Mesh Sequence as Source (OBJ/PLY), also in the panel.
+"""Getting animation in and out: File > Import > Mesh Sequence as Source (OBJ/PLY), also in the
+panel, and the Alembic export of the baked target (where this Blender has Alembic).
 
-The reading and writing is bridge.sequence's; this module holds the operator and its menu entry.
+The reading and writing is the bridge's (sequence.py, export_blender.py); this module holds the
+operators and the menu entry.
 """
 
 import os
@@ -10,7 +12,8 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
-from .bridge import BridgeError, sequence
+from . import bridge
+from .bridge import BridgeError, export_blender, sequence
 
 
 class SKETCH_TRANSFER_OT_import_sequence(Operator):
@@ -122,11 +125,55 @@ class SKETCH_TRANSFER_OT_import_sequence(Operator):
         return {"FINISHED"}
 
 
+class SKETCH_TRANSFER_OT_export_alembic(Operator):
+    """Export the baked target at every frame of the range as one Alembic file"""
+
+    bl_idname = "sketch_transfer.export_alembic"
+    bl_label = "Export Alembic"
+    bl_options = {"REGISTER"}  # an export changes no data: no undo step
+
+    filepath: StringProperty(subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.abc", options={"HIDDEN"})
+
+    @classmethod
+    def poll(cls, context):
+        if export_blender.has_alembic():
+            return True
+        cls.poll_message_set("This Blender was built without Alembic")
+        return False
+
+    def invoke(self, context, event):
+        ob = context.scene.sketch_transfer.target
+        if not self.filepath:
+            self.filepath = bpy.path.ensure_ext(bpy.path.clean_name(ob.name) if ob else "sketch_transfer", ".abc")
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        ob = context.scene.sketch_transfer.target
+        if ob is None or ob.type != "MESH":
+            self.report({"ERROR"}, "Choose the target mesh to export.")
+            return {"CANCELLED"}
+        if not self.filepath:
+            self.report({"ERROR"}, "Choose a file to export to.")
+            return {"CANCELLED"}
+        try:
+            path = bridge.export_alembic(context.scene, ob, bpy.path.ensure_ext(self.filepath, ".abc"))
+        except OSError as e:
+            self.report({"ERROR"}, "Cannot write the Alembic file: %s." % e.strerror)
+            return {"CANCELLED"}
+        except BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Wrote %s." % path)
+        return {"FINISHED"}
+
+
 def menu_import(self, context):
     self.layout.operator(SKETCH_TRANSFER_OT_import_sequence.bl_idname, text="Mesh Sequence as Source (.obj/.ply)")
 
 
-classes = (SKETCH_TRANSFER_OT_import_sequence,)
+classes = (SKETCH_TRANSFER_OT_import_sequence, SKETCH_TRANSFER_OT_export_alembic)
 
 
 def register_menus():

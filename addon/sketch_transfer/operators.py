@@ -691,7 +691,8 @@ class SKETCH_TRANSFER_OT_export_obj(Operator):
         try:
             paths = bridge.export_obj_sequence(context.scene, ob, self.directory)
         except OSError as e:
-            self.report({"ERROR"}, "Cannot write the OBJ sequence: %s." % e.strerror)
+            where = " (%s)" % e.filename if e.filename else ""
+            self.report({"ERROR"}, "Cannot write the OBJ sequence: %s%s; nothing was written." % (e.strerror, where))
             return {"CANCELLED"}
         except bridge.BridgeError as e:
             self.report({"ERROR"}, str(e))

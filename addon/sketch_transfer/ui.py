@@ -326,6 +326,7 @@ class SKETCH_TRANSFER_PT_output(_SidebarPanel, Panel):
         row = layout.row(align=True)
         row.operator("sketch_transfer.export_fbx", icon="EXPORT")
         row.operator("sketch_transfer.export_obj", icon="EXPORT")
+        layout.operator("sketch_transfer.export_alembic", icon="EXPORT")
 
 
 classes = (

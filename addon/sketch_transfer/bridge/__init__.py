@@ -17,7 +17,8 @@ bake_job       the bake: bind if needed, compute every frame, then write once
 bake_write     writing/clearing the bake: shape keys and their action, or the Mesh Cache modifier
 pc2            the PC2 point-cache file format
 pieces         a bake in pieces of output frames and their merge (bake.py --range/--merge, farm)
-export         OBJ sequence and FBX exports of the baked target
+export         OBJ sequence, FBX and Alembic exports of the baked target
+export_blender the OBJ sequence and Alembic through Blender's exporters (no partial output)
 preview        the live preview (a temporary shape key rewritten on frame change)
 handlers       save/load handlers (the preview key never goes into a saved file), the stale memo
 bake_state     whether the bake on the target still matches the inputs (the stale-bake line)
@@ -43,7 +44,7 @@ from .binding import (BindInputs, BindJob, Bound, ThreadedBind, bind_now, cached
                       prepare_bind, stale_bake_for_drawing, stale_reason, stale_reason_for_drawing,
                       store)
 from .errors import BridgeError, Cancelled
-from .export import export_fbx, export_obj_sequence
+from .export import export_alembic, export_fbx, export_obj_sequence
 from .frames import FrameRestore, frame_range, output_plan
 from .handlers import register_handlers, unregister_handlers
 from .inputs import cheap_signature, read_stroke, settings_of
@@ -57,7 +58,8 @@ __all__ = [
     "BakeJob", "BindInputs", "bake_piece", "merge_pieces", "output_frame_count", "BindJob", "Bound", "BridgeError",
     "Cancelled", "FrameRestore", "ThreadedBind",
     "bake_record", "bind_now", "cached", "cheap_signature", "check_bake_mode", "clear_bake", "ensure_bound",
-    "evaluated_world", "export_fbx", "export_obj_sequence", "forget", "frame_range", "output_plan",
+    "evaluated_world", "export_alembic", "export_fbx", "export_obj_sequence", "forget", "frame_range",
+    "output_plan",
     "prepare_bind", "preview_active", "preview_error", "preview_start", "preview_stop", "preview_stop_all",
     "read_pc2", "read_stroke", "register_handlers", "resolve_cache_path", "settings_of", "stale_reason",
     "stale_bake_for_drawing", "stale_reason_for_drawing", "store",

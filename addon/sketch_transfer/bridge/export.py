@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Exports of the baked target: an OBJ sequence, and FBX through Blender's exporter."""
+"""Exports of the baked target: an OBJ sequence, FBX and Alembic (the last two, and the OBJ sequence
+where Blender has it, through Blender's exporters: export_blender.py)."""
 
 import array
 import os
@@ -7,6 +8,7 @@ import os
 import bpy
 
 from .. import objio
+from . import export_blender
 from .bake_write import bake_record
 from .errors import BridgeError
 from .frames import FrameRestore, frame_range
@@ -20,11 +22,17 @@ def require_bake(ob):
                           "hold the static mesh)." % ob.name)
 
 
-def export_obj_sequence(scene, ob, directory, start=None, end=None):
+def export_obj_sequence(scene, ob, directory, start=None, end=None, exporter="AUTO"):
     """Writes the evaluated ``ob`` at each integer frame as ``<name>_<frame>.obj`` (world space,
-    Blender's axes: Z up). Returns the list of file paths written. On a failure the files written
-    so far are removed again: no partial sequence is left."""
+    Blender's axes: Z up). Returns the list of file paths written. On a failure no partial sequence
+    is left. ``exporter``: 'BLENDER' (``wm.obj_export``, export_blender.py), 'BUILTIN' (objio's
+    writer: positions as the shortest text that reads back as the same double, no normals or UVs),
+    'AUTO' (Blender's where this Blender has it)."""
     require_bake(ob)
+    if exporter == "BLENDER" or (exporter == "AUTO" and export_blender.has_obj_exporter()):
+        return export_blender.export_obj_sequence(scene, ob, directory, start, end)
+    if exporter not in ("AUTO", "BUILTIN"):
+        raise BridgeError("Unknown OBJ exporter '%s' (AUTO, BLENDER or BUILTIN)." % exporter)
     paths = []
     try:
         return _write_obj_sequence(scene, ob, directory, start, end, paths)
@@ -86,3 +94,9 @@ def export_fbx(scene, ob, filepath):
     if "FINISHED" not in result:
         raise BridgeError("The FBX exporter failed to write '%s'." % filepath)
     return filepath
+
+
+def export_alembic(scene, ob, filepath, start=None, end=None):
+    """The baked ``ob`` as one Alembic file (only where this Blender was built with Alembic)."""
+    require_bake(ob)
+    return export_blender.export_alembic(scene, ob, filepath, start, end)

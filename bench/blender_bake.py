@@ -2,6 +2,7 @@
 """Bind, bake and live-preview speed of the horse gallop -> camel job inside Blender (issue 5).
 
   blender -b --factory-startup --python-exit-code 1 --python bench/blender_bake.py -- [--frames N] [--profile]
+      [--transfer mvc|gradient]   (default: the option's default)
   xvfb-run -a -s "-screen 0 1280x800x24" blender --factory-startup --python-exit-code 1 \
       --python bench/blender_bake.py -- --redraw     # with a window: each frame change plus one redraw
 
@@ -36,6 +37,7 @@ from sketch_transfer import api  # noqa: E402
 def main():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     frames = int(argv[argv.index("--frames") + 1]) if "--frames" in argv else 24
+    transfer = argv[argv.index("--transfer") + 1] if "--transfer" in argv else None
     data = support.data_dir()
     if data is None:
         print("blender_bake: ../shared/data not found")
@@ -57,6 +59,8 @@ def main():
     s.target = camel
     s.use_scene_range = False
     s.frame_start, s.frame_end = 1, frames
+    if transfer:  # the option's EnumProperty identifier ("mvc" -> "MVC"); otherwise the default
+        s.transfer = transfer.upper()
     scene.frame_set(1)
     for p in job["pairs"]:
         pair = api.add_pair(horse, name=p["name"])
@@ -123,7 +127,7 @@ def main():
         pstats.Stats(prof).sort_stats("tottime").print_stats(12)
     api.preview(False)
     print(f"blender_bake: Blender {bpy.app.version_string}, camel {len(camel.data.vertices)} vertices, "
-          f"{len(job['pairs'])} pairs, {frames} frames")
+          f"{len(job['pairs'])} pairs, {frames} frames, transfer {s.transfer.lower()}")
     print(f"blender_bake: bind {bind:.2f} s (engine stages: {json.dumps(info['info'].get('seconds', {}))})")
     print(f"blender_bake: bake {bake:.2f} s = {1000 * bake / frames:.1f} ms per frame "
           f"(the bake re-binds only if an input changed: rebound={summary.get('rebound')})")

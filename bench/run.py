@@ -5,9 +5,11 @@
 
 Cases (each in its own child process, so that its peak memory, ru_maxrss from wait4, is its own):
   - horse gallop (8,431 vertices) -> camel (21,887) with the 8 pairs of examples/horse-camel/job.json
-    and with 30 pairs (meshgen.pairs_30), solvers 'umfpack', 'cholmod' and 'none' (no smoothing);
+    and with 30 pairs (meshgen.pairs_30), in four modes: the MVC transfer with the solvers 'umfpack',
+    'cholmod' and 'none' (no smoothing), and the gradient-domain transfer ('gradient', CHOLMOD);
   - the 8-pair job on the camel midpoint-subdivided once (87,585 vertices) and twice (350,381; skipped
-    by --quick), the same three solvers;
+    by --quick), the same four modes;
+The goals are judged on the default mode (the core's default transfer; recorded as "default_mode").
   - Blender's Surface Deform (bench/surface_deform.py, headless) on each of those targets.
 Each engine case binds `binds` times (the first, cold, bind is reported; the median of the others is
 kept as "bind_warm") and evaluates a warm-up key frame and then `frames`
@@ -45,8 +47,32 @@ import meshgen  # noqa: E402
 import plot  # noqa: E402
 
 PYTHON = sys.executable or "/usr/bin/python3"
-SOLVERS = ("umfpack", "cholmod", "none")
-DEFAULT_SOLVER = "cholmod"  # the core's default (sat_options_defaults), chosen by measurement in docs/smoothing.md
+# The modes a case runs in: the MVC transfer (the paper's) with each smoothing solver, and the
+# gradient-domain transfer ("gradient": transfer "gradient", its own system factored by CHOLMOD).
+# The name stays "solver" in the results so that older result files still read.
+SOLVERS = ("umfpack", "cholmod", "none", "gradient")
+MODE_OPTIONS = {"umfpack": {"transfer": "mvc"}, "cholmod": {"transfer": "mvc"}, "none": {"transfer": "mvc"},
+                "gradient": {"transfer": "gradient"}}
+# The goals are judged on the mode a user gets by default: the core's default transfer (CHOLMOD being
+# the default solver, chosen by measurement in docs/smoothing.md); main() sets it from the snapshot's
+# option defaults, --report from the result file (files before 2026-12-18 15:00: "cholmod").
+DEFAULT_SOLVER = "cholmod"
+
+
+def mode_solver(mode):
+    """The core's solver option of a mode."""
+    return "cholmod" if mode == "gradient" else mode
+
+
+def default_mode(env):
+    """'gradient' when the snapshot's default transfer is the gradient-domain one, else 'cholmod'."""
+    out = subprocess.run([PYTHON, "-c", "from sketch_transfer import engine; import json; "
+                          "print(json.dumps(engine._core().options_defaults().get('transfer')))"],
+                         env=env, capture_output=True, text=True)
+    try:
+        return "gradient" if json.loads(out.stdout) == "gradient" else "cholmod"
+    except ValueError:
+        return "cholmod"
 
 
 def weight_bytes(counts):
@@ -272,7 +298,9 @@ def remove_stale(*paths):
 def run_engine(case, env, args, work, dumps):
     out = os.path.join(work, case["name"] + ".json")
     remove_stale(out)
-    spec = {k: case[k] for k in ("level", "pairs", "solver", "binds", "frames", "warmup")}
+    spec = {k: case[k] for k in ("level", "pairs", "binds", "frames", "warmup")}
+    spec["solver"] = mode_solver(case["solver"])
+    spec["options"] = dict(MODE_OPTIONS.get(case["solver"], {}))
     if args.threads is not None:
         spec["threads"] = args.threads
     dump = os.path.join(work, f"frames-L{case['level']}.f64")
@@ -395,7 +423,7 @@ def find_sd(results, level):
 
 
 def stage_table(results):
-    headers = ["case", "vertices", "pairs", "solver", "sketch", "roi", "mapping", "weights", "setup", "factorize",
+    headers = ["case", "vertices", "pairs", "mode", "sketch", "roi", "mapping", "weights", "setup", "factorize",
                "bind (cold)", "bind cpu", "bind warm", "deform", "align", "smooth", "frame", "frame cpu", "peak MB", "runs b/f"]
     rows = []
     for r in results:
@@ -446,9 +474,8 @@ def paper_table(results):
 
 
 def surface_deform_table(results):
-    headers = ["vertices", "ours bind umfpack", "ours bind cholmod", "ours bind none", "SD bind",
-               "ours frame umfpack", "ours frame cholmod", "ours frame none", "SD frame", "SD modifier only",
-               f"ratio {DEFAULT_SOLVER}/SD modifier", "SD peak MB"]
+    headers = (["vertices"] + [f"ours bind {s}" for s in SOLVERS] + ["SD bind"] + [f"ours frame {s}" for s in SOLVERS]
+               + ["SD frame", "SD modifier only", f"ratio {DEFAULT_SOLVER}/SD modifier", "SD peak MB"])
     rows = []
     levels = sorted({r["level"] for r in results})
     for lv in levels:
@@ -645,8 +672,9 @@ def meshgen_vertices(level):
 
 def make_plot(results, path, title):
     colours = {"umfpack": (31, 119, 180), "cholmod": (214, 39, 40), "none": (44, 160, 44),
-               "Surface Deform": (120, 120, 120)}
-    markers = {"umfpack": "square", "cholmod": "diamond", "none": "triangle", "Surface Deform": "circle"}
+               "gradient": (148, 103, 189), "Surface Deform": (120, 120, 120)}
+    markers = {"umfpack": "square", "cholmod": "diamond", "none": "triangle", "gradient": "square",
+               "Surface Deform": "circle"}
     panels = []
     for key, label, goal_lines in (("bind", "bind (s)", [(1.5, "goal 1.5 s")]),
                                    ("frame", "per key frame (s)", [(0.016, "goal 16 ms")])):
@@ -689,7 +717,9 @@ def main(argv=None):
     ap.add_argument("--png", help="plot file (default: --out with .png)")
     ap.add_argument("--levels", type=int, nargs="*", help="subdivision levels (0 = camel, 1 = 87k, 2 = 350k)")
     ap.add_argument("--pairs", type=int, nargs="*", default=[8, 30], choices=(8, 30))
-    ap.add_argument("--solvers", nargs="*", default=list(SOLVERS), choices=SOLVERS)
+    ap.add_argument("--solvers", nargs="*", default=list(SOLVERS), choices=SOLVERS,
+                    help="modes: the MVC transfer with a smoothing solver (umfpack, cholmod, none) or the "
+                         "gradient-domain transfer (gradient)")
     ap.add_argument("--binds", type=int, help="binds per case (default 3 / 2 / 1 by level)")
     ap.add_argument("--frames", type=int, help="counted key frames per case (default 9 / 5 / 3 by level)")
     ap.add_argument("--threads", type=int, help="options.threads (default: the core's, one per core)")
@@ -708,9 +738,11 @@ def main(argv=None):
     ap.add_argument("--rewrite", action="store_true", help="with --report: store the recomputed tables and goals "
                                                            "in that file")
     args = ap.parse_args(argv)
+    global DEFAULT_SOLVER
     if args.report:
         with open(args.report) as f:
             doc = json.load(f)
+        DEFAULT_SOLVER = doc.get("default_mode", "cholmod")
         print_tables(doc["results"], doc.get("date", "?"))
         if args.rewrite:
             gs = goals(doc["results"])
@@ -754,14 +786,16 @@ def main(argv=None):
         "work": work,
         "child_env": args.child_env,
         "blas": blas_in_use(env, so),
+        "default_mode": default_mode(env),
     }
+    DEFAULT_SOLVER = meta["default_mode"]
     # the 30-pair set needs the core's radii for the 8 whole strokes: compute them with the snapshot
     if any(c.get("pairs") == 30 for c in cases):
         subprocess.run([PYTHON, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import meshgen; "
                         "meshgen.pairs_for(30)", HERE], env=env, check=True)
         meta["pairs30_radii_from"] = os.path.join(meshgen.DEFAULT_CACHE, "radii8.json")
-    print(f"{len(cases)} cases; module {meta['module_sha256'][:12]}; load average {os.getloadavg()[0]:.1f}",
-          flush=True)
+    print(f"{len(cases)} cases; module {meta['module_sha256'][:12]}; default mode {DEFAULT_SOLVER} (goals judged "
+          f"on it); load average {os.getloadavg()[0]:.1f}", flush=True)
 
     results, dumps = [], {}
     for i, case in enumerate(cases):

@@ -723,6 +723,8 @@ def main(argv=None):
     ap.add_argument("--binds", type=int, help="binds per case (default 3 / 2 / 1 by level)")
     ap.add_argument("--frames", type=int, help="counted key frames per case (default 9 / 5 / 3 by level)")
     ap.add_argument("--threads", type=int, help="options.threads (default: the core's, one per core)")
+    ap.add_argument("--default-mode", choices=("auto", "cholmod", "gradient"), default="auto",
+                    help="the mode the goals are judged on (auto: the core's default transfer)")
     ap.add_argument("--only", help="run only the cases whose name matches this regular expression")
     ap.add_argument("--skip-blender", action="store_true")
     ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"))
@@ -786,7 +788,7 @@ def main(argv=None):
         "work": work,
         "child_env": args.child_env,
         "blas": blas_in_use(env, so),
-        "default_mode": default_mode(env),
+        "default_mode": args.default_mode if args.default_mode != "auto" else default_mode(env),
     }
     DEFAULT_SOLVER = meta["default_mode"]
     # the 30-pair set needs the core's radii for the 8 whole strokes: compute them with the snapshot

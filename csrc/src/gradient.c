@@ -1032,6 +1032,8 @@ static void blend_range(void *user, size_t begin, size_t end, int thread) {
 /* Used source triangles below which a second thread costs more than it saves (each is a 3 x 3
  * gradient and, for most, a polar decomposition: about 0.3 us, against about 50 us to start a thread) */
 #define SOURCE_MIN_WORK 2000
+/* Items per block of the interleaved loops: small enough to even out, large enough to stream */
+#define FRAME_BLOCK 512
 
 /* The first frame's one-time set-up: which used triangles a blend of several entries reads with
  * the motion unscaled (those are factored once in source_range), and room for their factors.
@@ -1059,11 +1061,17 @@ sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_posit
                               double *r_x, sat_error *err) {
   if (!g->used_need && frame_cache(g) != 0) return sat_fail_oom(err, STAGE);
   g->frame = source_positions;
+  /* dealt out in blocks: the used triangles that need their polar factors, and the target triangles
+   * blended from several pairs, cluster along the index (counted, horse -> camel, 8 pairs: the two
+   * contiguous halves held 5638 / 1995 of the blend's polar decompositions and 186 / 810 of the
+   * source's, blocks of 512 dealt in turn 4350 / 3283 and 499 / 497; 30 pairs: 69283 / 62875 and
+   * 67120 / 65038) */
   const size_t U = g->used_ptr[g->pair_count];
-  sat_parallel_for(U, U >= SOURCE_MIN_WORK ? g->threads : 1, source_range, g);
+  sat_parallel_for_interleaved(U, FRAME_BLOCK, U >= SOURCE_MIN_WORK ? g->threads : 1, source_range, g);
   const size_t n = g->n, S = g->sent_ptr[n];
   sat_parallel_for(S, S >= GRADIENT_MIN_WORK ? g->threads : 1, surface_range, g);
-  sat_parallel_for(g->tri_count, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1, blend_range, g);
+  sat_parallel_for_interleaved(g->tri_count, FRAME_BLOCK, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1,
+                               blend_range, g);
   /* right-hand side sum_j a_j G_j^T t_j + D_s y_s + D_m y_m, coordinate c in rhs[c n ..] */
   for (size_t v = 0; v < n; v++) {
     double ys[3] = {g->X[3 * v], g->X[3 * v + 1], g->X[3 * v + 2]};

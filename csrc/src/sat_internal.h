@@ -64,6 +64,10 @@ int sat_thread_count(int requested);
  * that were not started run on the calling thread, so the work is still done). */
 typedef void (*sat_parallel_fn)(void *user, size_t begin, size_t end, int thread);
 int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user);
+/* The same over [0, count) cut into blocks of `block` items dealt out in turn (thread t runs blocks
+ * t, t + threads, ...; fn is called once per block): for loops whose cost per item is uneven along
+ * the index, where contiguous halves leave one thread idle. Items must be independent of each other. */
+int sat_parallel_for_interleaved(size_t count, size_t block, int threads, sat_parallel_fn fn, void *user);
 
 /* ------------------------------------------------------------------------------------------------
  * Small vector helpers (inline)

@@ -1,7 +1,8 @@
 /*
  * threads.c — the worker threads: how many to use, and sat_parallel_for, which splits a loop into
  * contiguous chunks over at most 64 pthreads (the first chunk on the calling thread) and joins them
- * before returning. A thread that cannot be started costs speed, never the result.
+ * before returning; sat_parallel_for_interleaved deals the loop out in blocks instead. A thread that
+ * cannot be started costs speed, never the result.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "sat_internal.h"
@@ -63,6 +64,67 @@ int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user) 
       pthread_join(tid[t], NULL);
     } else {
       fn(user, jobs[t].begin, jobs[t].end, t);
+    }
+  }
+  return failed;
+}
+
+/* One thread's share of an interleaved loop: blocks first, first + stride, ... */
+typedef struct interleaved_job {
+  sat_parallel_fn fn;
+  void *user;
+  size_t count, block, first, stride;
+  int thread;
+} interleaved_job;
+
+static void run_interleaved(const interleaved_job *job) {
+  for (size_t b = job->first; b * job->block < job->count; b += job->stride) {
+    const size_t begin = b * job->block;
+    const size_t end = job->count - begin < job->block ? job->count : begin + job->block;
+    job->fn(job->user, begin, end, job->thread);
+  }
+}
+
+static void *interleaved_entry(void *arg) {
+  run_interleaved(arg);
+  return NULL;
+}
+
+int sat_parallel_for_interleaved(size_t count, size_t block, int threads, sat_parallel_fn fn, void *user) {
+  if (block < 1) block = 1;
+  const size_t blocks = count / block + (count % block != 0);
+  if (threads < 1) threads = 1;
+  if ((size_t)threads > blocks) threads = blocks > 0 ? (int)blocks : 1;
+  if (threads == 1) {
+    fn(user, 0, count, 0);
+    return 0;
+  }
+  interleaved_job jobs[64];
+  pthread_t tid[64];
+  int started[64] = {0};
+  int failed = 0;
+  for (int t = 0; t < threads; t++) {
+    jobs[t].fn = fn;
+    jobs[t].user = user;
+    jobs[t].count = count;
+    jobs[t].block = block;
+    jobs[t].first = (size_t)t;
+    jobs[t].stride = (size_t)threads;
+    jobs[t].thread = t;
+  }
+  for (int t = 1; t < threads; t++) {
+    if (pthread_create(&tid[t], NULL, interleaved_entry, &jobs[t]) == 0) {
+      started[t] = 1;
+    } else {
+      failed = 1;
+    }
+  }
+  run_interleaved(&jobs[0]);
+  for (int t = 1; t < threads; t++) {
+    if (started[t]) {
+      pthread_join(tid[t], NULL);
+    } else {
+      run_interleaved(&jobs[t]);
     }
   }
   return failed;

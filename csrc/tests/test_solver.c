@@ -3,7 +3,8 @@
  * duplicates summed and rows sorted; a random SPD system solved by UMFPACK and CHOLMOD agrees to
  * 1e-10 with a small residual; reusing a factorization matches a fresh one; a singular matrix is an
  * error for both (UMFPACK's warning is an error), an indefinite one for CHOLMOD names the column;
- * int32 overflow and NaN inputs are argument errors; every solution is finite.
+ * int32 overflow and NaN inputs are argument errors; every solution is finite. Also the interleaved
+ * parallel loop of threads.c (every item once, blocks dealt out in turn).
  */
 #include "check.h"
 #include "sat_internal.h"
@@ -316,7 +317,51 @@ static void test_failures(void) {
   }
 }
 
+/* sat_parallel_for_interleaved: every item once, blocks of the given size dealt out in turn, thread
+ * indices below the thread count, and the whole range on the caller for one thread. */
+typedef struct visit_log {
+  int *hits;
+  int *thread_of;
+  size_t block;
+  int bad_block;
+} visit_log;
+
+static void visit_range(void *user, size_t begin, size_t end, int thread) {
+  visit_log *v = user;
+  if (v->block > 0 && (begin % v->block != 0 || end - begin > v->block)) v->bad_block = 1;
+  for (size_t i = begin; i < end; i++) {
+    v->hits[i]++; /* each item has one writer: the blocks are disjoint */
+    v->thread_of[i] = thread;
+  }
+}
+
+static void test_interleaved(void) {
+  const size_t counts[] = {0, 1, 7, 512, 513, 4096, 10001};
+  const size_t blocks[] = {1, 3, 512, 20000};
+  const int threads[] = {1, 2, 3, 64};
+  for (size_t a = 0; a < sizeof counts / sizeof counts[0]; a++)
+    for (size_t b = 0; b < sizeof blocks / sizeof blocks[0]; b++)
+      for (size_t c = 0; c < sizeof threads / sizeof threads[0]; c++) {
+        const size_t n = counts[a], block = blocks[b];
+        const int t = threads[c];
+        visit_log v = {calloc(n + 1, sizeof(int)), calloc(n + 1, sizeof(int)), t > 1 ? block : 0, 0};
+        CHECK(sat_parallel_for_interleaved(n, block, t, visit_range, &v) == 0);
+        int once = 1, dealt = 1;
+        const size_t used = n / block + (n % block != 0) < (size_t)t ? n / block + (n % block != 0) : (size_t)t;
+        for (size_t i = 0; i < n; i++) {
+          if (v.hits[i] != 1) once = 0;
+          if (used > 1 && (size_t)v.thread_of[i] != (i / block) % used) dealt = 0;
+        }
+        CHECK(once);
+        CHECK(dealt);
+        CHECK(!v.bad_block);
+        free(v.hits);
+        free(v.thread_of);
+      }
+}
+
 int main(void) {
+  test_interleaved();
   test_triplets();
   test_spd_both();
   test_failures();

@@ -48,12 +48,15 @@ from sketch_transfer import engine, jobfile, objio  # noqa: E402
 # Named option sets: each is applied over the job's own options.
 OPTION_SETS = {
     "default": {},
-    "no-smoothing": {"solver": "none"},
+    # the MVC path's own options (the default transfer, "gradient", does not use them)
+    "mvc": {"transfer": "mvc"},
+    "no-smoothing": {"transfer": "mvc", "solver": "none"},
     # the issue's combination that gets the remesh nearly exact on the MVC path
-    "exact": {"hole": "keep-centroid", "align": "off", "window": 0, "solver": "none"},
+    "exact": {"transfer": "mvc", "hole": "keep-centroid", "align": "off", "window": 0, "solver": "none"},
     # eq. (5.2) off: the issue's remesh figures are reached only with it off (docs/quality.md)
-    "eq52-off": {"eq52": "off"},
-    "exact-eq52-off": {"hole": "keep-centroid", "align": "off", "window": 0, "solver": "none", "eq52": "off"},
+    "eq52-off": {"transfer": "mvc", "eq52": "off"},
+    "exact-eq52-off": {"transfer": "mvc", "hole": "keep-centroid", "align": "off", "window": 0, "solver": "none",
+                       "eq52": "off"},
     # #14: regions split between the strokes along the surface, uncovered vertices following (fill: auto)
     "split": {"regions": "split"},
     "radius": {"regions": "radius"},

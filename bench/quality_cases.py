@@ -201,7 +201,7 @@ def remeshed_horse(cache=None):
     cache = cache or default_cache()
     remesh = Remesh(cache)
     data = remesh.data
-    job = {"format": "sketch-transfer-job/1", "target": {"mesh": remesh.path},
+    job = {"format": "sketch-transfer-job/2", "target": {"mesh": remesh.path},
            "sources": [{"name": "horse", "frames": os.path.join(data, "horse-gallop", "*.obj")}],
            "pairs": _horse_pairs(), "keyframes": "all"}
     case = Case("remesh", job, f"horse gallop -> its voxel remesh ({len(remesh.positions) // 3} vertices, voxel "

@@ -19,7 +19,7 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 
-from sketch_transfer import engine  # noqa: E402
+from sketch_transfer import engine, jobfile  # noqa: E402
 
 
 def _num(x):
@@ -57,13 +57,22 @@ def job_type(row):
     return text
 
 
-def job_default(row):
-    d = row["default"]
+def _job_value(row, d):
     if row["type"] == "choice":
         return f'`"{d}"`'
     if row["auto"] is not None and d == row["auto"]:
         return "auto"
     return f"`{_num(d)}`"
+
+
+def job_default(row):
+    """The default of a job of the current format, and an older format's where it differs
+    (jobfile.FORMAT_DEFAULTS)."""
+    text = _job_value(row, row["default"])
+    for version, defaults in sorted(jobfile.FORMAT_DEFAULTS.items()):
+        if row["name"] in defaults:
+            text += f" (format {version}: {_job_value(row, defaults[row['name']])})"
+    return text
 
 
 def job_meaning(row):

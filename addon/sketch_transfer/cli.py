@@ -282,11 +282,20 @@ def _evaluate(job, loaded, binding, temp, log, diag, span=None):
     for c in info.get("rigid_components", []):
         warnings.append(f"target component {c['component']} ({c['vertex_count']} vertices, first vertex "
                         f"{c['first_vertex']}) is reached by no sketch; it follows component {c['follows']} rigidly")
+    gradient = info["transfer"] == "gradient"
+    if _effective_options(job.options)["transfer"] == "gradient" and not gradient:
+        warnings.append("the target is a point cloud: the gradient transfer needs triangles, so the MVC transfer "
+                        "ran (docs/point-clouds.md)")
+    # Under the gradient transfer the MVC rows only pull their vertex toward its MVC position
+    # (weighted by how reliable the row is): a rejected or fallback row pulls with weight 0 and its
+    # vertex is placed by the gradients alone.
+    placed = "; under the gradient transfer these vertices are placed by the carried gradients alone" \
+        if gradient else ""
     if info["rejected_rows"]:
         warnings.append(f"{info['rejected_rows']} weight rows were rejected by the extrapolation guard "
-                        "(target vertices far outside their pair's cage)")
+                        "(target vertices far outside their pair's cage)" + placed)
     if info["fallback_rows"]:
-        warnings.append(f"{info['fallback_rows']} weight rows used the keep-centroid or Shepard fallback")
+        warnings.append(f"{info['fallback_rows']} weight rows used the keep-centroid or Shepard fallback" + placed)
     pairs = []
     for k in range(binding.pair_count):
         p = binding.pair_info(k)
@@ -341,6 +350,7 @@ def _evaluate(job, loaded, binding, temp, log, diag, span=None):
             "gradient_uncovered": info["gradient_uncovered"],
         },
         "transfer": info["transfer"],
+        "job_format": job.format,
         "displacement": {"max": largest, "max_relative": largest / diag if diag > 0 else 0.0,
                          "bbox_diagonal": diag},
         "options": _effective_options(job.options),
@@ -362,6 +372,24 @@ def _effective_options(given):
         else:
             options[key] = value
     return options
+
+
+def planned_transfer(job, target):
+    """(the transfer a run of ``job`` on ``target`` uses, why): what ``check`` says and the report's
+    ``transfer`` confirms. A format-1 job without ``transfer`` runs "mvc" (jobfile.FORMAT_DEFAULTS);
+    a point-cloud target always runs "mvc" (the gradient transfer needs triangles). (None, why) when
+    the compiled core, which holds the default, does not load."""
+    spec = job.options_spec if isinstance(job.options_spec, dict) else {}
+    why = "set in the job's options" if "transfer" in spec else f"the default of job format {job.format_version}"
+    asked = job.options.get("transfer")
+    if asked is None:
+        try:
+            asked = engine.options_defaults()["transfer"]
+        except engine.CoreUnavailableError:
+            return None, "the compiled core does not load"
+    if asked == "gradient" and target.is_point_cloud:
+        return "mvc", "the target is a point cloud; the gradient transfer needs triangles"
+    return asked, why
 
 
 def _write_report(path, report):
@@ -492,8 +520,10 @@ def main(argv=None):
         if args.command == "check":
             for w in job.warnings + loaded.warnings:
                 log(f"warning: {w}")
+            transfer, why = planned_transfer(job, loaded.target)
             log(f"{args.job}: valid ({len(job.pairs)} pairs, {len(job.keyframes)} key frames, "
-                f"{job.output_frame_count} output frames)")
+                f"{job.output_frame_count} output frames; transfer "
+                + (f"{transfer!r}: {why})" if transfer else f"unknown: {why})"))
             return EXIT_OK
         report = execute(job, loaded, args.out, log=log, force=args.force, span=span)
         for w in report["warnings"]:
@@ -525,8 +555,9 @@ def _demo(args, log):
           f"{c['target_triangles']} triangles) through one axis sketch pair.")
     print(f"  bind {s['bind']:.3f} s, {1e3 * s['per_frame']:.2f} ms per frame (engine only), "
           f"{c['output_frames']} frames written to {os.path.abspath(args.out)}")
-    print(f"  covered {c['covered_vertices']} of {c['target_vertices']} target vertices; "
-          f"{c['weight_nonzeros']} weights; smoothing matrix {c['matrix_nonzeros']} non-zeros")
+    system = "gradient system" if report["transfer"] == "gradient" else "smoothing matrix"
+    print(f"  {report['transfer']} transfer: covered {c['covered_vertices']} of {c['target_vertices']} target "
+          f"vertices; {c['weight_nonzeros']} weights; {system} {c['matrix_nonzeros']} non-zeros")
     print(f"  largest target displacement {d['max']:.4f} ({100 * d['max_relative']:.1f} % of the bounding-box "
           f"diagonal {d['bbox_diagonal']:.3f})")
     for w in report["warnings"]:

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Job files, format "sketch-transfer-job/1": parse, validate strictly, load the meshes they name.
+"""Job files, formats "sketch-transfer-job/2" and "/1": parse, validate strictly, load the meshes they name.
 
 A job is a JSON object naming a target (a mesh, or a point cloud: an OBJ without faces), source
 animations (3D OBJ frames, or 2D contours, masks or SVG frames that become bipyramid control meshes,
@@ -31,7 +31,13 @@ from . import engine, limits, objio, pngread, sources2d
 __all__ = ["FORMAT", "JobError", "Job", "Source", "SourceFrames", "LoadedJob", "load_job", "parse_job",
            "load_meshes", "sequence_source", "LIMITS"]
 
-FORMAT = "sketch-transfer-job/1"
+# The format new job files are written in, and the formats this reader accepts: {format string: version}.
+FORMAT = "sketch-transfer-job/2"
+FORMATS = {"sketch-transfer-job/1": 1, "sketch-transfer-job/2": 2}
+# Options whose default is not the core's in an older format: a job of that format that does not
+# give the option runs with this value, so it keeps the result it had when it was written
+# (docs/job-format.md, "Format versions"). Format 2 made the gradient-domain transfer the default.
+FORMAT_DEFAULTS = {1: {"transfer": "mvc"}, 2: {}}
 
 # Counts beyond these are refused: a job file is written by a person or a small script, and a typo
 # (an extra zero, a generated loop gone wrong) should fail in a second, not after an hour.
@@ -135,6 +141,7 @@ class Job:
     """A validated job.
 
     path          the job file (absolute), or None for a job built in code
+    format        its "format" string; format_version its number (1 or 2: FORMATS)
     base_dir      folder the relative paths were resolved against
     target_mesh   absolute path of the target OBJ
     sources       list of Source (3D or 2D)
@@ -144,7 +151,8 @@ class Job:
                   source's own frame)
     timeline_length  frames of the timeline: the largest Source.end, rounded up (at least 1)
     inbetweens    in-between frames between consecutive key frames (>= 0)
-    options       engine option dict (only the keys the job gives)
+    options       engine option dict: the keys the job gives, plus its format's FORMAT_DEFAULTS
+                  (a format-1 job without "transfer" gets "mvc")
     outputs       {"frames": pattern with {index}, "report": name}, relative to the output folder
     warnings      sentences about ignored or questionable input
     """
@@ -152,6 +160,8 @@ class Job:
     def __init__(self):
         self.path = None
         self.base_dir = None
+        self.format = FORMAT
+        self.format_version = FORMATS[FORMAT]
         self.name = None
         self.target_mesh = None
         self.sources = []
@@ -485,8 +495,11 @@ def parse_job(data, base_dir):
     _require_dict(data, "", TOP_KEYS)
     if "format" not in data:
         _fail("format", f"missing; a job file starts with \"format\": \"{FORMAT}\"")
-    if data["format"] != FORMAT:
-        _fail("format", f"expected {FORMAT!r}, got {_show(data['format'])}")
+    if not isinstance(data["format"], str) or data["format"] not in FORMATS:
+        known = " or ".join(repr(f) for f in sorted(FORMATS, reverse=True))
+        _fail("format", f"expected {known}, got {_show(data['format'])}")
+    job.format = data["format"]
+    job.format_version = FORMATS[data["format"]]
     for key in ("target", "sources", "pairs"):
         if key not in data:
             _fail(key, "missing (a job needs 'target', 'sources' and 'pairs')")
@@ -605,6 +618,8 @@ def parse_job(data, base_dir):
             job.options = engine.normalize_options(data["options"])
         except engine.EngineError as e:
             raise JobError(str(e), e.field) from None
+    for key, value in FORMAT_DEFAULTS[job.format_version].items():
+        job.options.setdefault(key, value)
 
     if "outputs" in data:
         outputs = _require_dict(data["outputs"], "outputs", OUTPUT_KEYS)

@@ -275,7 +275,7 @@ typedef struct sat_options {
                                   beyond its blend band, so its MVC cage covers the border of its
                                   target region (0: the band already does, measured) */
   sat_fill_rule fill;          /* uncovered target vertices (SAT_FILL_AUTO) */
-  sat_transfer_rule transfer;  /* which transfer runs (SAT_TRANSFER_MVC) */
+  sat_transfer_rule transfer;  /* which transfer runs (SAT_TRANSFER_GRADIENT; a point cloud runs MVC) */
   /* SAT_TRANSFER_GRADIENT only (docs/algorithm.md): with a the vertex area and h the mean edge
    * length, a target vertex within about gradient_sigma h of a pair's mapped source surface, where that
    * pair's target coincides with its source, is pulled toward its surface-carried position with weight

@@ -90,10 +90,11 @@ static const sat_option_choice FILL_CHOICES[] = {
 
 static const sat_option_choice TRANSFER_CHOICES[] = {
     {"mvc", SAT_TRANSFER_MVC, "MVC (Paper)",
-     "Mean value coordinates, alignment, average and smoothing, as in the paper"},
+     "Mean value coordinates, alignment, average and smoothing, as in the paper (the default of job format 1; "
+     "better for 2D sources)"},
     {"gradient", SAT_TRANSFER_GRADIENT, "Gradient",
-     "Carry the source triangles' deformation gradients through the sketches and integrate them (keeps the "
-     "target's own shape; a point cloud keeps MVC)"},
+     "Each target triangle takes the deformation of its source triangle through the sketches, and the target "
+     "is solved to match them: it keeps its own shape where the shapes differ (a point cloud keeps MVC)"},
     {NULL, 0, NULL, NULL}};
 
 #define OFF(field) offsetof(sat_options, field)
@@ -187,8 +188,12 @@ static const sat_option_spec SCHEMA[] = {
            "advanced", "1 (2026-12-18)"),
     CHOICE("fill", fill, SAT_FILL_AUTO, FILL_CHOICES, NULL, NULL, "Fill", "Target vertices that no region covers",
            "general", "1 (2026-12-18)"),
-    /* Gradient-domain transfer (issue #13, docs/algorithm.md); not yet the default. */
-    CHOICE("transfer", transfer, SAT_TRANSFER_MVC, TRANSFER_CHOICES, NULL, NULL, "Transfer",
+    /* Gradient-domain transfer (issue #13, docs/algorithm.md). The default since job format 2
+     * (a format-1 job without the key runs "mvc": addon/sketch_transfer/jobfile.py). Measured
+     * (docs/quality.md): better than the MVC path on every unlike-shape measure (horse -> camel edge
+     * distortion 6.9 % vs 10.8 %, cat -> lion 14.4 % vs 27.6 %) and on the remeshed self-transfer
+     * (mean error 0.024 % vs 0.53 % of the diagonal). */
+    CHOICE("transfer", transfer, SAT_TRANSFER_GRADIENT, TRANSFER_CHOICES, NULL, NULL, "Transfer",
            "Which transfer runs (docs/algorithm.md, gradient-domain transfer); \"gradient\" does not use the "
            "smoothing options, eq52 or far_field; the report's transfer says which ran",
            "general", "1 (2026-12-18)"),

@@ -226,7 +226,7 @@ static void test_components_and_fill(void) {
 
 /* The whole transfer on the U tube driven by itself: regions "split" covers every vertex; a
  * translated source moves every vertex by exactly the translation, also when an explicit radius
- * leaves vertices uncovered (they follow) and with smoothing. */
+ * leaves vertices uncovered (they follow) and with smoothing, on both transfers. */
 static void test_transfer(void) {
   tube t = make_tubes(1);
   const sat_mesh target = {t.X, t.n, t.T, t.nt};
@@ -245,13 +245,16 @@ static void test_transfer(void) {
   double *P = malloc(3 * t.n * sizeof(double)), *Y = malloc(3 * t.n * sizeof(double));
   const double tr[3] = {0.1, 0.2, -0.3};
   for (size_t i = 0; i < 3 * t.n; i++) P[i] = t.X[i] + tr[i % 3];
-  for (int variant = 0; variant < 3; variant++) {
+  /* variants 0-2 on the MVC path (smoothing off / on), 3-5 the same regions under the gradient
+   * transfer (the default) */
+  for (int variant = 0; variant < 6; variant++) {
     sat_options o;
     sat_options_defaults(&o);
+    o.transfer = variant < 3 ? SAT_TRANSFER_MVC : SAT_TRANSFER_GRADIENT;
     o.regions = SAT_REGIONS_SPLIT;
     o.eq52 = SAT_EQ52_OFF;
-    o.solver = variant == 2 ? SAT_SOLVER_CHOLMOD : SAT_SOLVER_NONE;
-    pairs[0].target_radius = pairs[1].target_radius = variant >= 1 ? 0.5 : 0.0;
+    o.solver = variant % 3 == 2 ? SAT_SOLVER_CHOLMOD : SAT_SOLVER_NONE;
+    pairs[0].target_radius = pairs[1].target_radius = variant % 3 >= 1 ? 0.5 : 0.0;
     sat_transfer *x = NULL;
     sat_error err;
     CHECK(sat_transfer_create(&target, &src, 1, pairs, 2, &o, &x, &err) == SAT_OK);
@@ -261,7 +264,8 @@ static void test_transfer(void) {
     }
     sat_transfer_info info;
     sat_transfer_get_info(x, &info);
-    if (variant == 0) {
+    CHECK(info.transfer == o.transfer);
+    if (variant % 3 == 0) {
       CHECK(info.covered_vertex_count == t.n);
       CHECK(info.followed_vertex_count == 0);
     } else {
@@ -308,6 +312,9 @@ static void test_transfer_components(void) {
   sat_options o;
   sat_options_defaults(&o);
   CHECK(o.regions == SAT_REGIONS_SPLIT); /* the default */
+  /* fill "follow" moves the unreached component rigidly: the MVC path's fill (the gradient
+   * transfer places an uncovered component through its data term instead) */
+  o.transfer = SAT_TRANSFER_MVC;
   o.eq52 = SAT_EQ52_OFF;
   sat_transfer *x = NULL;
   sat_error err;

@@ -58,7 +58,7 @@ def main():
         pairs.append({"name": name, "source": "cat", "source_sketch": source,
                       "target_sketch": {"points": [[0, y, z] for y, z in lion], "mode": "inside", "view": view}})
     job = {
-        "format": "sketch-transfer-job/1",
+        "format": "sketch-transfer-job/2",
         "target": {"mesh": f"{rel}/static/lion-reference.obj"},
         "sources": [{"name": "cat", "frames": f"{rel}/cat-poses/*.obj"}],
         "pairs": pairs,

@@ -168,7 +168,7 @@ def main():
             # plane between them (the animal's mid-plane x = 0) keeps each leg's ROI on its own side
             p["source_planes"] = p["target_planes"] = [{"point": [0, 0, 0], "normal": [1, 0, 0]}]
     job = {
-        "format": "sketch-transfer-job/1",
+        "format": "sketch-transfer-job/2",
         "target": {"mesh": f"{rel}/static/camel-reference.obj"},
         "sources": [{"name": "horse", "frames": f"{rel}/horse-gallop/*.obj"}],
         "pairs": pairs,

@@ -45,7 +45,7 @@ def main():
         pairs.append({"name": name, "source": "horse", "source_sketch": horse[name]["source_sketch"],
                       "target_sketch": target, "rotation": rotation})
     job = {
-        "format": "sketch-transfer-job/1",
+        "format": "sketch-transfer-job/2",
         "name": "horse gallop -> Cyberware horse scan, strokes only",
         "target": {"mesh": f"{rel}/static/cyberware-horse.obj"},
         "sources": [{"name": "horse", "frames": f"{rel}/horse-gallop/*.obj"}],

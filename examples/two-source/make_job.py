@@ -30,7 +30,7 @@ for p in base["pairs"]:
         p["name"] = "horse " + p["name"]
     pairs.append(p)
 job = {
-    "format": "sketch-transfer-job/1",
+    "format": "sketch-transfer-job/2",
     "target": {"mesh": f"{rel}/static/camel-reference.obj"},
     "sources": [{"name": "horse", "frames": f"{rel}/horse-gallop/*.obj"},
                 {"name": "cat", "frames": f"{rel}/cat-poses/*.obj", "step": 3}],

@@ -75,7 +75,11 @@ def synthetic_job(source):
                    "source_sketch": {"points": [[0.9, 0, 1.0], [1.1, 0, 1.0]]},
                    "target_sketch": {"points": [[0.9, 0, 1.0], [1.1, 0, 1.0]]},
                    "source_radius": 5.0, "target_radius": 1.0, "scale": 1}],
-        "options": {"window": None, "eq52": False, "align": "off", "solver": "none"},
+        # The MVC path without the steps that are not affine-exact: mean value coordinates reproduce the
+        # bipyramid's affine motion exactly (in the plane by the similarity, across it not at all). The
+        # gradient transfer (the default) does not: it carries per-triangle gradients of the slanted
+        # bipyramid faces, which also move the target across the plane (docs/2d-sources.md).
+        "options": {"transfer": "mvc", "window": None, "eq52": False, "align": "off", "solver": "none"},
     }
 
 
@@ -513,7 +517,8 @@ class CamelMasks(unittest.TestCase):
                           "target_sketch": {"points": line, "mode": "inside", "view": [1, 0, 0]},
                           "source_radius": 10.0, "target_radius": 2.0, "scale": 1}],
                "keyframes": [0, 6, 12, 18],
-               "options": {"window": None, "eq52": False, "align": "off", "solver": "none"}}
+               # the MVC path's affine exactness (see synthetic_job)
+               "options": {"transfer": "mvc", "window": None, "eq52": False, "align": "off", "solver": "none"}}
         with tempfile.TemporaryDirectory() as tmp:
             report, frames = run_job(self, tmp, job)
         rest = objio.read_obj(camel)

@@ -8,7 +8,7 @@ import tempfile
 import unittest
 from unittest import mock
 
-from sketch_transfer import cli, objio, shapes
+from sketch_transfer import cli, jobfile, objio, shapes
 
 from . import support
 
@@ -25,14 +25,15 @@ def tube_job(folder, frames=4, **top):
         objio.write_obj(os.path.join(folder, "src", f"{f:04d}.obj"), moved, src_tri)
     objio.write_obj(os.path.join(folder, "target.obj"), tgt_pos, tgt_tri)
     job = {
-        "format": "sketch-transfer-job/1",
+        "format": jobfile.FORMAT,
         "target": {"mesh": "target.obj"},
         "sources": [{"name": "tube", "frames": "src/*.obj"}],
         "pairs": [{"name": "axis", "source": "tube",
                    "source_sketch": {"points": [[0, 0, 0], [0, 1, 0], [0, 2, 0]], "mode": "as-is"},
                    "target_sketch": {"points": [[1, 0, 0], [1, 1, 0], [1, 2, 0]], "mode": "as-is"},
                    "source_radius": 0.6, "target_radius": 0.7, "scale": 1.0}],
-        "options": {"solver": "none", "eq52": False},
+        # the MVC path, unsmoothed: exact for the translation (the gradient transfer is tested below)
+        "options": {"transfer": "mvc", "solver": "none", "eq52": False},
     }
     job.update(top)
     path = os.path.join(folder, "job.json")
@@ -71,8 +72,9 @@ class CliRuns(unittest.TestCase):
             report = json.load(f)
         self.assertEqual(report["format"], "sketch-transfer-report/1")
         self.assertEqual(set(report), {"format", "job", "seconds", "counts", "displacement", "options", "warnings",
-                                       "pairs", "frames", "transfer"})
+                                       "pairs", "frames", "transfer", "job_format"})
         self.assertEqual(report["transfer"], "mvc")
+        self.assertEqual(report["job_format"], "sketch-transfer-job/2")
         s = report["seconds"]
         for key in ("bind", "per_frame", "per_keyframe", "read", "write", "total"):
             self.assertGreaterEqual(s[key], 0.0, key)
@@ -179,6 +181,61 @@ class CliRuns(unittest.TestCase):
         self.assertEqual(len(stderr.splitlines()), 1, stderr)
         self.assertEqual(self.leftovers(), [])
 
+    def run_report(self, job, name):
+        code, _, stderr = support.run_cli("run", job, "--out", self.out(name), "--quiet")
+        self.assertEqual(code, 0, stderr)
+        with open(os.path.join(self.out(name), "report.json")) as f:
+            return json.load(f)
+
+    def frame_bytes(self, name, count):
+        out = []
+        for f in range(count):
+            with open(os.path.join(self.out(name), f"frame_{f:04d}.obj"), "rb") as fh:
+                out.append(fh.read())
+        return out
+
+    def check_says(self, job):
+        code, _, stderr = support.run_cli("check", job)
+        self.assertEqual(code, 0, stderr)
+        return stderr
+
+    def test_format_1_keeps_the_mvc_transfer(self):
+        """A format-1 job without "transfer" runs the MVC path byte for byte as with "transfer": "mvc"
+        written out; format 2 without it runs the gradient transfer; check says what run reports."""
+        given, _ = tube_job(os.path.join(self.dir, "given"), options={"window": 0.18, "eq52": True},
+                           format="sketch-transfer-job/1")
+        explicit, _ = tube_job(os.path.join(self.dir, "explicit"), format="sketch-transfer-job/1",
+                              options={"window": 0.18, "eq52": True, "transfer": "mvc"})
+        new, _ = tube_job(os.path.join(self.dir, "new"), options={"window": 0.18, "eq52": True})
+        asked, _ = tube_job(os.path.join(self.dir, "asked"), format="sketch-transfer-job/1",
+                           options={"window": 0.18, "eq52": True, "transfer": "gradient"})
+        reports = {name: self.run_report(job, name)
+                   for name, job in (("given", given), ("explicit", explicit), ("new", new), ("asked", asked))}
+        self.assertEqual(self.frame_bytes("given", 4), self.frame_bytes("explicit", 4))
+        self.assertNotEqual(self.frame_bytes("given", 4), self.frame_bytes("new", 4))
+        self.assertEqual(self.frame_bytes("new", 4), self.frame_bytes("asked", 4))
+        for name, transfer, fmt in (("given", "mvc", 1), ("explicit", "mvc", 1), ("new", "gradient", 2),
+                                    ("asked", "gradient", 1)):
+            with self.subTest(name):
+                r = reports[name]
+                self.assertEqual((r["transfer"], r["options"]["transfer"]), (transfer, transfer))
+                self.assertEqual(r["job_format"], f"sketch-transfer-job/{fmt}")
+        self.assertIn("transfer 'mvc': the default of job format 1", self.check_says(given))
+        self.assertIn("transfer 'mvc': set in the job's options", self.check_says(explicit))
+        self.assertIn("transfer 'gradient': the default of job format 2", self.check_says(new))
+        self.assertIn("transfer 'gradient': set in the job's options", self.check_says(asked))
+
+    def test_point_cloud_target_says_it_runs_mvc(self):
+        job, rest = tube_job(self.dir, options={})
+        cloud = os.path.join(self.dir, "target.obj")
+        with open(cloud, "w") as f:
+            f.writelines(f"v {rest[i]!r} {rest[i + 1]!r} {rest[i + 2]!r}\n" for i in range(0, len(rest), 3))
+        self.assertIn("transfer 'mvc': the target is a point cloud", self.check_says(job))
+        report = self.run_report(job, "cloud")
+        self.assertEqual((report["transfer"], report["options"]["transfer"]), ("mvc", "gradient"))
+        self.assertTrue(any("point cloud: the gradient transfer needs triangles" in w for w in report["warnings"]),
+                        report["warnings"])
+
     def test_demo(self):
         code, stdout, stderr = support.run_cli("demo", "--out", self.out(), "--quiet")
         self.assertEqual(code, 0, stderr)
@@ -190,6 +247,8 @@ class CliRuns(unittest.TestCase):
             report = json.load(f)
         self.assertEqual(report["counts"]["output_frames"], 24)
         self.assertEqual(report["counts"]["uncovered_vertices"], 0)
+        self.assertEqual(report["transfer"], "gradient")  # the demo runs the defaults
+        self.assertIn("gradient transfer", stdout)
         frame0 = objio.read_obj(os.path.join(self.out(), "frame_0000.obj"))
         _, loaded = cli.demo_job()
         self.assertLess(support.max_distance(frame0.positions, loaded.target.positions), 1e-9)  # rest frame

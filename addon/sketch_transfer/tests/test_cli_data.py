@@ -9,13 +9,14 @@ Their radii are the largest vertex distance to the line (plus 5 %), so that each
 mesh: target vertex i then coincides with cage vertex i and the transfer must give the source back.
 """
 
+import json
 import math
 import os
 import tempfile
 import unittest
 from array import array
 
-from sketch_transfer import objio
+from sketch_transfer import jobfile, objio
 
 from . import support
 
@@ -101,7 +102,7 @@ class HorseGallop(unittest.TestCase):
                 pair["rotation"] = sim.R
             pairs.append(pair)
         job = {
-            "format": "sketch-transfer-job/1",
+            "format": jobfile.FORMAT,
             "target": {"mesh": target},
             "sources": [{"name": "horse", "frames": frames or self.frame_paths}],
             "pairs": pairs,
@@ -118,6 +119,10 @@ class HorseGallop(unittest.TestCase):
         self.assertEqual(code, 0, stderr)
         return out
 
+    def report(self, out):
+        with open(os.path.join(out, "report.json")) as f:
+            return json.load(f)
+
     def outputs(self, out, count):
         return [objio.read_obj(os.path.join(out, f"frame_{i:04d}.obj")).positions for i in range(count)]
 
@@ -125,23 +130,24 @@ class HorseGallop(unittest.TestCase):
         return max(support.max_distance(g, w) for g, w in zip(got, want)) / diag
 
     def test_self_transfer(self):
+        # the MVC path's exactness and its smoothing (the gradient transfer's: test_gradient_goals)
         target = self.frame_paths[0]
         # No smoothing: V^new(f) = P(f) to rounding (SPEC §10.10), through 3 ROIs, averaging and alignment.
-        out = self.run_job(self.job("self-exact", target, {"eq52": False, "solver": "none"}), "self-exact")
+        out = self.run_job(self.job("self-exact", target, {"transfer": "mvc", "eq52": False, "solver": "none"}), "self-exact")
         got = self.outputs(out, FRAMES)
         exact = self.worst(got, [f.positions for f in self.frames], self.diag)
         self.assertLess(support.max_distance(got[0], self.rest.positions), 1e-12 * self.diag)
         # With the paper's literal smoothing weights (UMFPACK): smoothing barely moves the result (SPEC §5.2).
-        out = self.run_job(self.job("self-smooth", target, {"eq52": False, "solver": "umfpack",
+        out = self.run_job(self.job("self-smooth", target, {"transfer": "mvc", "eq52": False, "solver": "umfpack",
                                                             "weighting": "literal"}), "self-smooth")
         smooth = self.worst(self.outputs(out, FRAMES), [f.positions for f in self.frames], self.diag)
         # With the default smoothing (CHOLMOD, normalized weights), which closes seams between parts: it
         # also resists the source's own non-rigid motion at the joints, by a bounded amount
         # (docs/smoothing.md: 3.3 % of the diagonal at the worst vertex when this was written).
-        out = self.run_job(self.job("self-default", target, {"eq52": False}), "self-default")
+        out = self.run_job(self.job("self-default", target, {"transfer": "mvc", "eq52": False}), "self-default")
         default = self.worst(self.outputs(out, FRAMES), [f.positions for f in self.frames], self.diag)
         # eq. (5.2) on (the paper's default, rest centre): how far does it move the result?
-        out = self.run_job(self.job("self-eq52", target, {"eq52": True, "solver": "none"}), "self-eq52")
+        out = self.run_job(self.job("self-eq52", target, {"transfer": "mvc", "eq52": True, "solver": "none"}), "self-eq52")
         eq52 = self.worst(self.outputs(out, FRAMES), [f.positions for f in self.frames], self.diag)
         print(f"\n  horse self-transfer, 3 whole-mesh pairs, {FRAMES} frames, max |output - source| / bbox diagonal:"
               f"\n    eq52 off, no smoothing      {exact:.2e}"
@@ -155,20 +161,21 @@ class HorseGallop(unittest.TestCase):
         self.assertTrue(math.isfinite(eq52))
 
     def test_similarity_transfer(self):
+        # the MVC path (the gradient transfer's similarity invariance: test_gradient_goals)
         sim = Similarity(1.7, rotation((1.0, 2.0, 3.0), 40.0), (2.5, -1.0, 0.7))
         moved = sim.positions(self.rest.positions)
         target = os.path.join(self.tmp.name, "horse-moved.obj")
         objio.write_obj(target, moved, self.rest)
         diag = sim.s * self.diag  # the source's diagonal, scaled (an axis-aligned box is not rotation-invariant)
-        out = self.run_job(self.job("sim-exact", target, {"eq52": False, "solver": "none"}, sim=sim), "sim-exact")
+        out = self.run_job(self.job("sim-exact", target, {"transfer": "mvc", "eq52": False, "solver": "none"}, sim=sim), "sim-exact")
         got = self.outputs(out, FRAMES)
         err = self.worst(got, [sim.positions(f.positions) for f in self.frames], diag)
         # (5.2) and the alignment are similarity-covariant too: the eq52-on result is the same
         # similarity of the eq52-on self-transfer.
         keys = [0, 6, 12, 18]
-        out_self = self.run_job(self.job("self-eq52-keys", self.frame_paths[0], {"solver": "none"},
+        out_self = self.run_job(self.job("self-eq52-keys", self.frame_paths[0], {"transfer": "mvc", "solver": "none"},
                                          keyframes=keys), "self-eq52-keys")
-        out_sim = self.run_job(self.job("sim-eq52-keys", target, {"solver": "none"}, sim=sim, keyframes=keys),
+        out_sim = self.run_job(self.job("sim-eq52-keys", target, {"transfer": "mvc", "solver": "none"}, sim=sim, keyframes=keys),
                                "sim-eq52-keys")
         err52 = self.worst(self.outputs(out_sim, len(keys)),
                            [sim.positions(p) for p in self.outputs(out_self, len(keys))], diag)
@@ -186,6 +193,7 @@ class HorseGallop(unittest.TestCase):
         out = self.run_job(self.job("static", target, {}, sim=sim, frames=frames, lines=LINES[:1]), "static")
         diag = support.diagonal(moved)
         err = max(support.max_distance(p, moved) for p in self.outputs(out, 4)) / diag
+        self.assertEqual(self.report(out)["transfer"], "gradient")  # the default
         print(f"\n  static source, default options: max |output - rest| / bbox diagonal {err:.2e}")
         self.assertLess(err, 1e-9)
 

@@ -46,8 +46,10 @@ class EngineOnTubes(unittest.TestCase):
         return engine.bind(self.target, [self.source], [axis_pair(2.0, 2.0, 1.0, **pair_extra)], options)
 
     def test_static_source_gives_the_rest_pose(self):
-        # SPEC §10.8: with every energy zero at Y = X, smoothing returns X; without it, X exactly.
-        for options in ({}, {"solver": "none"}, {"solver": "cholmod", "eq52": "deformed", "align": "anchor-first"}):
+        # SPEC §10.8: with every energy zero at Y = X, smoothing returns X; without it, X exactly. The
+        # default (the gradient transfer) and the MVC path with and without smoothing.
+        for options in ({}, {"transfer": "mvc"}, {"transfer": "mvc", "solver": "none"},
+                        {"transfer": "mvc", "solver": "cholmod", "eq52": "deformed", "align": "anchor-first"}):
             with self.subTest(options=options):
                 b = self.bind(options)
                 out = b.frame([self.source.positions])
@@ -58,7 +60,7 @@ class EngineOnTubes(unittest.TestCase):
     def test_translation_is_reproduced(self):
         # SPEC §10.9: equal sketch lengths (R_len = 1), scale 1, one ROI covering the target.
         t = (0.3, -0.2, 0.5)
-        for options in ({"solver": "none"}, {}):
+        for options in ({"transfer": "mvc", "solver": "none"}, {"transfer": "mvc"}, {}):
             with self.subTest(options=options):
                 b = self.bind(options, scale=1.0)
                 info = b.info()
@@ -68,21 +70,25 @@ class EngineOnTubes(unittest.TestCase):
                 self.assertLess(err, 1e-9 * self.diag, f"{options}: {err}")
 
     def test_displacement_scales_with_the_sketch_length_ratio(self):
-        # (5.1), displacement reading: a target sketch 1.5 x as long moves 1.5 x as far (eq52 off).
+        # (5.1), displacement reading: a target sketch 1.5 x as long moves 1.5 x as far (eq52 off); the
+        # gradient transfer (the default) scales the carried translation the same way.
         long_target = tube_mesh(0.3, 3.0, 14, 16, x=1.0)
-        b = engine.bind(long_target, [self.source], [axis_pair(2.0, 3.0, 1.0, scale=1.0, target_radius=0.8)],
-                        {"solver": "none", "eq52": "off"})
-        t = (0.0, 0.0, 0.4)
-        out = b.frame([translated(self.source.positions, t)])
-        err = support.max_distance(out, translated(long_target.positions, (0.0, 0.0, 0.6)))
-        self.assertLess(err, 1e-9)
-        p = b.pair_info(0)
-        self.assertAlmostEqual(p["target_length"] / p["source_length"], 1.5, places=9)
+        for options in ({"transfer": "mvc", "solver": "none", "eq52": "off"}, {}):
+            with self.subTest(options=options):
+                b = engine.bind(long_target, [self.source],
+                                [axis_pair(2.0, 3.0, 1.0, scale=1.0, target_radius=0.8)], options)
+                self.assertEqual(b.info()["transfer"], options.get("transfer", "gradient"))
+                t = (0.0, 0.0, 0.4)
+                out = b.frame([translated(self.source.positions, t)])
+                err = support.max_distance(out, translated(long_target.positions, (0.0, 0.0, 0.6)))
+                self.assertLess(err, 1e-9)
+                p = b.pair_info(0)
+                self.assertAlmostEqual(p["target_length"] / p["source_length"], 1.5, places=9)
 
     def test_inbetween_is_the_linear_blend_without_smoothing(self):
         # SPEC §6 / §10.12: corrected eq. (12) is lerp(Q_a, Q_b, t); nothing after it moves a
-        # single-ROI, eq52-off, unsmoothed result.
-        b = self.bind({"solver": "none", "eq52": "off"}, scale=1.0)
+        # single-ROI, eq52-off, unsmoothed result (the MVC path).
+        b = self.bind({"transfer": "mvc", "solver": "none", "eq52": "off"}, scale=1.0)
         qa = b.frame([self.source.positions])
         qb = b.frame([translated(self.source.positions, (0.0, 0.0, 0.5))])
         mid = b.inbetween(qa, qb, 0.25)
@@ -176,6 +182,8 @@ class EngineOnTubes(unittest.TestCase):
     def test_point_cloud_target(self):
         cloud = engine.Mesh(self.target.positions)
         b = engine.bind(cloud, [self.source], [axis_pair(2.0, 2.0, 1.0, scale=1.0)], {"solver": "none"})
+        # the default asks for the gradient transfer; a point cloud has no triangles and runs the MVC path
+        self.assertEqual(b.info()["transfer"], "mvc")
         out = b.frame([translated(self.source.positions, (0.1, 0.0, 0.0))])
         self.assertLess(support.max_distance(out, translated(cloud.positions, (0.1, 0.0, 0.0))), 1e-9)
 
@@ -267,6 +275,7 @@ class ModuleBuffers(unittest.TestCase):
         d = self.core.options_defaults()
         self.assertEqual(d["window"], 0.18)
         self.assertEqual(d["eq52"], "rest")
+        self.assertEqual(d["transfer"], "gradient")  # since job format 2 (a format-1 job runs "mvc")
         self.assertEqual(tuple(d), engine.option_keys())
         for key, choices in engine.option_choices().items():
             self.assertIn(d[key], choices)

@@ -3,6 +3,7 @@
 (the demo's walker driving its cart beast, written out by examples/creature/make_job.py)."""
 
 import json
+import math
 import os
 import tempfile
 import unittest
@@ -23,27 +24,54 @@ class CreatureExample(unittest.TestCase):
         self.assertNotIn("shared", json.dumps(job))
         code, _, err = support.run_cli("check", JOB)
         self.assertEqual(code, 0, err)
-        self.assertIn("valid (5 pairs, 12 key frames, 12 output frames)", err)
+        self.assertIn("valid (5 pairs, 12 key frames, 12 output frames; transfer 'gradient': the default of job "
+                      "format 2)", err)
+
+    def run_job(self, job, tmp, name):
+        out = os.path.join(tmp, name)
+        code, _, err = support.run_cli("run", job, "--out", out, "--quiet")
+        self.assertEqual(code, 0, err)
+        with open(os.path.join(out, "report.json")) as f:
+            report = json.load(f)
+        frames = [objio.read_obj(os.path.join(out, "frame_%04d.obj" % i)).positions for i in range(12)]
+        return report, frames
 
     def test_run_as_in_the_readme(self):
         support.skip_without_core()
-        with tempfile.TemporaryDirectory() as tmp:
-            out = os.path.join(tmp, "creature")
-            code, _, err = support.run_cli("run", JOB, "--out", out, "--quiet")
-            self.assertEqual(code, 0, err)
-            with open(os.path.join(out, "report.json")) as f:
-                report = json.load(f)
-            self.assertEqual(report["counts"]["target_vertices"], 3926)
-            rest = objio.read_obj(os.path.join(support.REPO, "examples", "creature", "beast.obj")).positions
-            frames = [objio.read_obj(os.path.join(out, "frame_%04d.obj" % i)).positions for i in range(12)]
+        rest = objio.read_obj(os.path.join(support.REPO, "examples", "creature", "beast.obj")).positions
         diag = support.diagonal(rest)
-        # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest)
-        self.assertLess(support.max_distance(frames[0], rest), 1e-6 * diag)
+        with tempfile.TemporaryDirectory() as tmp:
+            report, frames = self.run_job(JOB, tmp, "creature")
+            with open(JOB) as f:
+                job = json.load(f)
+            job["options"]["transfer"] = "mvc"
+            mvc_job = os.path.join(tmp, "job-mvc.json")
+            # the copy's paths are relative to the example folder
+            job["target"]["mesh"] = os.path.join(os.path.dirname(JOB), job["target"]["mesh"])
+            job["sources"][0]["frames"] = os.path.join(os.path.dirname(JOB), job["sources"][0]["frames"])
+            with open(mvc_job, "w") as f:
+                json.dump(job, f)
+            mvc_report, mvc_frames = self.run_job(mvc_job, tmp, "creature-mvc")
+        c = report["counts"]
+        self.assertEqual(c["target_vertices"], 3926)
+        self.assertEqual((report["transfer"], mvc_report["transfer"]), ("gradient", "mvc"))
+        # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest). On the
+        # MVC path exactly (to rounding) everywhere.
+        self.assertLess(support.max_distance(mvc_frames[0], rest), 1e-6 * diag)
+        # The gradient transfer (the default): every vertex a region covers to rounding. The components no
+        # region reaches (the cart's wheels and axles, c["rigid_vertices"]) are held in place only by the
+        # gradient system's 1e-10 data weight (gradient.c UNCOVERED_DATA), so their rest is as exact as
+        # that conditioning allows: measured 9.6e-6 of the diagonal. The bound for them is looser for
+        # that reason; the MVC check above keeps the 1e-6 bound.
+        errors = sorted(math.dist(frames[0][i:i + 3], rest[i:i + 3]) for i in range(0, len(rest), 3))
+        self.assertLess(errors[c["covered_vertices"] - 1], 1e-9 * diag)
+        self.assertLess(errors[-1], 2e-5 * diag)
         # and it walks: its legs move by a visible fraction of its size during the cycle
-        moved = max(support.max_distance(f, rest) for f in frames[1:])
-        self.assertGreater(moved, 0.02 * diag)
-        print(f"\n  creature example: rest error {support.max_distance(frames[0], rest) / diag:.1e} of the "
-              f"diagonal, largest motion {moved / diag:.3f} of it", end="")
+        for name, fr in (("gradient", frames), ("mvc", mvc_frames)):
+            moved = max(support.max_distance(f, rest) for f in fr[1:])
+            self.assertGreater(moved, 0.02 * diag, name)
+            print(f"\n  creature example ({name}): rest error {support.max_distance(fr[0], rest) / diag:.1e} of the "
+                  f"diagonal, largest motion {moved / diag:.3f} of it", end="")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ INSIDE_MSG = "pairs[0].target_sketch.mode: expected one of 'as-is', 'surface', '
 
 def base_job():
     return {
-        "format": "sketch-transfer-job/1",
+        "format": jobfile.FORMAT,
         "target": {"mesh": "target.obj"},
         "sources": [{"name": "octa", "frames": ["src/0001.obj", "src/0002.obj"]}],
         "pairs": [{
@@ -57,7 +57,9 @@ DELETE = object()
 # (label, list of (path, value) edits, fragment the message must contain)
 CATALOGUE = [
     ("missing format", [("format", DELETE)], "format: missing"),
-    ("wrong format", [("format", "sketch-transfer-job/2")], "format: expected 'sketch-transfer-job/1'"),
+    ("wrong format", [("format", "sketch-transfer-job/3")],
+     "format: expected 'sketch-transfer-job/2' or 'sketch-transfer-job/1', got 'sketch-transfer-job/3'"),
+    ("format not a string", [("format", 2)], "format: expected 'sketch-transfer-job/2' or 'sketch-transfer-job/1', got 2"),
     ("missing target", [("target", DELETE)], "target: missing"),
     ("missing target mesh", [("target", {})], "target.mesh: missing"),
     ("missing sources", [("sources", DELETE)], "sources: missing"),
@@ -188,6 +190,25 @@ class BadJobs(unittest.TestCase):
         self.assertEqual(sorted(loaded.source_frames[0]), [0, 1])
         code, _, stderr = support.run_cli("check", self.write(base_job()), "--quiet")
         self.assertEqual((code, stderr), (0, ""))
+
+    def test_format_versions(self):
+        """Both formats are read; a format-1 job that does not set "transfer" gets "mvc" (its meaning
+        when it was written), a format-2 job the core's default; a given value is kept in both."""
+        support.skip_without_core()  # the options are checked by the core's schema
+        self.assertEqual(jobfile.FORMAT, "sketch-transfer-job/2")
+        old = dict(base_job(), format="sketch-transfer-job/1")
+        cases = [(old, 1, "mvc"), (base_job(), 2, None),
+                 (dict(old, options={"transfer": "gradient"}), 1, "gradient"),
+                 (dict(base_job(), options={"transfer": "mvc"}), 2, "mvc"),
+                 (dict(old, options={}), 1, "mvc")]
+        for spec, version, transfer in cases:
+            with self.subTest(version=version, options=spec["options"]):
+                job = jobfile.parse_job(copy.deepcopy(spec), self.tmp.name)
+                self.assertEqual((job.format, job.format_version), (spec["format"], version))
+                self.assertEqual(job.options.get("transfer"), transfer)
+        without = {k: v for k, v in old.items() if k != "options"}
+        self.assertEqual(jobfile.parse_job(without, self.tmp.name).options, {"transfer": "mvc"})
+        self.assertEqual(jobfile.engine.options_defaults()["transfer"], "gradient")
 
     def write(self, job, name="job.json"):
         path = os.path.join(self.tmp.name, name)

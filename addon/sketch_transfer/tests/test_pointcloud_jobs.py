@@ -154,9 +154,10 @@ class MeshAgainstPointCloud(unittest.TestCase):
         cls.tmp.cleanup()
 
     def job(self, target, options):
-        return {"format": "sketch-transfer-job/1", "target": {"mesh": target},
+        # both on the MVC path: a point cloud always runs it, and the mesh is compared on the same path
+        return {"format": "sketch-transfer-job/2", "target": {"mesh": target},
                 "sources": [{"name": "horse", "frames": os.path.join(self.data, "horse-gallop", "*.obj")}],
-                "pairs": self.pairs, "keyframes": KEYS, "options": options}
+                "pairs": self.pairs, "keyframes": KEYS, "options": dict(options, transfer="mvc")}
 
     def compare(self, label, options):
         _, mesh_files = run(self, self.tmp.name, self.job(self.rest_path, options), f"mesh-{label}.json")

@@ -190,7 +190,7 @@ class TestHarnessEndToEnd(unittest.TestCase):
             for f, p in enumerate(frames):
                 quality_cases.write_obj(os.path.join(tmp, f"src_{f:02d}.obj"), p, tris)
             quality_cases.write_obj(os.path.join(tmp, "target.obj"), pos, tris)
-            job = {"format": "sketch-transfer-job/1", "target": {"mesh": os.path.join(tmp, "target.obj")},
+            job = {"format": "sketch-transfer-job/2", "target": {"mesh": os.path.join(tmp, "target.obj")},
                    "sources": [{"name": "tube", "frames": os.path.join(tmp, "src_*.obj")}],
                    "pairs": [{"name": "tail", "source_sketch": {"points": [[0, 0, 0], [0, 1, 0], [0, 2, 0]]},
                               "target_sketch": {"points": [[0, 0, 0], [0, 1, 0], [0, 2, 0]]},

@@ -57,7 +57,7 @@ class LegsApart(unittest.TestCase):
         gallop = os.path.join(self.data, "horse-gallop")
         pairs = [{"name": p["name"], "source_sketch": p["source_sketch"], "target_sketch": p["source_sketch"]}
                  for p in example["pairs"]]
-        job_dict = {"format": "sketch-transfer-job/1", "target": {"mesh": os.path.join(gallop, "0001.obj")},
+        job_dict = {"format": "sketch-transfer-job/2", "target": {"mesh": os.path.join(gallop, "0001.obj")},
                     "sources": [{"name": "horse", "frames": [os.path.join(gallop, "0001.obj")]}], "pairs": pairs}
         job, target, binding = _bind(job_dict, support.REPO, {"regions": "split"})
         with binding:
@@ -107,22 +107,27 @@ class Components(unittest.TestCase):
                 moved = [tuple(c + k * s for c, s in zip(p, shift)) for p in v]
                 support.write_simple_obj(os.path.join(tmp, "src", f"{k:04d}.obj"), moved, f)
             line = {"points": [[0, 0, -0.5], [0, 0, 0], [0, 0, 0.5]], "mode": "as-is"}
-            job = {"format": "sketch-transfer-job/1", "target": {"mesh": "target.obj"},
-                   "sources": [{"name": "octa", "frames": "src/*.obj"}],
-                   "pairs": [{"name": "piece", "source_sketch": line, "target_sketch": line, "scale": 1}],
-                   "options": {"solver": "none", "eq52": False}}
-            support.write_json(os.path.join(tmp, "job.json"), job)
-            out = os.path.join(tmp, "out")
-            code, _, stderr = support.run_cli("run", os.path.join(tmp, "job.json"), "--out", out, "--quiet")
-            self.assertEqual(code, 0, stderr)
-            with open(os.path.join(out, "report.json")) as fh:
-                report = json.load(fh)
-            text = "\n".join(report["warnings"])
-            self.assertIn("its region grows only there", text)
-            self.assertIn("target component 1 (6 vertices, first vertex 6) is reached by no sketch", text)
-            self.assertEqual(report["counts"]["rigid_vertices"], 6)
-            self.assertEqual(report["counts"]["target_components"], 2)
-            moved = objio.read_obj(os.path.join(out, report["frames"][1]["file"])).positions
-            rest = v + v2
-            worst = max(abs(moved[3 * i + c] - rest[i][c] - shift[c]) for i in range(12) for c in range(3))
-            self.assertLess(worst, 1e-9)
+            # fill "follow" moves the loose piece rigidly: exactly on the MVC path; the gradient transfer (the
+            # default) holds a piece no region reaches by its 1e-10 data weight (gradient.c UNCOVERED_DATA), so
+            # it follows only as exactly as that conditioning allows (measured 1.6e-5 of the piece's size 2)
+            for transfer, bound in (("mvc", 1e-9), ("gradient", 1e-4)):
+                job = {"format": "sketch-transfer-job/2", "target": {"mesh": "target.obj"},
+                       "sources": [{"name": "octa", "frames": "src/*.obj"}],
+                       "pairs": [{"name": "piece", "source_sketch": line, "target_sketch": line, "scale": 1}],
+                       "options": {"transfer": transfer, "solver": "none", "eq52": False}}
+                support.write_json(os.path.join(tmp, "job.json"), job)
+                out = os.path.join(tmp, "out-" + transfer)
+                code, _, stderr = support.run_cli("run", os.path.join(tmp, "job.json"), "--out", out, "--quiet")
+                self.assertEqual(code, 0, stderr)
+                with open(os.path.join(out, "report.json")) as fh:
+                    report = json.load(fh)
+                self.assertEqual(report["transfer"], transfer)
+                text = "\n".join(report["warnings"])
+                self.assertIn("its region grows only there", text)
+                self.assertIn("target component 1 (6 vertices, first vertex 6) is reached by no sketch", text)
+                self.assertEqual(report["counts"]["rigid_vertices"], 6)
+                self.assertEqual(report["counts"]["target_components"], 2)
+                moved = objio.read_obj(os.path.join(out, report["frames"][1]["file"])).positions
+                rest = v + v2
+                worst = max(abs(moved[3 * i + c] - rest[i][c] - shift[c]) for i in range(12) for c in range(3))
+                self.assertLess(worst, bound, transfer)

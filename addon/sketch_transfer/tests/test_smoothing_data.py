@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Real data: smoothing closes the seams between parts (issue 3, docs/smoothing.md).
+"""Real data: smoothing closes the seams between parts (issue 3, docs/smoothing.md), on the MVC path.
 
 Horse gallop -> camel with the 8 pairs of examples/horse-camel/job.json, horse frames 5 and 9: the seam
 measure (edge-length distortion along ROI boundaries, metrics.seam_measure) with the default smoothing
@@ -26,7 +26,8 @@ class SeamsOnRealData(unittest.TestCase):
         cls.target = objio.read_obj(os.path.join(data, "static", "camel-reference.obj"))
         cls.frames = [objio.read_obj(os.path.join(data, "horse-gallop", f"{i:04d}.obj")) for i in (1, 5, 9)]
         cls.pairs = [dict(p, source=0) for p in job["pairs"]]
-        cls.options = job.get("options", {})
+        # the smoothing stage is the MVC path's (the gradient transfer, the default, has none)
+        cls.options = dict(job.get("options", {}), transfer="mvc")
 
     def seam(self, **options):
         binding = engine.bind(engine.Mesh(self.target.positions, self.target.triangles),
@@ -40,11 +41,17 @@ class SeamsOnRealData(unittest.TestCase):
         raw = self.seam(solver="none")
         smoothed = self.seam()
         literal = self.seam(solver="umfpack", weighting="literal")
-        print(f"\n  seam measure, horse -> camel, 8 pairs: none {raw}, default {smoothed}, literal {literal}")
+        gradient = self.seam(transfer="gradient")
+        print(f"\n  seam measure, horse -> camel, 8 pairs, MVC path: none {raw}, default smoothing {smoothed}, "
+              f"literal {literal}; gradient transfer {gradient}")
         # the default smoothing: the worst boundary edge and the 99th percentile fall by more than 3x
         self.assertLess(smoothed["max"], raw["max"] / 3)
         self.assertLess(smoothed["p99"], raw["p99"] / 3)
         self.assertLess(smoothed["mean"], raw["mean"])
+        # the gradient transfer (the default) has no seams to close: no worse than the smoothed MVC path
+        # (measured: max 3.34 vs 3.85, p99 0.82 vs 1.77, mean 0.131 vs 0.185)
+        for key in ("max", "p99", "mean"):
+            self.assertLess(gradient[key], smoothed[key], key)
         # the paper's literal weights barely move anything (SPEC §5.2)
         self.assertAlmostEqual(literal["p99"], raw["p99"], delta=0.05 * raw["p99"])
 

@@ -1031,7 +1031,12 @@ def _plane_empty(name, location, normal, collection):
 # Regions "Radius" (the paper's): the cart's box, shafts and axle are loose pieces that no stroke
 # reaches and that must stand still; with the default "Split" a piece no stroke reaches follows the
 # nearest covered one rigidly, here a turning wheel (1.45 m off, measured by test_demo).
-DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS"}
+# Transfer "MVC (Paper)" (not the default Gradient): under the gradient transfer a triangle that no
+# region covers takes the deformation of its nearest pair, so the cart's box, which no stroke reaches,
+# turns with the nearest wheel (1.26 m off by frame 48, test_demo's cart-box check) instead of
+# standing still as the MVC path's uncovered vertices do (SPEC §3.7). The walker, tail, wheels and
+# point cloud pass test_demo's other checks under either transfer.
+DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS", "transfer": "MVC"}
 
 # Scale keys along the tail's target stroke (SPEC §2.6): the wag grows towards the tip.
 TAIL_KEYS = [(0.0, 1.0, 1.0), (1.0, 1.0, 2.2)]   # (position along the stroke, weight, scale)

@@ -7,7 +7,7 @@ class in registration order (property groups before the groups and panels that u
 
 import bpy
 
-from . import bridge, io_operators, operators, overlay, properties, ui
+from . import bridge, io_operators, operators, overlay, properties, ui, versioning
 
 classes = properties.classes + operators.classes + io_operators.classes + ui.classes
 
@@ -21,9 +21,11 @@ def register():
     operators.register_handlers()
     overlay.register()
     io_operators.register_menus()
+    versioning.register()
 
 
 def unregister():
+    versioning.unregister()
     io_operators.unregister_menus()
     overlay.unregister()
     operators.unregister_handlers()

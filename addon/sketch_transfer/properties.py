@@ -190,6 +190,10 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     pairs: CollectionProperty(type=SKETCH_TRANSFER_PG_pair)
     active_pair_index: IntProperty(default=0)
     next_serial: IntProperty(default=0, options={"HIDDEN"})
+    # 0: saved before settings versions (or made in this session and not saved yet); versioning.py
+    # writes the old defaults into older groups after a load and stamps new ones before a save
+    settings_version: IntProperty(default=0, options={"HIDDEN"},
+                                  description="Version of the add-on's defaults these settings were saved with")
     sketch_object: PointerProperty(name="Sketches", type=bpy.types.Object,
                                    description="Grease-pencil object the Draw buttons draw into")
     show_overlay: BoolProperty(name="Overlay", default=False, update=_redraw_views,

@@ -88,6 +88,7 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
             info = bound.info
             col = status.column(align=True)
             col.label(text="Bound", icon="CHECKMARK")
+            wrapped(col, context, transfer_line(bound, settings), icon="BLANK1")
             wrapped(col, context, "%d of %d vertices covered" % (info.get("covered_vertex_count", 0),
                                                                  info.get("target_vertex_count", 0)), icon="BLANK1")
             problems = sum(1 for d in bound.diagnostics if not d["ok"])
@@ -239,6 +240,44 @@ class SKETCH_TRANSFER_PT_pair_report(_SidebarPanel, Panel):
             layout.label(text="No warnings", icon="CHECKMARK")
 
 
+# Options of the MVC path that the gradient transfer does not use (greyed out while it is chosen)
+MVC_ONLY = ("eq52", "far_field")
+TRANSFER_NOTES = {
+    "GRADIENT": "Gradient: each target triangle takes the deformation of its source triangle through the "
+                "strokes, and the target is solved to match them, so it keeps its own shape.",
+    "MVC": "MVC: the paper's method; each part is deformed with mean value coordinates, aligned and "
+           "smoothed.",
+    "CLOUD": "The target is a point cloud: it has no triangles to carry gradients, so the MVC transfer runs.",
+}
+
+
+def _point_cloud(ob):
+    return ob is not None and ob.type == "MESH" and len(ob.data.polygons) == 0
+
+
+def runs_mvc(settings):
+    """Whether a bind of ``settings`` runs the MVC path: chosen, or a point-cloud target (no triangles
+    to carry gradients)."""
+    return settings.transfer == "MVC" or _point_cloud(settings.target)
+
+
+def transfer_note(settings):
+    """The sentence under the Transfer option: what the chosen mode does, or that a point cloud runs MVC."""
+    if settings.transfer != "MVC" and _point_cloud(settings.target):
+        return TRANSFER_NOTES["CLOUD"]
+    return TRANSFER_NOTES[settings.transfer]
+
+
+def transfer_line(bound, settings):
+    """The status box's line about the transfer the last bind ran."""
+    ran = bound.info.get("transfer", "mvc")
+    if ran == "gradient":
+        return "Gradient transfer"
+    if settings.transfer != "MVC":  # asked for Gradient, and the core ran MVC: a point cloud target
+        return "MVC transfer (the target is a point cloud)"
+    return "MVC transfer"
+
+
 def _option_props(section):
     """(property name, schema row) of the options of one schema section, in schema order."""
     return [(properties.option_property_name(row["name"]), row) for row in properties.option_rows()
@@ -260,9 +299,15 @@ class SKETCH_TRANSFER_PT_options(_SidebarPanel, Panel):
         if not properties.option_rows():
             layout.label(text="The compiled core does not load: no options", icon="ERROR")
             return
+        mvc = runs_mvc(s)
         for name, _row in _option_props("general"):
-            layout.prop(s, name)
+            row = layout.row()
+            row.active = mvc or name not in MVC_ONLY
+            row.prop(s, name)
+            if name == "transfer":
+                wrapped(layout, context, transfer_note(s), icon="INFO")
         col = layout.column(heading="Smoothing")
+        col.active = mvc  # the smoothing stage is the MVC path's
         sub = col
         for name, _row in _option_props("smoothing"):
             sub.prop(s, name)

@@ -75,8 +75,15 @@ def pair_diagnostics(binding, k, name, stroke_notes):
                                        "stroke whose end reaches another part's outline moves into that "
                                        "part; stop the stroke short of it." % (which, _where(t), ratio))
     if info["rejected_rows"]:
-        rec["warnings"].append("%d weight rows rejected (target vertices far outside the source region's "
-                               "cage): reduce Target Radius or add a Target Plane." % info["rejected_rows"])
+        if binding.info().get("transfer") == "gradient":
+            # the gradient transfer only uses a row to pull its vertex toward the MVC position
+            rec["warnings"].append("%d weight rows rejected (target vertices far outside the source region's "
+                                   "cage): the Gradient transfer places them by the carried gradients alone; a "
+                                   "smaller Target Radius or a Target Plane gives them a position to keep to."
+                                   % info["rejected_rows"])
+        else:
+            rec["warnings"].append("%d weight rows rejected (target vertices far outside the source region's "
+                                   "cage): reduce Target Radius or add a Target Plane." % info["rejected_rows"])
     if info.get("target_component", -1) >= 0 and info["target_component_size"] < binding.target_vertex_count:
         rec["warnings"].append("The target stroke lies on a separate part of the target (%d of %d vertices): "
                                "the region grows only there." % (info["target_component_size"],

@@ -234,7 +234,11 @@ class ImportBindBakeTest(unittest.TestCase):
                 worst = max(worst, support.max_abs_diff(got, want))
                 moved = max(moved, support.max_abs_diff(got, support.key_co(key.key_blocks[0])))
         print("baked vs CLI: worst difference %.3g over 19 frames (motion up to %.3g)" % (worst, moved))
-        self.assertLess(worst, 1e-6)
+        # Both run the default transfer, "gradient" since 2026-12-18. Its solve carries the last float32
+        # roundings of the inputs (Blender's shape-key mix of the imported poses) further than the MVC rows
+        # did: measured 1.19e-6 (MVC path: below 1e-6, the bound before), 20 float32 steps at the lion's
+        # size (0.57), against a motion of over 0.5; a wrong frame or pair differs by 1e-2 or more.
+        self.assertLess(worst, 4e-6)
         self.assertGreater(moved, 0.5)
 
 

@@ -26,9 +26,11 @@ CHANGED_DEFAULTS = {1: {"transfer": "MVC"}}
 
 
 def groups(scene):
-    """Every target settings group of ``scene``: the scene's own, then any further targets'."""
+    """Every target settings group of ``scene`` that carries a settings version: the scene's own, then
+    any further targets' (a group type without ``settings_version`` was only ever made by add-ons
+    that have the current defaults, so there is nothing to migrate in it)."""
     s = scene.sketch_transfer
-    return [s] + list(getattr(s, "targets", ()))
+    return [g for g in [s] + list(getattr(s, "targets", ())) if hasattr(g, "settings_version")]
 
 
 def in_use(group):

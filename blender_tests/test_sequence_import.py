@@ -176,6 +176,66 @@ class ImportErrorsTest(unittest.TestCase):
             self.assertLess(support.max_abs_diff(support.evaluated_co(ob), array("f", frames[k])), 1e-6)
 
 
+class MasksImportTest(unittest.TestCase):
+    """PNG masks (DAVIS camel, 10 frames) as a 2D source: the frames are the job reader's for the same
+    'masks' source (jobfile.load_job + load_meshes, as the CLI reads a job)."""
+
+    def test_masks_play_as_the_jobs_2d_source(self):
+        support.require_core(self)
+        masks = support.require_data(self, "video", "davis-camel", "masks")
+        scene = support.empty_scene()
+        scene.cursor.location = (0.5, 0.0, 2.0)
+        before = data_counts()
+        self.assertEqual(bpy.ops.sketch_transfer.import_masks(directory=masks, pattern="0000[0-9].png", step=2,
+                                                              marker="top", points=150, scale=0.004),
+                         {"FINISHED"})
+        self.assertEqual(data_counts()[:2], (before[0] + 1, before[1] + 1))
+        ob = bpy.context.active_object
+        self.assertEqual(ob.name, "masks")
+        self.assertEqual(len(ob.data.vertices), 152)  # the contour's points and the two apexes
+        self.assertEqual(len(ob.data.shape_keys.key_blocks), 10)
+        with tempfile.TemporaryDirectory() as tmp:
+            target = os.path.join(tmp, "t.obj")
+            with open(target, "w") as fh:
+                fh.write("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+            job = {"format": jobfile.FORMAT, "target": {"mesh": target},
+                   "sources": [{"name": "camel", "masks": os.path.join(masks, "0000[0-9].png"), "marker": "top",
+                                "points": 150, "step": 2,
+                                "plane": {"origin": [0.5, 0.0, 2.0], "x_axis": [1, 0, 0], "y_axis": [0, 0, -1],
+                                          "scale": 0.004}}],
+                   "pairs": [{"source_sketch": {"points": [[0, 0, 0], [1, 0, 0]]},
+                              "target_sketch": {"points": [[0, 0, 0], [1, 0, 0]]}}]}
+            path = os.path.join(tmp, "job.json")
+            with open(path, "w") as fh:
+                json.dump(job, fh)
+            parsed = jobfile.load_job(path)
+            loaded = jobfile.load_meshes(parsed)
+        frames = loaded.source_frames[0]
+        moved = 0.0
+        for t in range(0, 21, 3):
+            scene.frame_set(scene.frame_start + t)
+            want = array("f", frames[t].positions)  # the mask the job shows at timeline frame t
+            got = support.evaluated_co(ob)
+            self.assertLess(support.max_abs_diff(got, want), 1e-6, "frame %d" % t)
+            moved = max(moved, support.max_abs_diff(got, support.key_co(ob.data.shape_keys.key_blocks[0])))
+        self.assertGreater(moved, 0.05)
+
+    def test_bad_masks_change_nothing(self):
+        support.require_core(self)
+        support.empty_scene()
+        before = data_counts()
+        with tempfile.TemporaryDirectory() as tmp:
+            with self.assertRaises(RuntimeError) as cm:
+                bpy.ops.sketch_transfer.import_masks(directory=tmp)
+            self.assertIn("Files:", str(cm.exception))
+            with open(os.path.join(tmp, "00001.png"), "wb") as fh:
+                fh.write(b"not a png")
+            with self.assertRaises(RuntimeError) as cm:
+                bpy.ops.sketch_transfer.import_masks(directory=tmp)
+            self.assertIn("00001.png", str(cm.exception))
+        self.assertEqual(data_counts(), before)
+
+
 class ImportBindBakeTest(unittest.TestCase):
     """cat poses (step 2, offset 1) -> lion through the real operators, against the CLI's run."""
 

@@ -627,6 +627,13 @@ class Binding:
         """ROI of pair k over the source's ('source') or the target's ('target') vertices: 0/1 bytes."""
         return _core_call(self._handle.roi, _integer(k, "k", low=0, high=self.pair_count - 1), which)
 
+    def mapped_source(self, k):
+        """Pair k's source region at rest mapped into target space (SPEC §2.5, the cage its target
+        weights were computed in): a flat array('d'), 3 per source ROI vertex in vertex order."""
+        out = array("d")
+        out.frombytes(_core_call(self._handle.mapped_source, _integer(k, "k", low=0, high=self.pair_count - 1)))
+        return out
+
     def set_progress(self, progress):
         """Replaces the progress callable used by later frame() and inbetween() calls."""
         self._handle.set_progress(progress)

@@ -12,7 +12,7 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
-from . import bridge
+from . import bridge, engine
 from .bridge import BridgeError, export_blender, sequence
 
 
@@ -125,6 +125,87 @@ class SKETCH_TRANSFER_OT_import_sequence(Operator):
         return {"FINISHED"}
 
 
+class SKETCH_TRANSFER_OT_import_masks(Operator):
+    """Import a folder of PNG masks (one silhouette a frame) as a 2D source: traced, matched, closed into bipyramids"""
+
+    bl_idname = "sketch_transfer.import_masks"
+    bl_label = "Import PNG Masks as 2D Source"
+    bl_options = {"REGISTER", "UNDO"}
+
+    directory: StringProperty(subtype="DIR_PATH", options={"SKIP_SAVE"})
+    filter_glob: StringProperty(default="*.png", options={"HIDDEN"})
+    pattern: StringProperty(name="Pattern", default="*.png",
+                            description="Glob pattern of the masks in the folder (natural order: 2 before 10)")
+    offset: FloatProperty(name="Offset", default=0.0, soft_min=-1000.0, soft_max=1000.0,
+                          description="Frames after the scene's start at which the first mask is shown")
+    step: FloatProperty(name="Step", default=1.0, min=0.001, max=10000.0, description="Timeline frames per mask")
+    threshold: IntProperty(name="Threshold", default=128, min=0, max=255,
+                           description="A pixel at or above this value is inside the silhouette")
+    channel: EnumProperty(name="Channel", default="luminance",
+                          items=[(c, c.capitalize(), "Read the mask from this channel") for c in
+                                 ("luminance", "red", "green", "blue", "alpha", "index")])
+    marker: EnumProperty(
+        name="Start", default="top",
+        items=(("top", "Top", "Each contour starts at its highest point (the correspondence's marker)"),
+               ("bottom", "Bottom", "Each contour starts at its lowest point"),
+               ("left", "Left", "Each contour starts at its leftmost point"),
+               ("right", "Right", "Each contour starts at its rightmost point")))
+    points: IntProperty(name="Points", default=200, min=3, max=100000, description="Points per contour")
+    scale: FloatProperty(name="Scale", default=0.01, min=1e-6, soft_max=1.0, precision=4,
+                         description="Blender units per pixel; the image stands in the front (XZ) plane at the "
+                                     "3D cursor")
+    apex_height: FloatProperty(name="Apex Height", default=0.0, min=0.0, soft_max=10.0,
+                               description="Height of the bipyramid's two apexes (0: automatic)")
+    store: EnumProperty(
+        name="Store As", default="SHAPE_KEYS",
+        items=(("SHAPE_KEYS", "Shape Keys", "One shape key per mask, keyed on for its frames"),
+               ("CACHE", "Point Cache", "A PC2 file and a Mesh Cache modifier")))
+    cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="")
+    name: StringProperty(name="Name", default="", description="Object name (empty: the folder's name)")
+    set_pair_source: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        for prop in ("pattern", "offset", "step", "threshold", "channel", "marker", "points", "scale", "apex_height",
+                     "store"):
+            layout.prop(self, prop)
+        if self.store == "CACHE":
+            layout.prop(self, "cache_path")
+        layout.prop(self, "name")
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "Choose the folder of the masks.")
+            return {"CANCELLED"}
+        folder = bpy.path.abspath(self.directory)
+        try:
+            ob = sequence.import_masks(context, self.pattern or "*.png", folder, offset=self.offset, step=self.step,
+                                       marker=self.marker, threshold=self.threshold, channel=self.channel,
+                                       points=self.points, apex_height=self.apex_height or None, scale=self.scale,
+                                       origin=tuple(context.scene.cursor.location), mode=self.store,
+                                       name=self.name or None, cache_path=self.cache_path)
+        except BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        except engine.CoreUnavailableError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        if self.set_pair_source:
+            settings = context.scene.sketch_transfer
+            i = settings.active_pair_index
+            if 0 <= i < len(settings.pairs):
+                settings.pairs[i].source = ob
+        count = len(ob[sequence.SEQUENCE_RECORD]["files"])
+        self.report({"INFO"}, "Imported '%s': %d masks, %d vertices a frame." % (ob.name, count, len(ob.data.vertices)))
+        return {"FINISHED"}
+
+
 class SKETCH_TRANSFER_OT_export_alembic(Operator):
     """Export the baked target at every frame of the range as one Alembic file"""
 
@@ -171,9 +252,11 @@ class SKETCH_TRANSFER_OT_export_alembic(Operator):
 
 def menu_import(self, context):
     self.layout.operator(SKETCH_TRANSFER_OT_import_sequence.bl_idname, text="Mesh Sequence as Source (.obj/.ply)")
+    self.layout.operator(SKETCH_TRANSFER_OT_import_masks.bl_idname, text="PNG Masks as 2D Source (.png)")
 
 
-classes = (SKETCH_TRANSFER_OT_import_sequence, SKETCH_TRANSFER_OT_export_alembic)
+classes = (SKETCH_TRANSFER_OT_import_sequence, SKETCH_TRANSFER_OT_import_masks,
+           SKETCH_TRANSFER_OT_export_alembic)
 
 
 def register_menus():

@@ -29,7 +29,7 @@ from array import array
 from . import engine, limits, objio, pngread, sources2d
 
 __all__ = ["FORMAT", "JobError", "Job", "Source", "SourceFrames", "LoadedJob", "load_job", "parse_job",
-           "load_meshes", "sequence_source", "LIMITS"]
+           "load_meshes", "sequence_source", "masks_source", "load_2d_source", "LIMITS"]
 
 # The format new job files are written in, and the formats this reader accepts: {format string: version}.
 FORMAT = "sketch-transfer-job/2"
@@ -486,6 +486,21 @@ def sequence_source(frames, base_dir, *, offset=0.0, step=1.0, name="sequence"):
     return _parse_source({"name": name, "frames": frames, "offset": offset, "step": step}, "source", base_dir, {})
 
 
+def masks_source(masks, base_dir, *, offset=0.0, step=1.0, name="masks", **spec):
+    """A 2D 'masks' Source (a folder or glob of PNG masks) with the 2D keys of a job's source
+    (marker, plane, apex_height, points, threshold, channel), validated as in a job file: the
+    add-on's mask import. Raises JobError whose ``field`` starts with 'source'."""
+    src = {"name": name, "masks": masks, "offset": offset, "step": step}
+    src.update(spec)
+    return _parse_source(src, "source", base_dir, {})
+
+
+def load_2d_source(source, base_dir):
+    """(sources2d.Source2D, {frame index: ObjMesh}) of a 2D Source: its contours read, put into
+    correspondence and closed into bipyramids exactly as load_meshes does for a job."""
+    return _load_2d(source, 0, base_dir, field="source")
+
+
 def parse_job(data, base_dir):
     """Validates a decoded job object; relative paths are resolved against base_dir."""
     job = Job()
@@ -711,10 +726,11 @@ def _read_contours(src, field, base_dir):
         _fail(f"{field}.{kind}", str(e))
 
 
-def _load_2d(src, s, base_dir):
+def _load_2d(src, s, base_dir, field=None):
     """Reads a 2D source and builds its bipyramid frames (SPEC §7); returns (Source2D, {index: ObjMesh}).
-    Needs the compiled core (tracing, correspondence and bipyramids run in C)."""
-    field = f"sources[{s}]"
+    Needs the compiled core (tracing, correspondence and bipyramids run in C). Errors name
+    ``field`` (default "sources[s]")."""
+    field = field or f"sources[{s}]"
     contours = _read_contours(src, field, base_dir)
     if len(contours) != len(src.frames):
         _fail(f"{field}.{src.kind}", f"{len(contours)} frames were read but {len(src.frames)} were found when "

@@ -3,11 +3,14 @@
 
 For each pair shown (the pair's *Show in Overlay*): its target region's vertices and its source
 region's vertices as dots in the pair's colour, and both processed strokes as lines with a larger
-dot at their start; target vertices in no pair's region as red dots. Positions are those of the
-bind (world space at the rest frame).
+dot at their start; target vertices in no pair's region as red dots. With *Ghost*, also the pair's
+source region at rest mapped into target space by the bind's own map (SPEC §2.5,
+``Binding.mapped_source``), as translucent triangles: where it misses the target, Scale or Rotation
+is off. Positions are those of the bind (world space at the rest frame).
 
-The vertex batches are built once per binding, on the first redraw after a bind, and reused;
-a redraw only sets colours and draws (see docs/addon.md for the measured cost).
+The vertex batches are built once per binding, on the first redraw after a bind (the ghosts on the
+first redraw with Ghost on), and reused; a redraw only sets colours and draws (see docs/addon.md
+for the measured cost).
 """
 
 import bpy
@@ -19,6 +22,8 @@ START_RGBA = (1.0, 1.0, 1.0, 1.0)
 
 _HANDLE = None
 _BATCHES = {}  # scene name -> (Bound, {pair name: {...batches}}, uncovered batch or None)
+_GHOSTS = {}   # scene name -> (Bound, {pair name: triangle batch or None})
+GHOST_ALPHA = 0.3
 
 
 def _points(positions, mask):
@@ -62,12 +67,48 @@ def batches(scene):
     bound = bridge.cached(scene)
     if bound is None:
         _BATCHES.pop(scene.name, None)
+        _GHOSTS.pop(scene.name, None)
         return None
     entry = _BATCHES.get(scene.name)
     if entry is None or entry[0] is not bound:
         entry = (bound,) + build(bound)
         _BATCHES[scene.name] = entry
     return entry
+
+
+def ghost_triangles(bound, k):
+    """(positions, triangles) of pair k's ghost: its source region's triangles (all three vertices
+    in the region) at the mapped rest positions, indexed into the region's vertices."""
+    binding = bound.binding
+    mapped = binding.mapped_source(k)
+    mask = binding.roi(k, "source")
+    rank = {}
+    for v, m in enumerate(mask):
+        if m:
+            rank[v] = len(rank)
+    tris = bound.source_triangles[bound.pair_infos[k]["source"]] or ()
+    out = []
+    for i in range(0, len(tris), 3):
+        a, b, c = tris[i], tris[i + 1], tris[i + 2]
+        if a in rank and b in rank and c in rank:
+            out.append((rank[a], rank[b], rank[c]))
+    return [tuple(mapped[i:i + 3]) for i in range(0, len(mapped), 3)], out
+
+
+def ghosts(scene, bound):
+    """The ghosts' batches of ``bound`` (built the first time they are asked for)."""
+    entry = _GHOSTS.get(scene.name)
+    if entry is None or entry[0] is not bound:
+        from gpu_extras.batch import batch_for_shader
+
+        shader = blender_versions.uniform_color_shader()
+        made = {}
+        for k, name in enumerate(bound.binding.pair_names):
+            pos, tris = ghost_triangles(bound, k)
+            made[name] = batch_for_shader(shader, "TRIS", {"pos": pos}, indices=tris) if tris else None
+        entry = (bound, made)
+        _GHOSTS[scene.name] = entry
+    return entry[1]
 
 
 def _pair_rgba(pair, alpha):
@@ -103,6 +144,13 @@ def draw():
     if uncovered is not None:
         shader.uniform_float("color", UNCOVERED_RGBA)
         uncovered.draw(shader)
+    if settings.show_ghost:
+        gpu.state.depth_mask_set(False)  # translucent: the target behind it stays visible
+        for pair, batch in ((p, ghosts(scene, _bound).get(p.name)) for p in settings.pairs):
+            if batch is not None and pair.show_overlay:
+                shader.uniform_float("color", _pair_rgba(pair, GHOST_ALPHA))
+                batch.draw(shader)
+        gpu.state.depth_mask_set(True)
     gpu.state.depth_test_set("NONE")  # the strokes and their starts show through the meshes
     gpu.state.line_width_set(2.0)
     for pair in settings.pairs:
@@ -134,3 +182,4 @@ def unregister():
         bpy.types.SpaceView3D.draw_handler_remove(_HANDLE, "WINDOW")
         _HANDLE = None
     _BATCHES.clear()
+    _GHOSTS.clear()

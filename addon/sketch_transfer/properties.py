@@ -200,6 +200,10 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
                                description="Draw the last bind's regions in the 3D viewport: each pair's "
                                "target and source region in its colour, uncovered target vertices in red "
                                "and a dot at each stroke's start")
+    show_ghost: BoolProperty(name="Ghost", default=False, update=_redraw_views,
+                             description="With the overlay: each pair's source region at rest, mapped onto the "
+                             "target as the bind maps it (translucent, in the pair's colour), to judge Scale and "
+                             "Rotation")
 
     # The global options of the transfer are added by add_option_properties() at registration,
     # one property per row of the core's option schema.

@@ -103,12 +103,16 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
             wrapped(status, context, "Preview stopped: %s" % error, icon="ERROR")
         rec = bridge.bake_record(settings.target) if settings.target is not None else None
         if rec:
-            status.label(text="Baked: %d frames (%s)" % (len(rec.get("times", [])), rec.get("mode", "").lower()),
-                         icon="SHAPEKEY_DATA")
+            wrapped(status, context, "Baked: %d frames (%s)" % (len(rec.get("times", [])), rec.get("mode", "").lower()),
+                    icon="SHAPEKEY_DATA")
             stale = bridge.stale_bake_for_drawing(scene, rec)
             if stale:
                 wrapped(status, context, stale, icon="ERROR")
-        layout.prop(settings, "show_overlay", icon="OVERLAY")
+        row = layout.row(align=True)
+        row.prop(settings, "show_overlay", icon="OVERLAY")
+        sub = row.row(align=True)
+        sub.active = settings.show_overlay
+        sub.prop(settings, "show_ghost", icon="GHOST_ENABLED")
         row = layout.row(align=True)
         row.operator("sketch_transfer.bind", icon="LINKED")
         row.operator("sketch_transfer.preview", icon="PLAY", depress=bridge.preview_active(scene))
@@ -179,6 +183,7 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         row = layout.row(align=True)
         row.prop(pair, "source")
         row.operator("sketch_transfer.import_sequence", text="", icon="IMPORT").set_pair_source = True
+        row.operator("sketch_transfer.import_masks", text="", icon="IMAGE_DATA").set_pair_source = True
         layout.prop(pair, "show_overlay", text="Overlay")
         _draw_stroke(layout, context, pair, "source")
         _draw_stroke(layout, context, pair, "target")

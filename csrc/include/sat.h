@@ -463,6 +463,12 @@ sat_status sat_transfer_get_sketch(const sat_transfer *transfer, size_t pair, in
  * ROI over the target's vertices) as 0/1 bytes; r_mask has room for that mesh's vertex_count. */
 sat_status sat_transfer_get_roi(const sat_transfer *transfer, size_t pair, int which, uint8_t *r_mask);
 
+/* Writes pair `pair`'s source ROI at rest mapped into target space, P^ = A^t(l) + s0 R (P - foot)
+ * (SPEC §2.5), the positions the target's weights were computed against: 3 doubles per source ROI
+ * vertex, in increasing source vertex order (r_positions has room for 3 x source_roi_count). It is
+ * recomputed from what the bind kept (sketches, scale, rotation, map rule), not stored. */
+sat_status sat_transfer_get_mapped_source(const sat_transfer *transfer, size_t pair, double *r_positions);
+
 /* ------------------------------------------------------------------------------------------------
  * 2D sources (SPEC §7)
  * --------------------------------------------------------------------------------------------- */

@@ -1288,6 +1288,26 @@ static PyObject *transfer_roi(PyObject *self_obj, PyObject *args) {
   return result;
 }
 
+static PyObject *transfer_mapped_source(PyObject *self_obj, PyObject *pair_obj) {
+  TransferObject *self = (TransferObject *)self_obj;
+  if (transfer_enter(self) < 0) return NULL;
+  module_state *st = (module_state *)PyType_GetModuleState(Py_TYPE(self_obj));
+  if (!st) return NULL;
+  size_t k;
+  if (parse_pair_index(self, pair_obj, &k) < 0) return NULL;
+  sat_pair_info pi;
+  sat_status status = sat_transfer_get_pair_info(self->handle, k, &pi);
+  if (status != SAT_OK) return raise_status(st, status, NULL, NULL);
+  double *out = (double *)PyMem_Malloc(3 * (pi.source_roi_count ? pi.source_roi_count : 1) * sizeof(double));
+  if (!out) return PyErr_NoMemory();
+  status = sat_transfer_get_mapped_source(self->handle, k, out);
+  const Py_ssize_t bytes = (Py_ssize_t)(3 * pi.source_roi_count * sizeof(double));
+  PyObject *result = status != SAT_OK ? raise_status(st, status, NULL, NULL)
+                                      : PyBytes_FromStringAndSize((const char *)out, bytes);
+  PyMem_Free(out);
+  return result;
+}
+
 static PyObject *transfer_set_progress(PyObject *self_obj, PyObject *callable) {
   TransferObject *self = (TransferObject *)self_obj;
   if (transfer_enter(self) < 0) return NULL;
@@ -1356,6 +1376,9 @@ static PyMethodDef transfer_methods[] = {
     {"pair_info", transfer_pair_info, METH_O, "pair_info(k)\n--\n\nWhat the bind computed for pair k, as a dict."},
     {"sketch", transfer_sketch, METH_VARARGS,
      "sketch(k, which)\n--\n\nThe processed sketch of pair k ('source' or 'target') as bytes of float64 xyz."},
+    {"mapped_source", transfer_mapped_source, METH_O,
+     "mapped_source(k)\n--\n\nPair k's source ROI at rest mapped into target space (SPEC 2.5): "
+     "3 doubles per ROI vertex, in source vertex order, as bytes."},
     {"roi", transfer_roi, METH_VARARGS,
      "roi(k, which)\n--\n\nThe ROI of pair k over the source's or the target's vertices, as 0/1 bytes."},
     {"set_progress", transfer_set_progress, METH_O,

@@ -1622,6 +1622,35 @@ sat_status sat_transfer_get_roi(const sat_transfer *t, size_t k, int which, uint
   return SAT_OK;
 }
 
+sat_status sat_transfer_get_mapped_source(const sat_transfer *t, size_t k, double *r_positions) {
+  if (!t || !r_positions || k >= t->pair_count) return SAT_ERROR_ARGUMENT;
+  const pair_state *p = &t->pairs[k];
+  const size_t sn = t->source_vertex_count[p->source];
+  const double *rest = t->source_rest[p->source];
+  /* the feet as the bind had them: ROI members get exactly sat_polyline_nearest's foot (roi.c, regions.c) */
+  double *l = sat_calloc(sn ? sn : 1, sizeof(double)), *foot = sat_calloc(3 * (sn ? sn : 1), sizeof(double));
+  if (!l || !foot) {
+    sat_free(l);
+    sat_free(foot);
+    return SAT_ERROR_OUT_OF_MEMORY;
+  }
+  sat_polyline sl = pair_line(p, 0), tl = pair_line(p, 1);
+  for (size_t r = 0; r < p->sroi_count; r++) {
+    const size_t v = (size_t)p->sroi[r];
+    sat_foot f;
+    sat_polyline_nearest(&sl, rest + 3 * v, &f);
+    l[v] = f.l;
+    memcpy(foot + 3 * v, f.foot, 3 * sizeof(double));
+  }
+  sat_error err;
+  memset(&err, 0, sizeof err);
+  sat_status st = sat_map_vertices(rest, p->sroi, p->sroi_count, l, foot, &sl, &tl, p->s0, p->rotation, t->options.map,
+                                   r_positions, NULL, &err);
+  sat_free(l);
+  sat_free(foot);
+  return st;
+}
+
 sat_status sat_transfer_get_component(const sat_transfer *t, size_t c, sat_component_info *r) {
   if (!t || !r || t->graph.n == 0 || c >= t->graph.component_count) return SAT_ERROR_ARGUMENT;
   memset(r, 0, sizeof *r);

@@ -44,6 +44,7 @@ class Bound:
         # world rest positions, for the viewport overlay (overlay.py)
         self.target_positions = inputs.target.positions
         self.source_positions = [m.positions for m in inputs.sources]
+        self.source_triangles = [m.triangles for m in inputs.sources]  # the overlay's ghost
         self.info = binding.info()
         self.pair_infos = [binding.pair_info(k) for k in range(binding.pair_count)]
         # The panel's per-pair diagnostics, made here once (never on a redraw).

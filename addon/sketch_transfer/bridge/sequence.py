@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Importing a mesh sequence (OBJ or PLY files, or a set of pose files) as one animated source.
+"""Importing a mesh sequence (OBJ or PLY files, or a set of pose files), or a folder of PNG masks
+(a 2D source), as one animated source.
 
 The files are found and placed on the timeline by the job format's own reader
 (:func:`jobfile.sequence_source`: a glob pattern sorted by name, or a list of files, with ``offset``
@@ -140,10 +141,18 @@ def import_sequence(context, files, base_dir, *, offset=0.0, step=1.0, rest=0, m
     rest       index of the rest file (the mesh itself; default the first)
     mode       'SHAPE_KEYS' or 'CACHE' (a PC2 file at cache_path and a Mesh Cache modifier)
     """
-    scene = context.scene
     source = find_files(files, base_dir, offset, step)
     rest_mesh, frames = read_sequence(source, rest, progress)
-    name = name or _default_name(source.frames)
+    return write_animated(context, name or _default_name(source.frames), source, rest_mesh, frames, rest, mode,
+                          y_up, cache_path, [_key_name(p) for p in source.frames])
+
+
+def write_animated(context, name, source, rest_mesh, frames, rest, mode, y_up, cache_path, key_names):
+    """The animated object: ``rest_mesh`` (its faces and frames[rest]) playing ``frames`` as
+    ``source`` (a jobfile.Source) places them, as shape keys named ``key_names`` or a point cache.
+    Anything that can fail before the object exists (the cache file) is done first; a failure after
+    removes the object again."""
+    scene = context.scene
     start = scene.frame_start
     times = key_times(source, start)
     if mode == "CACHE":
@@ -175,13 +184,13 @@ def import_sequence(context, files, base_dir, *, offset=0.0, step=1.0, rest=0, m
             for i, f in enumerate(frames):
                 if i == rest:
                     continue
-                kb = ob.shape_key_add(name=_key_name(source.frames[i]), from_mix=False)
+                kb = ob.shape_key_add(name=key_names[i], from_mix=False)
                 kb.data.foreach_set("co", f)
                 kb.value = 0.0
                 names[i] = kb.name
             _key_curves(ob, names, times, "%s sequence" % name)
         ob[SEQUENCE_RECORD] = {"files": list(source.frames), "offset": source.offset, "step": source.step,
-                               "rest": rest, "mode": mode, "start": start}
+                               "rest": rest, "mode": mode, "start": start, "kind": source.kind}
     except BaseException:
         remove_imported(ob)
         raise
@@ -191,6 +200,36 @@ def import_sequence(context, files, base_dir, *, offset=0.0, step=1.0, rest=0, m
     ob.select_set(True)
     context.view_layer.objects.active = ob
     return ob
+
+
+# the 2D source's job-format fields -> the import operator's labels
+_LABELS_2D = {"source.masks": "Files", "source.offset": "Offset", "source.step": "Step", "source.marker": "Start",
+              "source.threshold": "Threshold", "source.channel": "Channel", "source.points": "Points",
+              "source.apex_height": "Apex Height", "source.plane": "Scale", "source": "Masks"}
+
+
+def import_masks(context, pattern, base_dir, *, offset=0.0, step=1.0, marker="top", threshold=128,
+                 channel="luminance", points=200, apex_height=None, scale=0.01, origin=(0.0, 0.0, 0.0),
+                 mode="SHAPE_KEYS", name=None, cache_path=None):
+    """A folder of PNG masks (one silhouette a frame) as a 2D source (SPEC §7): the job format's
+    'masks' source, read and built by the job reader (jobfile.masks_source / load_2d_source: traced
+    contours, brought into correspondence from ``marker``, closed into bipyramids on the plane
+    through ``origin`` facing the front view, ``scale`` units per pixel) and keyed like a sequence."""
+    spec = {"marker": marker, "threshold": threshold, "channel": channel, "points": points,
+            "plane": {"origin": list(origin), "x_axis": [1.0, 0.0, 0.0], "y_axis": [0.0, 0.0, -1.0],
+                      "scale": scale}}
+    if apex_height:
+        spec["apex_height"] = apex_height
+    try:
+        source = jobfile.masks_source(pattern, base_dir, offset=offset, step=step, **spec)
+        built, meshes = jobfile.load_2d_source(source, base_dir)
+    except jobfile.JobError as e:
+        label = _LABELS_2D.get(e.field, e.field or "Masks")
+        text = str(e)[len(e.field) + 2:] if e.field and str(e).startswith(e.field + ": ") else str(e)
+        raise BridgeError("%s: %s." % (label, text.rstrip("."))) from None
+    frames = [array("f", meshes[i].positions) for i in range(len(source.frames))]
+    return write_animated(context, name or _default_name(source.frames), source, meshes[0], frames, 0, mode, False,
+                          cache_path, [_key_name(p) for p in source.frames])
 
 
 def remove_imported(ob):

@@ -20,7 +20,7 @@ class SKETCH_TRANSFER_OT_import_sequence(Operator):
     """Import an OBJ or PLY sequence, or a set of pose files, as one animated mesh to use as a source"""
 
     bl_idname = "sketch_transfer.import_sequence"
-    bl_label = "Import Mesh Sequence"
+    bl_label = "Import Sequence"
     bl_options = {"REGISTER", "UNDO"}
 
     filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
@@ -129,7 +129,7 @@ class SKETCH_TRANSFER_OT_import_masks(Operator):
     """Import a folder of PNG masks (one silhouette a frame) as a 2D source: traced, matched, closed into bipyramids"""
 
     bl_idname = "sketch_transfer.import_masks"
-    bl_label = "Import PNG Masks as 2D Source"
+    bl_label = "Import Masks"
     bl_options = {"REGISTER", "UNDO"}
 
     directory: StringProperty(subtype="DIR_PATH", options={"SKIP_SAVE"})

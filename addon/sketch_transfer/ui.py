@@ -61,10 +61,10 @@ class SKETCH_TRANSFER_UL_pairs(UIList):
 
 class SKETCH_TRANSFER_UL_keys(UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
-        row = layout.row(align=True)
-        row.prop(item, "at", text="At")
-        row.prop(item, "weight", text="W")
-        row.prop(item, "scale", text="s")
+        row = layout.row(align=True)  # no labels: at the default sidebar width they would hide the values
+        row.prop(item, "at", text="")
+        row.prop(item, "weight", text="")
+        row.prop(item, "scale", text="")
 
 
 class _SidebarPanel:
@@ -180,10 +180,13 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         pair = _active_pair(_settings(context))
-        row = layout.row(align=True)
-        row.prop(pair, "source")
-        row.operator("sketch_transfer.import_sequence", text="", icon="IMPORT").set_pair_source = True
-        row.operator("sketch_transfer.import_masks", text="", icon="IMAGE_DATA").set_pair_source = True
+        layout.prop(pair, "source")
+        split = layout.split(factor=0.4, align=True)
+        split.alignment = "RIGHT"
+        split.label(text="Import")
+        row = split.row(align=True)
+        row.operator("sketch_transfer.import_sequence", text="Sequence", icon="IMPORT").set_pair_source = True
+        row.operator("sketch_transfer.import_masks", text="Masks", icon="IMAGE_DATA").set_pair_source = True
         layout.prop(pair, "show_overlay", text="Overlay")
         _draw_stroke(layout, context, pair, "source")
         _draw_stroke(layout, context, pair, "target")
@@ -210,7 +213,8 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         sub.prop(pair, "scale")
         col.prop(pair, "rotation")
 
-        layout.label(text="Weight / Scale Along the Target Stroke")
+        layout.label(text="Weight and Scale Keys")  # short lines: the default sidebar width
+        layout.label(text="at (0-1 on target stroke), W, s")
         row = layout.row()
         row.template_list("SKETCH_TRANSFER_UL_keys", "", pair, "keys", pair, "active_key_index", rows=2)
         col = row.column(align=True)

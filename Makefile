@@ -46,7 +46,7 @@ package: build
 
 # Transfer quality (docs/quality.md): every case of bench/quality_cases.py under the named option sets; needs
 # ../shared/data and Blender (the remesh case). QUALITY_ARGS passes more, e.g. QUALITY_ARGS="--cases remesh".
-QUALITY_ARGS ?= --sets default gradient old-default --json $(BUILD)/quality/quality.json
+QUALITY_ARGS ?= --sets default mvc old-default --json $(BUILD)/quality/quality.json
 quality: build
 	@PYTHONPATH=addon nice $(PYTHON) bench/quality.py $(QUALITY_ARGS)
 

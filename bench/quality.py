@@ -212,6 +212,8 @@ def run_case(lc, options, reference_frames=None):
         "target_vertices": lc.target.vertex_count,
         "diagonal": d,
         "covered": info["covered_vertex_count"],
+        "transfer": info["transfer"],  # the transfer that ran (a point cloud runs "mvc")
+        "gradient_uncovered": info["gradient_uncovered"],
         "rejected_rows": info["rejected_rows"],
         "fallback_rows": info["fallback_rows"],
         "pairs": pairs,
@@ -255,7 +257,7 @@ def _pct(x, digits=2):
 
 HEADER = (f"{'case':17s} {'max%':>6s} {'mean%':>7s} {'>1%':>5s} {'sim':>7s} {'dist%':>6s} {'src%':>6s} "
           f"{'worst%@f':>9s} {'stick':>5s} {'lag':>5s} {'>3x':>5s} {'rej':>6s} {'fb':>6s} {'covered':>13s} {'tail':>5s} {'neck':>5s} "
-          f"{'bind s':>6s} {'ms/fr':>6s}")
+          f"{'transfer':>8s} {'bind s':>6s} {'ms/fr':>6s}")
 
 
 def format_row(name, r):
@@ -284,10 +286,11 @@ def format_row(name, r):
         f"{r['covered']}/{r['target_vertices']}",
         tip("tail"),
         tip("neck"),
+        r.get("transfer", "-"),
         f"{r['bind_seconds']:.2f}",
         f"{r['frame_ms']:.1f}",
     ]
-    widths = (6, 7, 5, 7, 6, 6, 9, 5, 5, 5, 6, 6, 13, 5, 5, 6, 6)
+    widths = (6, 7, 5, 7, 6, 6, 9, 5, 5, 5, 6, 6, 13, 5, 5, 8, 6, 6)
     return f"{name:17s} " + " ".join(f"{c:>{w}s}" for c, w in zip(cols, widths))
 
 
@@ -295,7 +298,7 @@ def markdown(results):
     """The tables as Markdown (for docs/quality.md): one per option set."""
     lines = []
     cols = ("case", "max %", "mean %", "> 1 %", "sim", "dist %", "source %", "worst % @ frame", "stick", "lag",
-            "> 3x", "rejected", "fallback", "covered", "tail", "neck")
+            "> 3x", "rejected", "fallback", "covered", "tail", "neck", "transfer")
     for set_name, block in results.items():
         lines.append(f"**{set_name}** `{json.dumps(block['options'])}`")
         lines.append("")

@@ -27,7 +27,7 @@ import support  # noqa: E402
 
 import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
-from sketch_transfer import api, bridge, engine  # noqa: E402
+from sketch_transfer import api, bridge, engine, targets  # noqa: E402
 
 DEMO = os.path.join(support.ROOT, "demo")
 if DEMO not in sys.path:
@@ -91,8 +91,8 @@ class DemoSceneTest(unittest.TestCase):
         cls.pairs = B.setup_transfer(demo)
         cls.summary = run_demo.bake(demo.scene)
         cls.bound = api.binding()
-        cls.cloud_scene, _ = B.setup_point_cloud(demo)
-        cls.cloud_summary = run_demo.bake(cls.cloud_scene)
+        B.setup_point_cloud(demo)
+        cls.cloud_summary = run_demo.bake(demo.scene, demo.serpent)
         cls.demo = demo
 
     def setUp(self):
@@ -208,12 +208,8 @@ class DemoSceneTest(unittest.TestCase):
         snake_tip = nearest(d.snake, Vector(B.SNAKE_LOCATION) + Vector((-0.5 * B.SNAKE_LENGTH, 0.0, 0.0)), 3)
         snake = mean_motion(tracks(d.scene, d.snake, snake_tip), 1)
         end = Vector(B.SERPENT_LOCATION) + Vector((-0.5 * B.SERPENT_LENGTH, 0.0, B.SERPENT_RADIUS))
-        bpy.context.window.scene = self.cloud_scene
-        try:
-            tip = nearest(d.serpent, end, 12)
-            cloud = mean_motion(tracks(self.cloud_scene, d.serpent, tip), 1)
-        finally:
-            bpy.context.window.scene = d.scene
+        tip = nearest(d.serpent, end, 12)
+        cloud = mean_motion(tracks(d.scene, d.serpent, tip), 1)
         self.assertEqual(len(d.serpent.data.polygons), 0)
         self.assertGreater(correlation(snake, cloud), 0.95)
         self.assertGreater(amplitude(cloud), 0.5 * amplitude(snake))
@@ -283,13 +279,14 @@ class DemoPipelineTest(unittest.TestCase):
                 self.assertEqual(len(s["objs"]), s["frames"])
                 self.assertTrue(all(os.path.isfile(p) for p in s["objs"]))
 
-            # the saved file reopens with both scenes baked
+            # the saved file reopens with one scene and both targets baked, the cart beast active
             bpy.ops.wm.open_mainfile(filepath=s["blend"])
-            self.assertIn(B.CLOUD_SCENE_NAME, bpy.data.scenes)
+            self.assertEqual([sc.name for sc in bpy.data.scenes], [B.SCENE_NAME])
             main = bpy.data.scenes[B.SCENE_NAME]
-            self.assertEqual(main.sketch_transfer.target.name, "Cart Beast")
+            self.assertEqual([g.target.name for g in targets.slots(main)], ["Cart Beast", "Serpent Points"])
+            self.assertEqual(targets.active(main).target.name, "Cart Beast")
             self.assertEqual(len(main.sketch_transfer.pairs), len(B.strokes()))
-            self.assertEqual(bpy.data.scenes[B.CLOUD_SCENE_NAME].sketch_transfer.target.name, "Serpent Points")
+            self.assertEqual([p.name for p in main.sketch_transfer.targets[0].pairs], ["serpent"])
             for name in ("Cart Beast", "Serpent Points"):
                 rec = bridge.bake_record(bpy.data.objects[name])
                 self.assertIsNotNone(rec, name)

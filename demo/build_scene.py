@@ -70,7 +70,6 @@ SIZES = {
 }
 
 SCENE_NAME = "Sketch Transfer Demo"
-CLOUD_SCENE_NAME = "Point Cloud"
 FPS = 24
 
 # Group offsets: the targets stand around the origin, the sources to their right (+X), laid out the
@@ -1047,8 +1046,9 @@ def _settings_apply(s, options):
         setattr(s, key, value)
 
 
-def _strokes_in_depth(s):
+def _strokes_in_depth(scene):
     # Strokes hidden behind a mesh stay hidden (grease pencil draws in 2D order by default).
+    s = scene.sketch_transfer  # the scene's one grease-pencil object, shared by its targets
     gp = s.sketch_object.data if s.sketch_object is not None else None
     if gp is not None and hasattr(gp, "stroke_depth_order"):
         gp.stroke_depth_order = "3D"
@@ -1099,30 +1099,22 @@ def setup_transfer(demo, options=None):
                 key = pair.keys.add()
                 key.at, key.weight, key.scale = at, weight, scale
         pairs[name] = pair
-    _strokes_in_depth(s)
+    _strokes_in_depth(scene)
     return pairs
 
 
 def setup_point_cloud(demo, options=None):
-    """A second scene, 'Point Cloud', sharing the sources: the snake drives the sampled serpent.
-    Returns (scene, pair). The main scene stays the active one."""
+    """The scene's second target: the snake drives the sampled serpent, with its own pair and
+    options. Returns the pair's name; the first target (the cart beast) stays the active one."""
     from sketch_transfer import api
 
-    window = bpy.context.window
-    main = demo.scene
-    scene = bpy.data.scenes.new(CLOUD_SCENE_NAME)
-    scene.render.fps = FPS
-    scene.frame_start, scene.frame_end = main.frame_start, main.frame_end
-    for key in ("sources", "cloud", "staging"):
-        scene.collection.children.link(demo.collections[key])
-    scene.world = main.world
-    scene.camera = demo.cameras["Camera Targets"]
-    scene.render.engine = main.render.engine
-    window.scene = scene
+    scene = demo.scene
+    first = api.targets().index(demo.beast) if demo.beast in api.targets() else 0
+    scene.frame_set(1)
+    s = api.add_target(demo.serpent)
     try:
-        scene.frame_set(1)
-        s = api.settings()
-        api.set_target(demo.serpent)
+        s.rest_frame = 1
+        s.use_scene_range = True
         _settings_apply(s, options)
         pair = api.add_pair(demo.snake, name="serpent")
         sp = _offset(_line((0.5 * SNAKE_LENGTH - 0.04, 0.0, 0.0), (-0.5 * SNAKE_LENGTH + 0.03, 0.0, 0.0), 13),
@@ -1134,7 +1126,8 @@ def setup_point_cloud(demo, options=None):
         # 0.09 m across, does not have at this sampling density.
         api.set_stroke(pair, "source", surface_points(demo.snake, sp, TOP), placement="SURFACE", view=TOP)
         api.set_stroke(pair, "target", surface_points(demo.serpent, tp, TOP), placement="SURFACE", view=TOP)
-        _strokes_in_depth(s)
+        _strokes_in_depth(scene)
+        name = pair.name
     finally:
-        window.scene = main
-    return scene, pair
+        api.use_target(first)
+    return name

@@ -106,10 +106,22 @@ def _with_scene(scene, fn, *args):
         window.scene = previous
 
 
-def bake(scene):
+def bake(scene, target=None):
+    """Bakes the scene's active target, or ``target`` (a target mesh of the scene), leaving the
+    active target as it was."""
     from sketch_transfer import api
 
-    return _with_scene(scene, api.bake)
+    def run():
+        if target is None:
+            return api.bake()
+        before = api.targets().index(api.settings().target)
+        api.use_target(target)
+        try:
+            return api.bake()
+        finally:
+            api.use_target(before)
+
+    return _with_scene(scene, run)
 
 
 def bind(scene):
@@ -359,8 +371,8 @@ def run(out, size="full", render=True, cell=(480, 270), docs=None, log=print):
     pairs = stages.run("draw the sketch pairs", build_scene.setup_transfer, demo)
     bound = stages.run("bind (cart beast, %d pairs)" % len(pairs), bind, demo.scene)
     baked = stages.run("bake (cart beast)", bake, demo.scene)
-    cloud_scene, _ = stages.run("draw the point-cloud pair", build_scene.setup_point_cloud, demo)
-    cloud_baked = stages.run("bind and bake (point cloud)", bake, cloud_scene)
+    stages.run("draw the point-cloud pair", build_scene.setup_point_cloud, demo)
+    cloud_baked = stages.run("bind and bake (point cloud)", bake, demo.scene, demo.serpent)
     blend = stages.run("save demo.blend", save_blend, demo, os.path.join(out, "demo.blend"))
     from sketch_transfer import api
 
@@ -407,8 +419,8 @@ def report(s, log=print):
                                             len(d.wheel_contours), len(d.wheel.data.vertices)))
     log("  target:  Cart Beast, %d vertices, %d of them moved by %d sketch pairs"
         % (s["target_vertices"], s["covered"], s["pairs"]))
-    log("  target:  Serpent Points, a point cloud of %d points, 1 pair (scene '%s')"
-        % (s["cloud_points"], build_scene.CLOUD_SCENE_NAME))
+    log("  target:  Serpent Points, a point cloud of %d points, 1 pair (the scene's second target)"
+        % s["cloud_points"])
     log("")
     log("  %-44s %8s" % ("stage", "seconds"))
     for name, seconds in s["stages"]:

@@ -909,18 +909,20 @@ def shot_draw_stroke():
 
 
 def shot_point_cloud():
-    win = window()
-    main = win.scene
-    cloud = bpy.data.scenes.get("Point Cloud")
-    if cloud is None:
-        skip("ui-point-cloud-scene.png", "demo.blend has no scene 'Point Cloud'")
+    from sketch_transfer import targets
+    scene = window().scene
+    names = [g.target.name if g.target else "" for g in targets.slots(scene)]
+    if "Serpent Points" not in names:
+        skip("ui-point-cloud-scene.png", "demo.blend has no target 'Serpent Points'")
         return
-    win.scene = cloud
+    first = targets.active_index(scene)
+    with override():
+        bpy.ops.sketch_transfer.target_select(index=names.index("Serpent Points"))
     yield from settle(0.6)
     with override():
         result = bpy.ops.sketch_transfer.bind()
     if result != {"FINISHED"}:
-        raise RuntimeError("Bind in the Point Cloud scene returned %s" % result)
+        raise RuntimeError("Bind of the target Serpent Points returned %s" % result)
     set_active_object("Serpent Points")
     yield from settle()
     SIDEBAR.find_headers(screenshot("point-cloud-closed"))
@@ -929,9 +931,10 @@ def shot_point_cloud():
     area = view3d()[0]
     x0, y0, x1, y1 = png_rect(area)
     write("ui-point-cloud-scene.png", pic.crop(x0, 0, x1, y1),
-          "the Point Cloud scene: target Serpent Points, bound, the one pair 'serpent'")
+          "the scene's second target Serpent Points, bound, and its one pair 'serpent'")
     yield from close_panels(["SKETCH_TRANSFER_PT_pairs"])
-    win.scene = main
+    with override():
+        bpy.ops.sketch_transfer.target_select(index=first)
     yield from settle()
     SIDEBAR.find_headers(screenshot("main-closed"))
 

@@ -18,6 +18,7 @@ context's scene: frames are evaluated through the context's depsgraph). Failures
 import bpy
 
 from . import blender_versions, bridge, operators
+from . import targets as _targets
 
 Error = bridge.BridgeError
 Cancelled = bridge.Cancelled
@@ -32,8 +33,42 @@ def _scene(scene):
 
 
 def settings(scene=None):
-    """The scene's Sketch Transfer settings (``scene.sketch_transfer``)."""
-    return _scene(scene).sketch_transfer
+    """The Sketch Transfer settings of the scene's active target (``scene.sketch_transfer`` itself
+    for the first target; see :func:`add_target`)."""
+    return bridge.settings_of(_scene(scene))
+
+
+def targets(scene=None):
+    """The target mesh of each target of the scene, the first one first (None where none is chosen)."""
+    return [group.target for group in _targets.slots(_scene(scene))]
+
+
+def add_target(ob=None, scene=None):
+    """Adds a target (mesh ``ob``) to the scene with its own pairs, options and bake, and makes it
+    the active one: every function here then works on it. Returns its settings."""
+    if ob is not None and ob.type != "MESH":
+        raise Error("The target must be a mesh object.")
+    return _targets.add(_scene(scene), ob)
+
+
+def use_target(target, scene=None):
+    """Makes a target the active one: ``target`` is its mesh, the mesh's name, or its index in :func:`targets`."""
+    sc = _scene(scene)
+    try:
+        _targets.select(sc, target)
+    except (IndexError, KeyError) as e:
+        raise Error(str(e).strip("'\"") + ".") from None
+    return settings(sc)
+
+
+def remove_target(target=None, scene=None):
+    """Removes a target (default: the active one) with its pairs; its bake stays on its mesh."""
+    sc = _scene(scene)
+    try:
+        index = _targets.active_index(sc) if target is None else _targets.index_of(sc, target)
+        operators.remove_target(sc, index)
+    except (IndexError, KeyError, ValueError) as e:
+        raise Error(str(e).strip("'\"") + ".") from None
 
 
 def set_target(ob, scene=None):
@@ -74,7 +109,7 @@ def set_stroke(pair, which, points, placement="SURFACE", view=None, scene=None, 
     ref.has_view = view is not None
     if view is not None:
         ref.view = view
-    frame = sc.sketch_transfer.rest_frame if frame is None else frame
+    frame = settings(sc).rest_frame if frame is None else frame
     return blender_versions.add_stroke(ob, blender_versions.layer_name(layer), points, frame, slot)
 
 
@@ -116,7 +151,7 @@ def bake_job(scene=None, mode=None, cache_path=None):
 def clear(scene=None):
     """Removes the target's bake and preview. Returns True if there was a bake."""
     sc = _scene(scene)
-    ob = sc.sketch_transfer.target
+    ob = settings(sc).target
     bridge.preview_stop(sc)
     if ob is None or ob.type != "MESH":
         return False
@@ -137,7 +172,7 @@ def export_obj_sequence(directory, scene=None, start=None, end=None, exporter="A
     exporter: 'AUTO' (Blender's wm.obj_export where it exists), 'BLENDER' or 'BUILTIN' (the add-on's
     own writer, every double exactly)."""
     sc = _scene(scene)
-    ob = sc.sketch_transfer.target
+    ob = settings(sc).target
     if ob is None:
         raise Error("Choose a target mesh first.")
     return bridge.export_obj_sequence(sc, ob, directory, start, end, exporter)
@@ -155,7 +190,7 @@ def export_alembic(filepath, scene=None, start=None, end=None):
 def export_fbx(filepath, scene=None):
     """Exports the target with its baked shape keys and their animation as FBX."""
     sc = _scene(scene)
-    ob = sc.sketch_transfer.target
+    ob = settings(sc).target
     if ob is None:
         raise Error("Choose a target mesh first.")
     return bridge.export_fbx(sc, ob, filepath)

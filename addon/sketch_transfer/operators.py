@@ -14,14 +14,15 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy.types import Operator
 from mathutils import Vector
 
-from . import blender_versions, bridge
+from . import blender_versions, bridge, targets
 from .properties import free_layer_name, pair_color, pair_layer_name, unique_name
 
 SKETCH_OBJECT_NAME = "Sketch Transfer Sketches"
 
 
 def _settings(context):
-    return context.scene.sketch_transfer
+    """The active target's settings (targets.py)."""
+    return bridge.settings_of(context.scene)
 
 
 def _active_pair(context):
@@ -112,7 +113,7 @@ class SKETCH_TRANSFER_OT_pair_move(_PairOperator, Operator):
 def _write_stroke(scene, pair, which, points):
     """Writes world-space ``points`` as the newest stroke the pair reads for ``which``."""
     ref = getattr(pair, which + "_stroke")
-    rest = scene.sketch_transfer.rest_frame
+    rest = bridge.settings_of(scene).rest_frame
     if ref.kind == "LAYER" and blender_versions.is_gp_object(ref.object):
         slot = blender_versions.material_slot(ref.object, pair.material) if pair.material is not None else 0
         blender_versions.add_stroke(ref.object, ref.layer, points, rest, slot)
@@ -341,7 +342,7 @@ class SKETCH_TRANSFER_OT_draw_stroke(_PairOperator, Operator):
             self.report({"ERROR"}, "Choose the %s mesh of pair '%s' before drawing on it." % (which, pair.name))
             return {"CANCELLED"}
         scene = context.scene
-        rest = scene.sketch_transfer.rest_frame
+        rest = bridge.settings_of(scene).rest_frame
         if scene.frame_current != rest:
             scene.frame_set(rest)  # strokes are drawn on the rest pose
         ob, layer, slot = stroke_layer(scene, pair, which)
@@ -734,7 +735,81 @@ class SKETCH_TRANSFER_OT_export_fbx(Operator):
         return {"FINISHED"}
 
 
+def remove_target(scene, index):
+    """Removes target ``index`` (into targets.slots) of ``scene``: its preview stops and its binding is
+    dropped; its bake stays on its mesh. The other targets' keys are not touched."""
+    groups = targets.slots(scene)
+    if scene.name in targets._PINNED:
+        raise bridge.BridgeError("A bind or bake is running in this scene: let it finish or press Esc first.")
+    if len(groups) == 1:
+        raise bridge.BridgeError("The scene's only target cannot be removed: choose another mesh as its Target "
+                                 "instead.")
+    with targets.pinned(scene, groups[index].uid):
+        bridge.preview_stop(scene)
+        bridge.forget(scene)
+    del groups
+    targets.remove(scene, index)
+
+
+class SKETCH_TRANSFER_OT_target_add(Operator):
+    """Add a target to the scene, with its own pairs, options, bind and bake (the active mesh, when it is no target yet)"""
+
+    bl_idname = "sketch_transfer.target_add"
+    bl_label = "Add Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        scene = context.scene
+        ob = context.active_object
+        taken = {g.target for g in targets.slots(scene)}
+        sources = {p.source for g in targets.slots(scene) for p in g.pairs}
+        use = ob is not None and ob.type == "MESH" and ob not in taken and ob not in sources
+        targets.add(scene, ob if use else None)
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_target_remove(Operator):
+    """Remove the active target and its pairs from the scene (its bake stays on the mesh: Clear Bake removes it)"""
+
+    bl_idname = "sketch_transfer.target_remove"
+    bl_label = "Remove Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return hasattr(context.scene, "sketch_transfer") and len(context.scene.sketch_transfer.targets) > 0
+
+    def execute(self, context):
+        try:
+            remove_target(context.scene, targets.active_index(context.scene))
+        except bridge.BridgeError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_target_select(Operator):
+    """Work on this target in the panel (the others keep their pairs, bind, preview and bake)"""
+
+    bl_idname = "sketch_transfer.target_select"
+    bl_label = "Select Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    index: bpy.props.IntProperty(name="Target", min=0, description="Index of the target, the first one 0")
+
+    def execute(self, context):
+        scene = context.scene
+        if not 0 <= self.index < len(targets.slots(scene)):
+            self.report({"ERROR"}, "The scene has %d target(s), not %d." % (len(targets.slots(scene)), self.index + 1))
+            return {"CANCELLED"}
+        targets.select(scene, self.index)
+        return {"FINISHED"}
+
+
 classes = (
+    SKETCH_TRANSFER_OT_target_add,
+    SKETCH_TRANSFER_OT_target_remove,
+    SKETCH_TRANSFER_OT_target_select,
     SKETCH_TRANSFER_OT_pair_add,
     SKETCH_TRANSFER_OT_pair_remove,
     SKETCH_TRANSFER_OT_pair_move,

@@ -120,7 +120,7 @@ def _pair_rgba(pair, alpha):
 def draw():
     context = bpy.context
     scene = context.scene
-    settings = getattr(scene, "sketch_transfer", None)
+    settings = bridge.settings_of(scene) if hasattr(scene, "sketch_transfer") else None
     if settings is None or not settings.show_overlay:
         return
     entry = batches(scene)

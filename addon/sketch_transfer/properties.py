@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Scene settings of the add-on: ``scene.sketch_transfer``.
 
-The settings are plain data: a target, a list of sketch pairs (each with a source object, a source
+The settings are plain data, per target (the scene's first target in ``scene.sketch_transfer``
+itself, further ones in its ``targets``: targets.py): a target mesh, a list of sketch pairs (each with a source object, a source
 stroke and a target stroke), the global options of the transfer, the frames to produce and how to
 store the result. ``bridge`` turns them into the engine's inputs.
 """
@@ -118,7 +119,8 @@ def _redraw_views(self, context):
 
 def _pair_renamed(self, context):
     # Pair names are unique: messages and the regions name pairs, and a pair's layers follow its name.
-    settings = self.id_data.sketch_transfer
+    from . import targets
+    settings = targets.owner_of(self)
     others = {p.name for p in settings.pairs if p.as_pointer() != self.as_pointer()}
     if self.name in others:
         self.name = unique_name(self.name, others)  # calls this function again, with a free name
@@ -182,11 +184,14 @@ class SKETCH_TRANSFER_PG_pair(PropertyGroup):
                                description="Draw this pair's regions and stroke starts in the viewport overlay")
 
 
-class SKETCH_TRANSFER_PG_settings(PropertyGroup):
-    """Everything the add-on needs to bind and bake one target in a scene."""
+class _TargetSettings:
+    """Everything the add-on needs to bind and bake one target: a mixin of the scene's settings
+    (its first target, as before several targets) and of each further target (targets.py)."""
 
     target: PointerProperty(name="Target", type=bpy.types.Object, poll=_is_mesh,
                             description="Mesh that receives the transferred animation")
+    uid: IntProperty(default=0, options={"HIDDEN"},
+                     description="Number of this target in its scene, never reused (the bind cache's key)")
     pairs: CollectionProperty(type=SKETCH_TRANSFER_PG_pair)
     active_pair_index: IntProperty(default=0)
     next_serial: IntProperty(default=0, options={"HIDDEN"})
@@ -194,8 +199,6 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     # writes the old defaults into older groups after a load and stamps new ones before a save
     settings_version: IntProperty(default=0, options={"HIDDEN"},
                                   description="Version of the add-on's defaults these settings were saved with")
-    sketch_object: PointerProperty(name="Sketches", type=bpy.types.Object,
-                                   description="Grease-pencil object the Draw buttons draw into")
     show_overlay: BoolProperty(name="Overlay", default=False, update=_redraw_views,
                                description="Draw the last bind's regions in the 3D viewport: each pair's "
                                "target and source region in its colour, uncovered target vertices in red "
@@ -232,6 +235,22 @@ class SKETCH_TRANSFER_PG_settings(PropertyGroup):
     cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="",
                                description="Where the .pc2 point cache is written (empty: next to "
                                "the .blend file, named after the target)")
+
+
+class SKETCH_TRANSFER_PG_target(_TargetSettings, PropertyGroup):
+    """A further target of the scene, with its own pairs, options, frames, bind and bake."""
+
+
+class SKETCH_TRANSFER_PG_settings(_TargetSettings, PropertyGroup):
+    """``scene.sketch_transfer``: the scene's first target (the one target of files from before
+    several targets, which open unchanged), its further targets and which one the panel shows."""
+
+    sketch_object: PointerProperty(name="Sketches", type=bpy.types.Object,
+                                   description="Grease-pencil object the Draw buttons draw into")
+    targets: CollectionProperty(type=SKETCH_TRANSFER_PG_target)
+    active_target: IntProperty(default=0, min=0, options={"HIDDEN"},
+                               description="The target the panel works on: 0 the first, k targets[k - 1]")
+    next_target_uid: IntProperty(default=1, options={"HIDDEN"})
 
 
 # ------------------------------------------------------------------------------------------------
@@ -303,7 +322,7 @@ def _option_property(row):
 def add_option_properties():
     """Puts one property per schema option on the settings group; call before registering it."""
     for row in option_rows():
-        SKETCH_TRANSFER_PG_settings.__annotations__[option_property_name(row["name"])] = _option_property(row)
+        _TargetSettings.__annotations__[option_property_name(row["name"])] = _option_property(row)
 
 
 def _float32(x):
@@ -329,6 +348,7 @@ classes = (
     SKETCH_TRANSFER_PG_key,
     SKETCH_TRANSFER_PG_stroke,
     SKETCH_TRANSFER_PG_pair,
+    SKETCH_TRANSFER_PG_target,
     SKETCH_TRANSFER_PG_settings,
 )
 

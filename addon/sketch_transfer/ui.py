@@ -9,11 +9,31 @@ import textwrap
 
 from bpy.types import Panel, UIList
 
-from . import blender_versions, bridge, properties
+from . import blender_versions, bridge, properties, targets
 
 
 def _settings(context):
-    return context.scene.sketch_transfer
+    """The active target's settings (targets.py)."""
+    return bridge.settings_of(context.scene)
+
+
+def draw_targets(layout, context):
+    """The scene's targets (a button each, the active one pressed, when there are several), the
+    active one's Target field, and + / - to add or remove a target."""
+    scene = context.scene
+    groups = targets.slots(scene)
+    active = targets.active_index(scene)
+    if len(groups) > 1:
+        col = layout.column(align=True)
+        for k, group in enumerate(groups):
+            baked = group.target is not None and bridge.bake_record(group.target)
+            op = col.operator("sketch_transfer.target_select", text=targets.label(group, k),
+                              icon="SHAPEKEY_DATA" if baked else "MESH_DATA", depress=(k == active))
+            op.index = k
+    row = layout.row(align=True)
+    row.prop(groups[active], "target")
+    row.operator("sketch_transfer.target_add", icon="ADD", text="")
+    row.operator("sketch_transfer.target_remove", icon="REMOVE", text="")
 
 
 def _active_pair(settings):
@@ -80,7 +100,7 @@ class SKETCH_TRANSFER_PT_main(_SidebarPanel, Panel):
         layout = self.layout
         scene = context.scene
         settings = _settings(context)
-        layout.prop(settings, "target")
+        draw_targets(layout, context)
         status = layout.box()
         reason = bridge.stale_reason_for_drawing(scene)
         bound = bridge.cached(scene)

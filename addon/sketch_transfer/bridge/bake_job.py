@@ -7,7 +7,7 @@ it was.
 
 import bpy
 
-from .. import engine
+from .. import engine, targets
 from .bake_state import record_inputs
 from .bake_write import BAKE_RECORD, check_bake_mode, resolve_cache_path, write_bake
 from .binding import _bind_steps, _source_frame, cached, prepare_bind
@@ -27,8 +27,9 @@ class BakeJob:
 
     def __init__(self, scene, mode=None, cache_path=None, threaded=False):
         self.scene = scene
-        self.settings = settings_of(scene)
-        self.mode = mode or self.settings.bake_mode
+        settings = settings_of(scene)
+        self.uid = settings.uid  # the target it bakes, whichever the panel shows meanwhile
+        self.mode = mode or settings.bake_mode
         self.cache_path = cache_path
         self.threaded = threaded
         self.cancelled = False
@@ -50,7 +51,13 @@ class BakeJob:
         return self.summary
 
     def steps(self):
-        scene, settings = self.scene, self.settings
+        with targets.pinned(self.scene, self.uid):
+            yield from self._steps()
+
+    def _steps(self):
+        # No reference to the target's settings is kept across a yield: adding a target meanwhile
+        # may move the settings of the others in memory.
+        scene, settings = self.scene, settings_of(self.scene)
         target = _check_target(settings)
         check_bake_mode(target, self.mode)
         if self.mode == "CACHE":

@@ -7,7 +7,7 @@ import array
 import threading
 import time
 
-from .. import engine
+from .. import engine, targets
 from . import diagnostics
 from .errors import BridgeError, Cancelled, _engine_error
 from .frames import FrameRestore, frame_range
@@ -53,11 +53,12 @@ class Bound:
         self.warnings = diagnostics.bind_warnings(self.info)
 
 
-_BOUND = {}  # scene name -> Bound
+_BOUND = {}  # (scene name, target uid) -> Bound
 
 
 def _scene_key(scene):
-    return scene.name
+    """The active target's key (targets.key): every target of a scene has its own binding."""
+    return targets.key(scene)
 
 
 def cached(scene):
@@ -65,7 +66,7 @@ def cached(scene):
 
 
 def forget(scene=None):
-    """Drops the cached binding of ``scene`` (all scenes when None)."""
+    """Drops the cached binding of ``scene``'s active target (of every target of every scene when None)."""
     _STALE.clear()
     if scene is None:
         _BOUND.clear()
@@ -76,7 +77,7 @@ def forget(scene=None):
 # The panel's stale check, kept between redraws: reading every vertex and stroke on each redraw
 # costs milliseconds on a large target. Dropped on every depsgraph update (handlers.py), bind and
 # forget, so what the panel shows is never older than the last change.
-_STALE = {}  # scene name (or ("bake", name)) -> (settings key, answer)
+_STALE = {}  # target key (or ("bake", key)) -> (settings key, answer)
 
 
 def _settings_key(scene):
@@ -312,6 +313,7 @@ class BindJob:
 
     def __init__(self, scene, force=False, threaded=False):
         self.scene = scene
+        self.uid = settings_of(scene).uid  # the target it binds, whichever the panel shows meanwhile
         self.force = force
         self.threaded = threaded
         self.cancelled = False
@@ -329,11 +331,12 @@ class BindJob:
         return self.summary
 
     def steps(self):
-        yield 0.0, "Reading the inputs"
-        inputs = prepare_bind(self.scene)
-        bound = cached(self.scene)
-        if not self.force and bound is not None and bound.signature == inputs.signature:
-            self.summary = {"rebound": False, "bound": bound}
-            return
-        bound = yield from _bind_steps(self.scene, inputs, self.threaded, self)
-        self.summary = {"rebound": True, "bound": bound}
+        with targets.pinned(self.scene, self.uid):
+            yield 0.0, "Reading the inputs"
+            inputs = prepare_bind(self.scene)
+            bound = cached(self.scene)
+            if not self.force and bound is not None and bound.signature == inputs.signature:
+                self.summary = {"rebound": False, "bound": bound}
+                return
+            bound = yield from _bind_steps(self.scene, inputs, self.threaded, self)
+            self.summary = {"rebound": True, "bound": bound}

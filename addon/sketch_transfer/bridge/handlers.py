@@ -13,18 +13,18 @@ from .preview import _PREVIEW, _on_frame_change, _preview_write, _remove_preview
 @bpy.app.handlers.persistent
 def _on_save_pre(*_args):
     # The preview key never goes into a saved file.
-    for name in _PREVIEW:
-        ob = bpy.data.objects.get(_PREVIEW[name]["target"])
+    for key in _PREVIEW:
+        ob = bpy.data.objects.get(_PREVIEW[key]["target"])
         if ob is not None and ob.type == "MESH":
             _remove_preview_key(ob)
 
 
 @bpy.app.handlers.persistent
 def _on_save_post(*_args):
-    for name in list(_PREVIEW):
-        scene = bpy.data.scenes.get(name)
+    for key in list(_PREVIEW):
+        scene = bpy.data.scenes.get(key[0])
         if scene is not None:
-            _preview_write(scene)
+            _preview_write(scene, key=key)
 
 
 @bpy.app.handlers.persistent

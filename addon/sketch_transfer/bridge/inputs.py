@@ -3,15 +3,17 @@
 each pair's numbers, and the cheap signature of all of them that tells a stale binding.
 """
 
+import bpy
 from mathutils import Euler
 
-from .. import blender_versions, properties
+from .. import blender_versions, properties, targets
 from .errors import BridgeError
 from .meshdata import _co, _digest, _matrix_tuple
 
 
 def settings_of(scene):
-    return scene.sketch_transfer
+    """The settings of the scene's active target (targets.py: the panel's choice, or a running job's)."""
+    return targets.active(scene)
 
 
 def _check_target(settings):
@@ -24,6 +26,13 @@ def _check_target(settings):
         raise BridgeError("Leave Edit Mode on the target '%s' first." % ob.name)
     if len(ob.data.vertices) == 0:
         raise BridgeError("The target '%s' has no vertices." % ob.name)
+    scene = settings.id_data
+    if isinstance(scene, bpy.types.Scene):
+        same = [k for k, group in enumerate(targets.slots(scene)) if group.target == ob]
+        if len(same) > 1:
+            raise BridgeError("'%s' is the target of %d targets of this scene (%s); a mesh can be the target "
+                              "of one only: choose another mesh or remove a target."
+                              % (ob.name, len(same), ", ".join("Target %d" % (k + 1) for k in same)))
     return ob
 
 

@@ -1,16 +1,20 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Live preview: a temporary shape key on the target, rewritten after every frame change."""
+"""Live preview: a temporary shape key on the target, rewritten after every frame change.
+
+Each target of a scene has its own preview (keyed like its binding, by targets.key): several can
+run at once, and starting or stopping one never touches another target's keys.
+"""
 
 import bpy
 
 from .bake_write import PREVIEW_KEY, PREVIEW_RECORD, _remove_basis_if_alone, _remove_key, bake_record
-from .binding import _scene_key, _source_frame, cached, ensure_bound
+from .binding import _BOUND, _scene_key, _source_frame, ensure_bound
 from .errors import BridgeError
 from .inputs import _check_target, settings_of
 from .meshdata import _depsgraph, transform_flat
 
 
-_PREVIEW = {}  # scene name -> {"target": name, "error": str or None}
+_PREVIEW = {}  # target key (scene name, uid) -> {"target": name, "error": str or None}
 
 
 def preview_active(scene):
@@ -59,12 +63,13 @@ def _remove_preview_key(ob):
         del ob[PREVIEW_RECORD]
 
 
-def _preview_write(scene, depsgraph=None):
-    state = _PREVIEW.get(_scene_key(scene))
+def _preview_write(scene, depsgraph=None, key=None):
+    key = _scene_key(scene) if key is None else key
+    state = _PREVIEW.get(key)
     if state is None or state.get("error"):
         return
     try:
-        bound = cached(scene)
+        bound = _BOUND.get(key)
         ob = bpy.data.objects.get(state["target"])
         if bound is None or ob is None:
             raise BridgeError("The binding or the target is gone; turn the preview off and on again.")
@@ -82,8 +87,8 @@ def _preview_write(scene, depsgraph=None):
 
 
 def _on_frame_change(scene, depsgraph=None):
-    if preview_active(scene):
-        _preview_write(scene, depsgraph)
+    for key in [k for k in _PREVIEW if k[0] == scene.name]:  # every target's preview in the scene
+        _preview_write(scene, depsgraph, key)
 
 
 def preview_start(scene):
@@ -115,11 +120,10 @@ def preview_stop(scene):
 
 
 def preview_stop_all():
-    for name in list(_PREVIEW):
-        scene = bpy.data.scenes.get(name)
-        if scene is not None:
-            preview_stop(scene)
-        else:
-            _PREVIEW.pop(name, None)
+    for key in list(_PREVIEW):
+        state = _PREVIEW.pop(key)
+        ob = bpy.data.objects.get(state["target"])
+        if ob is not None and ob.type == "MESH":
+            _remove_preview_key(ob)
     if _on_frame_change in bpy.app.handlers.frame_change_post:
         bpy.app.handlers.frame_change_post.remove(_on_frame_change)

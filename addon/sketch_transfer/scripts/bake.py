@@ -2,7 +2,7 @@
 """Batch bake: bind and bake the Sketch Transfer settings saved in a .blend file, headless.
 
     blender -b scene.blend --python-exit-code 1 --python addon/sketch_transfer/scripts/bake.py -- \\
-        [--scene NAME] [--mode relative|absolute|cache] [--cache FILE.pc2] [--frames START:END]
+        [--scene NAME] [--target MESH] [--mode relative|absolute|cache] [--cache FILE.pc2] [--frames START:END]
         [--rest-frame N] [--step N] [--inbetweens N] [--force-bind] [--clear]
         [--fbx FILE.fbx] [--obj-dir DIR] [--save | --output FILE.blend]
         [--range A:B [--piece FILE.pc2]] [--merge PIECE_OR_DIR ...]
@@ -29,6 +29,8 @@ ADDON_DIR = os.path.dirname(os.path.dirname(HERE))  # .../addon (holds the sketc
 def _parser():
     p = argparse.ArgumentParser(prog="bake.py", description="Bake Sketch Transfer settings of a .blend file.")
     p.add_argument("--scene", help="scene to bake (default: the file's active scene)")
+    p.add_argument("--target", metavar="MESH", help="which of the scene's targets to bake, by its mesh's name "
+                   "(default: the one the panel shows)")
     p.add_argument("--mode", choices=("relative", "absolute", "cache"), help="how to store the result "
                    "(default: the panel's setting)")
     p.add_argument("--cache", metavar="FILE", help="point cache file for --mode cache")
@@ -74,7 +76,7 @@ def _farm(args, scene, api):
         span = farm.parse_range(args.range)
     except argparse.ArgumentTypeError as e:
         _fail("--range: %s." % e)
-    target = scene.sketch_transfer.target
+    target = api.settings().target
     piece = args.piece or "//pieces/%s_%05d-%05d.pc2" % (bpy.path.clean_name(target.name if target else "target"),
                                                          span[0], span[1])
     if piece.startswith("//") and not bpy.data.filepath:
@@ -97,7 +99,12 @@ def main(argv):
             _fail("The file has no scene named %r." % args.scene)
         bpy.context.window.scene = scene
     scene = bpy.context.scene
-    s = scene.sketch_transfer
+    if args.target:
+        try:
+            api.use_target(args.target)
+        except api.Error as e:
+            _fail("--target: %s" % e)
+    s = api.settings()
     if args.frames:
         s.use_scene_range = False
         s.frame_start, s.frame_end = _frames(args.frames)

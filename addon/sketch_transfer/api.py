@@ -181,7 +181,7 @@ def export_obj_sequence(directory, scene=None, start=None, end=None, exporter="A
 def export_alembic(filepath, scene=None, start=None, end=None):
     """Writes the baked target as one Alembic file (where this Blender was built with Alembic)."""
     sc = _scene(scene)
-    ob = sc.sketch_transfer.target
+    ob = settings(sc).target
     if ob is None:
         raise Error("Choose a target mesh first.")
     return bridge.export_alembic(sc, ob, filepath, start, end)

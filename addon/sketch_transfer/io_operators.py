@@ -114,7 +114,7 @@ class SKETCH_TRANSFER_OT_import_sequence(Operator):
         rec = ob[sequence.SEQUENCE_RECORD]
         count = len(rec["files"])
         if self.set_pair_source:
-            settings = context.scene.sketch_transfer
+            settings = bridge.settings_of(context.scene)
             i = settings.active_pair_index
             if 0 <= i < len(settings.pairs):
                 settings.pairs[i].source = ob
@@ -224,14 +224,14 @@ class SKETCH_TRANSFER_OT_export_alembic(Operator):
         return False
 
     def invoke(self, context, event):
-        ob = context.scene.sketch_transfer.target
+        ob = bridge.settings_of(context.scene).target
         if not self.filepath:
             self.filepath = bpy.path.ensure_ext(bpy.path.clean_name(ob.name) if ob else "sketch_transfer", ".abc")
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        ob = context.scene.sketch_transfer.target
+        ob = bridge.settings_of(context.scene).target
         if ob is None or ob.type != "MESH":
             self.report({"ERROR"}, "Choose the target mesh to export.")
             return {"CANCELLED"}

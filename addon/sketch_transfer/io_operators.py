@@ -197,7 +197,7 @@ class SKETCH_TRANSFER_OT_import_masks(Operator):
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         if self.set_pair_source:
-            settings = context.scene.sketch_transfer
+            settings = bridge.settings_of(context.scene)
             i = settings.active_pair_index
             if 0 <= i < len(settings.pairs):
                 settings.pairs[i].source = ob

@@ -12,7 +12,9 @@
  *    s != 1 (SPEC §2.6) scales the motion: the rotation's angle and the stretch's deviation from I
  *    are multiplied by s (exact, S itself, when s = 1).
  *  - Correspondence (bind): each target triangle takes, per pair covering it, the mapped source ROI
- *    triangle nearest to its centroid whose normal is compatible (n_t . n_s >= NORMAL_COS).
+ *    triangle nearest to its centroid whose normal is compatible (n_t . n_s >= NORMAL_COS); where the
+ *    pair's target only resembles its mapped source, among the triangles of the pair's own source
+ *    cell (regions "split") that are not slivers (shape quality >= SHAPE_QUALITY_MIN).
  *  - Blend across pairs with the cover's omega (mean over the triangle's corners): polar-decompose
  *    each M = Q P, average the rotations (polar factor of sum omega Q) and the stretches separately,
  *    so that blending two rotations does not shrink the triangle (SPEC §11.1).
@@ -36,6 +38,11 @@
 #define STAGE "gradient"
 /* candidate mapped source triangles per target triangle (nearest by centroid) */
 #define CANDIDATES 24
+/* the lowest shape quality (shape_quality) of a source triangle a target triangle may take its
+ * gradient from, where the target only resembles its mapped source: V^-1 of a sliver amplifies any
+ * motion (on the cat a triangle of quality 0.03 reported a stretch of 52 and made the lion's hind-leg
+ * spike), and the measured distortion fell as the bar rose to 0.5 (docs/quality.md) */
+#define SHAPE_QUALITY_MIN 0.5
 /* weight of a pair whose mapped surface is far from a target triangle, against 1 for one through it */
 #define NEAR_FLOOR 1e-3
 /* data weight (times a / h^2) of a vertex that no pair covers */
@@ -245,11 +252,30 @@ void sat_gradient_free(sat_gradient *g) {
 typedef struct pair_search {
   sat_kdtree *tree;
   double *normal;           /* 3 per ROI triangle: unit normal of the mapped triangle */
+  sat_kdtree *own;          /* over the correspondence candidates: the ROI triangles of the pair's own
+                               source cell of shape quality >= SHAPE_QUALITY_MIN (NULL: all of them) */
+  int32_t *own_tri;         /* own tree's point -> ROI triangle */
+  double facing;            /* +1, or -1 when the ROI's winding is the opposite of the target's */
 } pair_search;
+
+
+/* 4 sqrt(3) a / (l1^2 + l2^2 + l3^2): 1 for an equilateral triangle, 0 for a degenerate one. */
+static double shape_quality(const double *P, const int32_t *tr) {
+  const double *a = P + 3 * (size_t)tr[0], *b = P + 3 * (size_t)tr[1], *c = P + 3 * (size_t)tr[2];
+  double e1[3], e2[3], e3[3], nn[3];
+  sat_v3_sub(e1, b, a);
+  sat_v3_sub(e2, c, a);
+  sat_v3_sub(e3, c, b);
+  sat_v3_cross(nn, e1, e2);
+  const double s = sat_v3_dot(e1, e1) + sat_v3_dot(e2, e2) + sat_v3_dot(e3, e3);
+  return s > 0.0 ? 2.0 * sqrt(3.0) * sat_v3_length(nn) / s : 0.0;
+}
 
 static void search_free(pair_search *ps) {
   sat_kdtree_free(ps->tree);
+  sat_kdtree_free(ps->own);
   sat_free(ps->normal);
+  sat_free(ps->own_tri);
 }
 
 static sat_status search_build(const sat_gradient_pair *p, pair_search *ps, sat_error *err) {
@@ -267,6 +293,23 @@ static sat_status search_build(const sat_gradient_pair *p, pair_search *ps, sat_
     unit_normal(a, b, c, ps->normal + 3 * f);
   }
   sat_status st = sat_kdtree_create(cent, T, &ps->tree, err);
+  /* the correspondence candidates: the triangles of the pair's own source cell (two corners or three
+   * nearest to its stroke; a leg's grown ROI also holds belly triangles, which a leg triangle of an
+   * unlike target must not take) that are not slivers */
+  size_t own = 0;
+  if (st == SAT_OK) {
+    ps->own_tri = sat_malloc((T ? T : 1) * sizeof(int32_t));
+    if (!ps->own_tri) st = sat_fail_oom(err, STAGE);
+    for (size_t f = 0; f < T && st == SAT_OK; f++) {
+      const int32_t *tr = p->triangles + 3 * f;
+      const int mine = !p->source_label || (p->source_label[tr[0]] == p->slot) + (p->source_label[tr[1]] == p->slot) +
+                       (p->source_label[tr[2]] == p->slot) >= 2;
+      if (!mine || shape_quality(p->source_rest, tr) < SHAPE_QUALITY_MIN) continue;
+      memmove(cent + 3 * own, cent + 3 * f, 3 * sizeof(double));
+      ps->own_tri[own++] = (int32_t)f;
+    }
+  }
+  if (st == SAT_OK && own > 0 && own < T) st = sat_kdtree_create(cent, own, &ps->own, err);
   sat_free(cent);
   return st;
 }
@@ -276,12 +319,16 @@ static sat_status search_build(const sat_gradient_pair *p, pair_search *ps, sat_
  * filter). Ties (a closest point on an edge or corner shared by several triangles, the common case
  * off the surface) go to the triangle whose normal is closest to nt, so that the choice does not
  * depend on rounding, and a similar copy of the input chooses alike. r_b (may be NULL): barycentrics
- * of the closest point. Returns the triangle and *r_dist its distance. */
-static int32_t nearest_triangle(const sat_gradient_pair *p, const pair_search *ps, const double q[3],
+ * of the closest point. own: among the correspondence candidates only (pair_search.own), when there
+ * are any. Returns the triangle and *r_dist its distance. */
+static int32_t nearest_triangle(const sat_gradient_pair *p, const pair_search *ps, int own, const double q[3],
                                 const double nt[3], double min_cos, double *r_dist, double *r_b, int *r_compatible) {
   int32_t idx[CANDIDATES];
   double d2[CANDIDATES], dd[CANDIDATES], bc[3 * CANDIDATES];
-  const size_t got = sat_kdtree_knn(ps->tree, q, CANDIDATES, idx, d2);
+  const int in_own = own && ps->own;
+  const size_t got = sat_kdtree_knn(in_own ? ps->own : ps->tree, q, CANDIDATES, idx, d2);
+  if (in_own)
+    for (size_t e = 0; e < got; e++) idx[e] = ps->own_tri[idx[e]];
   double best = INFINITY, best_any = INFINITY;
   for (size_t e = 0; e < got; e++) {
     const int32_t *sr = p->triangles + 3 * (size_t)idx[e];
@@ -343,6 +390,7 @@ typedef struct triangle_job {
   int32_t *corr;
   double *cdist;
   uint8_t *compat;
+  const double *coincide;
 } triangle_job;
 
 static void triangle_range(void *user, size_t begin, size_t end, int thread) {
@@ -370,8 +418,12 @@ static void triangle_range(void *user, size_t begin, size_t end, int thread) {
         jb->compat[at] = 1;
         continue;
       }
-      jb->corr[at] = nearest_triangle(&jb->in->pairs[k], &jb->search[k], q, nt, jb->in->normal_cos, &jb->cdist[at],
-                                      NULL, &compatible);
+      /* a pair whose target lies on its mapped source (a copy) has the answer in its nearest triangle,
+       * whatever its shape or cell; so has the fallback of a triangle no pair covers */
+      const int own = any && !(jb->coincide[2 * k] >= 0.5);
+      const double s = jb->search[k].facing, ntk[3] = {s * nt[0], s * nt[1], s * nt[2]};
+      jb->corr[at] = nearest_triangle(&jb->in->pairs[k], &jb->search[k], own, q, ntk, jb->in->normal_cos,
+                                      &jb->cdist[at], NULL, &compatible);
       jb->compat[at] = (uint8_t)compatible;
     }
   }
@@ -538,7 +590,7 @@ static sat_status build_surface(build *b, sat_error *err) {
       if (!(om > 0.0)) continue;
       const sat_gradient_pair *p = &in->pairs[k];
       double d, bc[3];
-      const int32_t f = nearest_triangle(p, &b->search[k], X + 3 * v, b->vnormal + 3 * v, -2.0, &d, bc, NULL);
+      const int32_t f = nearest_triangle(p, &b->search[k], 0, X + 3 * v, b->vnormal + 3 * v, -2.0, &d, bc, NULL);
       const int32_t *sr = p->triangles + 3 * (size_t)f;
       g->sent_pair[e] = (int32_t)k;
       memcpy(g->sent_src + 3 * e, sr, 3 * sizeof(int32_t));
@@ -596,8 +648,24 @@ static sat_status build_carried(build *b, sat_error *err) {
   const double *X = b->X;
   const double h = b->h;
   int32_t *corr = b->corr, *car_of = b->car_of;
+  /* each pair's facing: the sign of the area- and omega-weighted mean cosine between the covered
+   * target vertices' normals and the mapped triangles of their closest points (the surface entries).
+   * A target wound the other way round is then compared with its normals turned (measured: the
+   * Cyberware scan's normals face inwards, and 79,040 of its 96,966 triangles found no compatible
+   * normal, taking the far side of a leg for theirs) */
+  for (size_t k = 0; k < K; k++) b->search[k].facing = 0.0;
+  for (size_t v = 0; v < n; v++)
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
+      const size_t k = (size_t)g->sent_pair[e];
+      const sat_gradient_pair *p = &in->pairs[k];
+      const int32_t *sr = g->sent_src + 3 * e;
+      double ns[3];
+      unit_normal(p->mapped + 3 * (size_t)sr[0], p->mapped + 3 * (size_t)sr[1], p->mapped + 3 * (size_t)sr[2], ns);
+      b->search[k].facing += b->vertex_area[v] * omega_of(in, k, n, v) * sat_v3_dot(ns, b->vnormal + 3 * v);
+    }
+  for (size_t k = 0; k < K; k++) b->search[k].facing = b->search[k].facing < 0.0 ? -1.0 : 1.0;
   {
-    triangle_job tj_ = {in, b->search, m->triangles, X, F, corr, b->cdist, b->compat};
+    triangle_job tj_ = {in, b->search, m->triangles, X, F, corr, b->cdist, b->compat, b->coincide};
     sat_parallel_for(F, g->threads, triangle_range, &tj_);
   }
   size_t carried = 0;

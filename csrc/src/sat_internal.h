@@ -658,6 +658,9 @@ typedef struct sat_gradient_pair {
   const double *rot_vertex;    /* rmf: 9 per source vertex (F_t F_s^T R), or NULL */
   double scale;                /* s0 of the map: the mapped source's rest is scaled by s0 */
   double length_ratio;         /* L_t / L_s: the displacement factor of (5.1) (SPEC T5) */
+  const int32_t *source_label; /* regions "split": the nearest stroke (slot) of every source vertex
+                                  (regions.c), or NULL: the correspondence takes any ROI triangle */
+  int32_t slot;                /* this pair's stroke among its source's (source_label's values) */
 } sat_gradient_pair;
 
 typedef struct sat_gradient_input {

@@ -1065,6 +1065,10 @@ static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double
     gp[k].rot_vertex = p->rot_vertex;
     gp[k].scale = p->s0;
     gp[k].length_ratio = p->length[1] / p->length[0];
+    if (t->ssplit && t->ssplit[p->source].label) {
+      gp[k].source_label = t->ssplit[p->source].label;
+      gp[k].slot = (int32_t)t->slot[k];
+    }
   }
   sat_gradient_input in;
   memset(&in, 0, sizeof in);

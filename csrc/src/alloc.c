@@ -3,13 +3,39 @@
  * sat_realloc / sat_free, so that a host (or a fault-injection test) can replace the allocator with
  * sat_set_allocator; and the overflow-checked size product the allocations use.
  */
+#define _DEFAULT_SOURCE /* madvise */
 #include "sat_internal.h"
 
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
-static void *default_malloc(void *user, size_t size) { (void)user; return malloc(size); }
-static void *default_realloc(void *user, void *ptr, size_t size) { (void)user; return realloc(ptr, size); }
+/* Large blocks (the weights, their arenas, the factors: tens to hundreds of megabytes at 350k
+ * vertices) are first touched page by page, and on a virtual machine each 4 KiB page fault is
+ * dear. Where Linux's transparent huge pages are on request only ("madvise"), the whole 2 MiB pages
+ * inside such a block are asked for as huge pages: one fault per 2 MiB. Only a hint; a kernel without
+ * them ignores it. */
+#define HUGE_PAGE ((size_t)2 << 20)
+#define HUGE_HINT_MIN ((size_t)8 << 20)
+
+static void *huge_hint(void *p, size_t size) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  if (p && size >= HUGE_HINT_MIN) {
+    const uintptr_t a = ((uintptr_t)p + HUGE_PAGE - 1) & ~(uintptr_t)(HUGE_PAGE - 1);
+    const uintptr_t e = ((uintptr_t)p + size) & ~(uintptr_t)(HUGE_PAGE - 1);
+    if (e > a) (void)madvise((void *)a, (size_t)(e - a), MADV_HUGEPAGE);
+  }
+#else
+  (void)size;
+#endif
+  return p;
+}
+
+static void *default_malloc(void *user, size_t size) { (void)user; return huge_hint(malloc(size), size); }
+static void *default_realloc(void *user, void *ptr, size_t size) { (void)user; return huge_hint(realloc(ptr, size), size); }
 static void default_free(void *user, void *ptr) { (void)user; free(ptr); }
 
 static sat_allocator g_allocator = {default_malloc, default_realloc, default_free, NULL};

@@ -56,7 +56,7 @@ class OldFileTest(unittest.TestCase):
         self.assertGreater(moved, 100 * max(worst, 1e-7))
 
     def test_a_file_saved_now_keeps_its_transfer(self):
-        from sketch_transfer import versioning
+        from sketch_transfer import api, versioning
         with tempfile.TemporaryDirectory() as folder:
             for value in ("GRADIENT", "MVC", None):  # None: left at the default (Gradient), not set
                 scene, _src, tgt, _pair = support.tube_scene(user_key=False)
@@ -67,18 +67,23 @@ class OldFileTest(unittest.TestCase):
                 extra = bpy.data.scenes.new("Made Later")
                 self.assertEqual(extra.sketch_transfer.settings_version, 0)
                 extra.sketch_transfer.target = tgt
+                # a further target of the first scene (targets.py), made in this session too
+                further = api.add_target(tgt, scene=scene)
+                self.assertEqual((further.settings_version, further.transfer), (0, "GRADIENT"))
                 if value is not None:
-                    s.transfer = extra.sketch_transfer.transfer = value
+                    s.transfer = extra.sketch_transfer.transfer = further.transfer = value
                 path = os.path.join(folder, "now-%s.blend" % value)
                 first = scene.name
                 bpy.ops.wm.save_as_mainfile(filepath=path)
                 self.assertEqual(extra.sketch_transfer.settings_version, versioning.SETTINGS_VERSION)
                 bpy.ops.wm.read_homefile(use_empty=True)
                 bpy.ops.wm.open_mainfile(filepath=path)
-                for name in (first, "Made Later"):
-                    s = bpy.data.scenes[name].sketch_transfer
-                    self.assertEqual(s.transfer, value or "GRADIENT", (path, name))
-                    self.assertEqual(s.is_property_set("transfer"), value is not None, (path, name))
+                groups = [bpy.data.scenes[first].sketch_transfer, bpy.data.scenes["Made Later"].sketch_transfer,
+                          bpy.data.scenes[first].sketch_transfer.targets[0]]
+                for k, s in enumerate(groups):
+                    self.assertEqual(s.settings_version, versioning.SETTINGS_VERSION, (path, k))
+                    self.assertEqual(s.transfer, value or "GRADIENT", (path, k))
+                    self.assertEqual(s.is_property_set("transfer"), value is not None, (path, k))
 
     def test_migrate_keeps_the_old_default_only_where_it_was_used_and_unset(self):
         from sketch_transfer import versioning

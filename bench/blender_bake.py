@@ -2,6 +2,7 @@
 """Bind, bake and live-preview speed of the horse gallop -> camel job inside Blender (issue 5).
 
   blender -b --factory-startup --python-exit-code 1 --python bench/blender_bake.py -- [--frames N] [--profile]
+      [--transfer mvc|gradient] [--rebind]
       [--transfer mvc|gradient]   (default: the option's default)
   xvfb-run -a -s "-screen 0 1280x800x24" blender --factory-startup --python-exit-code 1 \
       --python bench/blender_bake.py -- --redraw     # with a window: each frame change plus one redraw
@@ -14,10 +15,15 @@ keys), and the time of a frame change with the live preview on and off. --redraw
 also times each frame change followed by a redraw of the window and its buffer swap
 (wm.redraw_timer DRAW_WIN_SWAP, one iteration), baked and with the live preview; under Xvfb the
 drawing is Mesa's software OpenGL, so the difference of the two is the meaningful figure.
+--rebind: after the first bind, changes one pair (its Scale, then its target stroke), binds again
+(a rebind from the cached binding: sat_transfer_rebind) and then binds the same settings afresh
+(force), printing both in wall and CPU seconds (CPU: this process, all threads), what the rebind
+reused, and whether the two bindings give the same key frames bit for bit.
 """
 import json
 import math
 import os
+import resource
 import statistics
 import sys
 import time
@@ -86,6 +92,8 @@ def main():
     t0 = time.perf_counter()
     info = api.bind(force=True)
     bind = time.perf_counter() - t0
+    if "--rebind" in argv:
+        rebind_case(scene, horse, camel, job, frames)
     t0 = time.perf_counter()
     summary = api.bake()
     bake = time.perf_counter() - t0
@@ -140,6 +148,54 @@ def main():
               f"renderer {gpu_renderer()}")
     elif "--redraw" in argv:
         print("blender_bake: --redraw needs a window (run without -b, e.g. under xvfb-run)")
+
+
+def _cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _timed(fn):
+    w, c = time.perf_counter(), _cpu()
+    out = fn()
+    return out, time.perf_counter() - w, _cpu() - c
+
+
+def rebind_case(scene, horse, camel, job, frames):
+    """Change one of the pairs, rebind (partial), bind the same afresh (full); compare both."""
+    from sketch_transfer import bridge
+    k = 3
+    pair = api.settings().pairs[k]
+    spec = job["pairs"][k]
+    for change in ("scale", "stroke"):
+        if change == "scale":
+            scale = api.binding().pair_info(k)["scale"]
+            pair.auto_scale = False
+            pair.scale = 1.1 * scale
+        else:  # the target stroke moved by 1 % of the camel's height, across the view
+            sk = spec["target_sketch"]
+            view = (camel.matrix_world.to_3x3() @ Vector(sk["view"])).normalized()
+            points = [tuple(Vector(p) + Vector((0.0, 0.0, 0.01))) for p in support.world_points(camel, sk["points"])]
+            api.set_stroke(pair, "target", points, placement="INSIDE", view=tuple(view))
+        partial_info, pw, pc = _timed(api.bind)
+        partial = api.binding()
+        reuse = partial.reuse()
+        full_info, fw, fc = _timed(lambda: api.bind(force=True))
+        full = api.binding()
+        same = True
+        cached = bridge.cached(scene)
+        for f in range(1, frames + 1, max(1, frames // 6)):
+            scene.frame_set(f)
+            sources = bridge.binding._source_frame(cached, bpy.context.evaluated_depsgraph_get(), [horse], f)
+            same = same and partial.frame(sources).tobytes() == full.frame(sources).tobytes()
+        scene.frame_set(1)
+        stages = partial_info["info"].get("seconds", {})
+        top = sorted(((v, n) for n, v in stages.items()), reverse=True)[:3]
+        print(f"blender_bake: rebind after pair '{pair.name}' {change}: partial {pw:.2f} s wall / {pc:.2f} s CPU, "
+              f"full {fw:.2f} s wall / {fc:.2f} s CPU: {100 * pw / fw:.0f} % wall, {100 * pc / fc:.0f} % CPU; "
+              f"reused {json.dumps(reuse)}; partial's largest stages "
+              + ", ".join(f"{n} {v:.2f} s" for v, n in top)
+              + f"; key frames identical bit for bit: {same}")
 
 
 def gpu_renderer():

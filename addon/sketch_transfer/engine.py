@@ -634,6 +634,22 @@ class Binding:
         out.frombytes(_core_call(self._handle.mapped_source, _integer(k, "k", low=0, high=self.pair_count - 1)))
         return out
 
+    def reuse(self):
+        """What this bind took from the binding it rebound (:func:`bind`'s ``previous``):
+        {'sketches': processed sketches, 'pairs': pairs whose regions, map and weights were taken,
+        'regions': the regions "split" were taken, 'factor': the factored smoothing matrix was taken}."""
+        return _core_call(self._handle.reuse)
+
+    @property
+    def running(self):
+        """True while a call runs on this binding (another thread's, or a rebind taking from it)."""
+        return self._handle.running
+
+    @property
+    def closed(self):
+        """True after :meth:`close`, or after a rebind consumed this binding."""
+        return self._handle.closed
+
     def set_progress(self, progress):
         """Replaces the progress callable used by later frame() and inbetween() calls."""
         self._handle.set_progress(progress)
@@ -650,13 +666,19 @@ class Binding:
         return False
 
 
-def bind(target, sources, pairs, options=None, progress=None, names=None):
+def bind(target, sources, pairs, options=None, progress=None, names=None, previous=None):
     """Binds `target` (Mesh, or a point cloud) to `sources` (rest-frame Meshes) through `pairs`.
 
     ``progress(stage, fraction)`` is called during the bind (and during later calls wherever the core
     reports progress); returning False (or raising) cancels the call, which then raises EngineError
     with status 'cancelled' (or the callable's own exception). None continues. ``names``: labels of the pairs for messages and reports (default:
     each pair's "name", or "pair k").
+
+    ``previous``: a Binding to rebind from (the core's sat_transfer_rebind). Every stage whose inputs
+    are unchanged is taken from it instead of computed (a pair's sketches, regions, map and weights;
+    the regions "split"; the factored smoothing matrix), and the result is identical, bit for bit,
+    to a bind without it. On success ``previous`` is consumed (closed: use the new binding); when
+    the bind fails ``previous`` is unchanged.
     """
     target = _as_mesh(target, "target")
     if not isinstance(sources, (list, tuple)) or not sources:
@@ -672,6 +694,8 @@ def bind(target, sources, pairs, options=None, progress=None, names=None):
         raise EngineError("pairs: at least one sketch pair is needed, got 0", field="pairs")
     if progress is not None and not callable(progress):
         raise EngineError("progress: expected a callable or None", field="progress")
+    if previous is not None and not isinstance(previous, Binding):
+        raise EngineError("previous: expected a Binding or None", field="previous")
     normalized = [normalize_pair(p, k, len(sources)) for k, p in enumerate(pairs)]
     if names is None:
         names = [p.get("name") or f"pair {k}" for k, p in enumerate(pairs)]
@@ -685,7 +709,7 @@ def bind(target, sources, pairs, options=None, progress=None, names=None):
         handle = core.Transfer(target.positions, target.triangles,
                                [(s.positions, s.triangles if s.triangles is not None else empty_tris)
                                 for s in sources],
-                               normalized, opts, progress)
+                               normalized, opts, progress, previous._handle if previous is not None else None)
     except core.Error as e:
         raise _translate_core_error(e) from None
     seconds = time.perf_counter() - start

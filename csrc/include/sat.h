@@ -366,6 +366,31 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
                                const sat_pair *pairs, size_t pair_count, const sat_options *options,
                                sat_transfer **r_transfer, sat_error *err);
 
+/* Binds like sat_transfer_create, reusing what `previous` (a transfer of the same or an earlier
+ * description) computed wherever a stage's inputs are unchanged: a pair's processed sketches; the
+ * regions "split" of every mesh (when no stroke, blend or mesh changed); a pair's regions, map and
+ * weights (when its sketches, its share of the split, its radii, planes, scale, rotation and keys,
+ * both meshes and the options are the same: a change of another pair, or of this pair's weight or
+ * smoothing weights, keeps them); and the factored smoothing matrix (when every energy weight is the
+ * same). A stage is reused only when a digest of everything it reads matches (rebind.c), so the
+ * result is bit for bit the transfer sat_transfer_create makes from the same inputs.
+ * On success previous has been freed (what was reused moved into *r_transfer): do not use it again.
+ * On failure (including a cancel) previous is unchanged and still valid. previous may be NULL
+ * (then this is sat_transfer_create). Do not call anything on previous while this runs. */
+sat_status sat_transfer_rebind(sat_transfer *previous, const sat_mesh *target, const sat_source *sources,
+                               size_t source_count, const sat_pair *pairs, size_t pair_count,
+                               const sat_options *options, sat_transfer **r_transfer, sat_error *err);
+
+/* What a bind took from its previous transfer (all 0 for sat_transfer_create). */
+typedef struct sat_reuse_info {
+  size_t sketches_reused;      /* processed sketches taken (two per pair) */
+  size_t pairs_reused;         /* pairs whose regions, map and weights were taken */
+  int regions_reused;          /* the regions "split" of every mesh were taken */
+  int factor_reused;           /* the factored smoothing matrix was taken */
+} sat_reuse_info;
+
+sat_status sat_transfer_get_reuse(const sat_transfer *transfer, sat_reuse_info *r_info);
+
 void sat_transfer_free(sat_transfer *transfer);
 
 /* Evaluates one key frame (SPEC §1 B1–B5). source_positions[s] holds source s's vertex_count x 3

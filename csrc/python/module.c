@@ -916,8 +916,10 @@ static int parse_pairs(TransferObject *self, transfer_inputs *in, PyObject *pair
   return 0;
 }
 
-/* The bind itself, with the GIL released; on success self owns the handle. */
-static int transfer_bind(TransferObject *self, module_state *st, transfer_inputs *in) {
+/* The bind itself, with the GIL released; on success self owns the handle. With `previous` (a
+ * Transfer, checked by the caller) it is a rebind: previous is busy during it, and on success its
+ * handle was consumed by the core (sat_transfer_rebind) and it is closed. */
+static int transfer_bind(TransferObject *self, module_state *st, transfer_inputs *in, TransferObject *previous) {
   /* Always install the trampoline: it returns at once while no callable is set (set_progress may
    * install one later), and the core keeps this pointer for the handle's lifetime. */
   in->options.progress = progress_trampoline;
@@ -927,11 +929,21 @@ static int transfer_bind(TransferObject *self, module_state *st, transfer_inputs
   sat_status status;
   sat_transfer *handle = NULL;
   self->busy = 1;
+  sat_transfer *old = previous ? previous->handle : NULL;
+  if (previous) previous->busy = 1;
   Py_BEGIN_ALLOW_THREADS
-  status = sat_transfer_create(&in->target, in->sources, in->source_count, in->pairs, in->pair_count, &in->options,
-                               &handle, &err);
+  if (old)
+    status = sat_transfer_rebind(old, &in->target, in->sources, in->source_count, in->pairs, in->pair_count,
+                                 &in->options, &handle, &err);
+  else
+    status = sat_transfer_create(&in->target, in->sources, in->source_count, in->pairs, in->pair_count,
+                                 &in->options, &handle, &err);
   Py_END_ALLOW_THREADS
   self->busy = 0;
+  if (previous) {
+    previous->busy = 0;
+    if (status == SAT_OK) previous->handle = NULL; /* freed by the rebind: what it reused lives on in handle */
+  }
   if (status != SAT_OK || self->progress.exc_type) {
     sat_transfer_free(handle);
     raise_status(st, status != SAT_OK ? status : SAT_ERROR_CANCELLED, &err, &self->progress);
@@ -943,13 +955,24 @@ static int transfer_bind(TransferObject *self, module_state *st, transfer_inputs
 }
 
 static PyObject *transfer_new(PyTypeObject *type, PyObject *args, PyObject *kwds) {
-  static char *kwlist[] = {"target_positions", "target_triangles", "sources", "pairs", "options", "progress", NULL};
+  static char *kwlist[] = {"target_positions", "target_triangles", "sources", "pairs", "options", "progress",
+                           "previous", NULL};
   PyObject *target_positions, *target_triangles, *sources, *pairs, *options, *progress = Py_None;
-  if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOO|O:Transfer", kwlist, &target_positions, &target_triangles,
-                                   &sources, &pairs, &options, &progress))
+  PyObject *previous_obj = Py_None;
+  if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOO|OO:Transfer", kwlist, &target_positions, &target_triangles,
+                                   &sources, &pairs, &options, &progress, &previous_obj))
     return NULL;
   module_state *st = (module_state *)PyType_GetModuleState(type);
   if (!st) return NULL;
+  TransferObject *previous = NULL;
+  if (previous_obj != Py_None) {
+    if (!PyObject_TypeCheck(previous_obj, type)) {
+      raise_type("previous", "a Transfer or None", previous_obj);
+      return NULL;
+    }
+    previous = (TransferObject *)previous_obj;
+    if (transfer_enter(previous) < 0) return NULL;
+  }
   if (progress != Py_None && !PyCallable_Check(progress)) {
     raise_type("progress", "a callable or None", progress);
     return NULL;
@@ -983,7 +1006,10 @@ static PyObject *transfer_new(PyTypeObject *type, PyObject *args, PyObject *kwds
     Py_INCREF(progress);
     self->progress.callable = progress;
   }
-  if (transfer_bind(self, st, &in) < 0) goto cleanup;
+  Py_XINCREF((PyObject *)previous); /* alive while the GIL is released */
+  int bound = transfer_bind(self, st, &in, previous);
+  Py_XDECREF((PyObject *)previous);
+  if (bound < 0) goto cleanup;
   result = (PyObject *)self;
   self = NULL;
 
@@ -1364,6 +1390,22 @@ static PyObject *transfer_get_closed(PyObject *self_obj, void *closure) {
   return PyBool_FromLong(((TransferObject *)self_obj)->handle == NULL);
 }
 
+static PyObject *transfer_get_running(PyObject *self_obj, void *closure) {
+  (void)closure;
+  return PyBool_FromLong(((TransferObject *)self_obj)->busy);
+}
+
+static PyObject *transfer_reuse(PyObject *self_obj, PyObject *unused) {
+  (void)unused;
+  TransferObject *self = (TransferObject *)self_obj;
+  if (transfer_enter(self) < 0) return NULL;
+  sat_reuse_info r;
+  sat_transfer_get_reuse(self->handle, &r);
+  return Py_BuildValue("{s:n,s:n,s:O,s:O}", "sketches", (Py_ssize_t)r.sketches_reused, "pairs",
+                       (Py_ssize_t)r.pairs_reused, "regions", r.regions_reused ? Py_True : Py_False, "factor",
+                       r.factor_reused ? Py_True : Py_False);
+}
+
 static PyMethodDef transfer_methods[] = {
     {"frame", transfer_frame, METH_VARARGS,
      "frame(source_positions, out)\n--\n\nEvaluates one key frame: source_positions is a list with one "
@@ -1384,21 +1426,27 @@ static PyMethodDef transfer_methods[] = {
     {"set_progress", transfer_set_progress, METH_O,
      "set_progress(callable_or_None)\n--\n\nReplaces the progress callable used by later calls."},
     {"close", transfer_close, METH_NOARGS, "close()\n--\n\nReleases the C handle now; later calls raise."},
+    {"reuse", transfer_reuse, METH_NOARGS,
+     "reuse()\n--\n\nWhat this bind took from its previous Transfer: {'sketches', 'pairs', 'regions', 'factor'}."},
     {NULL, NULL, 0, NULL}};
 
 static PyGetSetDef transfer_getset[] = {
     {"target_vertex_count", transfer_get_target_vertex_count, NULL, "number of target vertices", NULL},
     {"pair_count", transfer_get_pair_count, NULL, "number of sketch pairs", NULL},
     {"source_vertex_counts", transfer_get_source_vertex_counts, NULL, "vertex count of each source", NULL},
-    {"closed", transfer_get_closed, NULL, "True after close()", NULL},
+    {"closed", transfer_get_closed, NULL, "True after close() (or after a rebind consumed it)", NULL},
+    {"running", transfer_get_running, NULL, "True while a call (or a rebind taking from it) runs", NULL},
     {NULL, NULL, NULL, NULL, NULL}};
 
 PyDoc_STRVAR(transfer_doc,
-             "Transfer(target_positions, target_triangles, sources, pairs, options, progress=None)\n--\n\n"
+             "Transfer(target_positions, target_triangles, sources, pairs, options, progress=None, previous=None)"
+             "\n--\n\n"
              "Binds a target (float64 xyz buffer and int32 triangle buffer, or None for a point cloud) to "
              "its sources (a list of (positions, triangles) buffers, rest frames) through sketch pairs (a list "
              "of dicts) with options (a dict, or None for the defaults). progress(stage, fraction) is called "
-             "during long calls; returning False or raising cancels the call.");
+             "during long calls; returning False or raising cancels the call. previous: a Transfer to rebind "
+             "from (sat_transfer_rebind): stages whose inputs are unchanged are taken from it, the result is "
+             "identical to a fresh bind, and on success previous is closed (its handle was consumed).");
 
 static PyType_Slot transfer_slots[] = {{Py_tp_new, transfer_new},
                                        {Py_tp_dealloc, transfer_dealloc},

@@ -25,6 +25,7 @@
  *   gradient.c  gradient-domain transfer: deformation gradients through the sketch map, integrated
  *               by a factor-once Poisson system with a data term (SPEC §11.1, beyond the paper)
  *   contour.c   2D contours, marching squares, bipyramids (SPEC §7)
+ *   rebind.c    digests of the bind's inputs, by which sat_transfer_rebind reuses unchanged stages
  *   transfer.c  the bind and per-frame orchestration behind sat_transfer_*
  */
 #ifndef SAT_INTERNAL_H
@@ -702,6 +703,23 @@ size_t sat_gradient_carried(const sat_gradient *gradient);     /* target triangl
  * vertex (which = 0: toward the surface-carried position, 1: toward the MVC position), for tests. */
 const double *sat_gradient_target_gradients(const sat_gradient *gradient);
 const double *sat_gradient_data_weights(const sat_gradient *gradient, int which);
+
+/* ------------------------------------------------------------------------------------------------
+ * rebind.c: 128-bit digests of bind inputs (a stage is reused only when its digest is the same)
+ * --------------------------------------------------------------------------------------------- */
+typedef struct sat_digest {
+  uint64_t a, b;
+} sat_digest;
+void sat_digest_init(sat_digest *d, uint64_t tag);  /* tag: which stage the digest is for */
+void sat_digest_bytes(sat_digest *d, const void *data, size_t size); /* data may be NULL when size is 0 */
+void sat_digest_double(sat_digest *d, double v);
+void sat_digest_size(sat_digest *d, size_t v);
+void sat_digest_digest(sat_digest *d, const sat_digest *other);
+int sat_digest_equal(const sat_digest *x, const sat_digest *y);
+void sat_digest_options(sat_digest *d, const sat_options *o);  /* every schema field, not the padding */
+void sat_digest_mesh(sat_digest *d, const double *positions, size_t vertex_count, const int32_t *triangles,
+                     size_t triangle_count);
+void sat_digest_sketch(sat_digest *d, const sat_sketch *s); /* the caller's raw sketch */
 
 /* ------------------------------------------------------------------------------------------------
  * contour.c: see the public header (sat_contour_*)

@@ -58,6 +58,11 @@ typedef struct pair_state {
   size_t roi_tri_count;
   double *abs_sum;    /* per target ROI row: sum |lambda| */
   const double *frame_dP; /* this frame's displacements the pair reads (source's, or dP above) */
+  /* rebind (rebind.c): digests of what its two sketches and its bind_pair stages read */
+  sat_digest sketch_key[2];
+  sat_digest bind_key;
+  size_t borrowed;    /* j + 1: the bind_pair products point into previous->pairs[j] (during a rebind
+                         only, until it commits); 0: its own */
 } pair_state;
 
 struct sat_transfer {
@@ -93,6 +98,14 @@ struct sat_transfer {
   size_t *slot;           /* per pair: its stroke index in its source's split */
   double *blend;          /* scratch: n, a target region's blend weights by vertex */
   sat_fill *fill;
+  /* rebind (sat_transfer_rebind, rebind.c) */
+  sat_transfer *previous; /* during a rebind only: the transfer whose stages are borrowed */
+  uint8_t *taken;         /* during a rebind only: per previous pair, borrowed already */
+  sat_digest options_key, target_key;
+  sat_digest *source_key; /* per source */
+  sat_digest splits_key, smoother_key;
+  int splits_borrowed, smoother_borrowed;
+  sat_reuse_info reuse;
 };
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -113,6 +126,9 @@ static void pair_state_free(pair_state *p) {
     sat_free(p->sketch[w]);
     sat_free(p->cum[w]);
   }
+  sat_free(p->boundary);
+  sat_free(p->dP);
+  if (p->borrowed) return; /* the rest belongs to the previous transfer of a failed rebind */
   sat_free(p->sroi);
   sat_free(p->smask);
   sat_free(p->troi);
@@ -123,8 +139,6 @@ static void pair_state_free(pair_state *p) {
   sat_free(p->rot_vertex);
   sat_csr_free(&p->W);
   sat_free(p->flags);
-  sat_free(p->boundary);
-  sat_free(p->dP);
   sat_free(p->mapped);
   sat_free(p->roi_tris);
   sat_free(p->abs_sum);
@@ -141,7 +155,7 @@ void sat_transfer_free(sat_transfer *t) {
   sat_free(t->order);
   sat_free(t->align_scratch);
   sat_cover_free(&t->cover);
-  sat_smoother_free(t->smoother);
+  if (!t->smoother_borrowed) sat_smoother_free(t->smoother);
   sat_gradient_free(t->gradient);
   if (t->source_rest)
     for (size_t s = 0; s < t->source_count; s++) sat_free(t->source_rest[s]);
@@ -155,11 +169,15 @@ void sat_transfer_free(sat_transfer *t) {
   sat_free(t->vnew);
   sat_free(t->result);
   sat_fill_free(t->fill);
-  sat_graph_free(&t->graph);
-  sat_split_free(&t->tsplit);
-  if (t->ssplit)
-    for (size_t s = 0; s < t->source_count; s++) sat_split_free(&t->ssplit[s]);
+  if (!t->splits_borrowed) {
+    sat_graph_free(&t->graph);
+    sat_split_free(&t->tsplit);
+    if (t->ssplit)
+      for (size_t s = 0; s < t->source_count; s++) sat_split_free(&t->ssplit[s]);
+  }
   sat_free(t->ssplit);
+  sat_free(t->source_key);
+  sat_free(t->taken);
   sat_free(t->slot);
   sat_free(t->blend);
   sat_free(t);
@@ -262,6 +280,181 @@ static sat_status check_pair(const sat_pair *p, size_t k, size_t source_count, s
 
 static int progress(const sat_options *o, const char *stage, double f) {
   return o->progress ? o->progress(o->progress_user, stage, f) : 0;
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Rebind: a stage whose inputs' digest equals the previous transfer's takes its result (rebind.c).
+ * Taken results are borrowed (pointers into the previous transfer) until the rebind succeeds and
+ * rebind_commit moves them over; a failed rebind frees only what it owns.
+ * --------------------------------------------------------------------------------------------- */
+
+enum { KEY_SKETCH = 1, KEY_SPLITS = 3, KEY_PAIR = 4, KEY_SMOOTHER = 5 };
+
+/* The digests every stage key starts from: the options, the target, each source. */
+static sat_status rebind_digests(sat_transfer *t, const sat_source *sources, sat_error *err) {
+  t->source_key = sat_calloc(t->source_count, sizeof *t->source_key);
+  if (!t->source_key) return sat_fail_oom(err, "transfer");
+  sat_digest_init(&t->options_key, 0);
+  sat_digest_options(&t->options_key, &t->options);
+  sat_digest_init(&t->target_key, 0);
+  sat_digest_mesh(&t->target_key, t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count);
+  for (size_t s = 0; s < t->source_count; s++) {
+    sat_digest_init(&t->source_key[s], 0);
+    sat_digest_mesh(&t->source_key[s], sources[s].rest_positions, sources[s].vertex_count, sources[s].triangles,
+                    sources[s].triangle_count);
+  }
+  return SAT_OK;
+}
+
+/* A processed sketch of the previous transfer made from the same raw sketch on the same mesh with
+ * the same options: copied. Returns 1 when taken, 0 when not, -1 when out of memory. */
+static int take_sketch(sat_transfer *t, pair_state *p, int which) {
+  const sat_transfer *prev = t->previous;
+  if (!prev) return 0;
+  for (size_t j = 0; j < prev->pair_count; j++) {
+    const pair_state *q = &prev->pairs[j];
+    if (!q->sketch[which] || !sat_digest_equal(&q->sketch_key[which], &p->sketch_key[which])) continue;
+    const size_t m = q->sketch_count[which];
+    p->sketch[which] = sat_malloc(3 * m * sizeof(double));
+    p->cum[which] = sat_malloc(m * sizeof(double));
+    if (!p->sketch[which] || !p->cum[which]) return -1;
+    memcpy(p->sketch[which], q->sketch[which], 3 * m * sizeof(double));
+    memcpy(p->cum[which], q->cum[which], m * sizeof(double));
+    p->sketch_count[which] = m;
+    p->length[which] = q->length[which];
+    t->reuse.sketches_reused++;
+    return 1;
+  }
+  return 0;
+}
+
+static void digest_line(sat_digest *d, const pair_state *p, int which) {
+  sat_digest_bytes(d, p->sketch[which], 3 * p->sketch_count[which] * sizeof(double));
+}
+
+/* The splits read the meshes, every processed sketch, each pair's source and blend, and the options. */
+static void splits_digest(sat_transfer *t) {
+  sat_digest *d = &t->splits_key;
+  sat_digest_init(d, KEY_SPLITS);
+  sat_digest_digest(d, &t->options_key);
+  sat_digest_digest(d, &t->target_key);
+  for (size_t s = 0; s < t->source_count; s++) sat_digest_digest(d, &t->source_key[s]);
+  sat_digest_size(d, t->pair_count);
+  for (size_t k = 0; k < t->pair_count; k++) {
+    const pair_state *p = &t->pairs[k];
+    sat_digest_size(d, p->source);
+    sat_digest_double(d, p->blend);
+    digest_line(d, p, 0);
+    digest_line(d, p, 1);
+  }
+}
+
+/* The previous transfer's splits when their digest matches (t->slot, t->blend are allocated). */
+static int take_splits(sat_transfer *t) {
+  const sat_transfer *prev = t->previous;
+  if (!prev || !prev->tsplit.ptr || !sat_digest_equal(&prev->splits_key, &t->splits_key)) return 0;
+  t->graph = prev->graph;
+  t->tsplit = prev->tsplit;
+  for (size_t s = 0; s < t->source_count; s++) t->ssplit[s] = prev->ssplit[s];
+  memcpy(t->slot, prev->slot, t->pair_count * sizeof *t->slot);
+  t->splits_borrowed = 1;
+  t->reuse.regions_reused = 1;
+  return 1;
+}
+
+static void digest_share(sat_digest *d, const sat_split *split, size_t slot) {
+  if (!split || !split->ptr) {
+    sat_digest_size(d, 0);
+    return;
+  }
+  const size_t a = split->ptr[slot], e = split->ptr[slot + 1];
+  sat_digest_bytes(d, split->vertex + a, (e - a) * sizeof(int32_t));
+  sat_digest_bytes(d, split->blend + a, (e - a) * sizeof(double));
+}
+
+/* Everything bind_pair reads for pair k: the options, both meshes, both processed sketches, the
+ * pair's share of the split on each side, its radii, planes, scale, rotation and keys. Not its
+ * weight, smoothing weights or blend (later stages read those; the blend acts through the shares). */
+static void pair_digest(sat_transfer *t, size_t k, const sat_pair *desc) {
+  pair_state *p = &t->pairs[k];
+  sat_digest *d = &p->bind_key;
+  sat_digest_init(d, KEY_PAIR);
+  sat_digest_digest(d, &t->options_key);
+  sat_digest_digest(d, &t->target_key);
+  sat_digest_digest(d, &t->source_key[p->source]);
+  digest_line(d, p, 0);
+  digest_line(d, p, 1);
+  if (t->options.regions == SAT_REGIONS_SPLIT) {
+    digest_share(d, &t->ssplit[p->source], t->slot[k]);
+    digest_share(d, &t->tsplit, k);
+  }
+  sat_digest_double(d, desc->source_radius);
+  sat_digest_double(d, desc->target_radius);
+  sat_digest_bytes(d, desc->source_planes, desc->source_plane_count * sizeof(sat_plane));
+  sat_digest_bytes(d, desc->target_planes, desc->target_plane_count * sizeof(sat_plane));
+  sat_digest_double(d, desc->scale);
+  sat_digest_bytes(d, desc->rotation, sizeof desc->rotation);
+  sat_digest_bytes(d, desc->keys, desc->key_count * sizeof(sat_key));
+}
+
+/* Pair k borrows the regions, map and weights of a previous pair with the same digest. Returns 1
+ * when taken, 0 when not, -1 when out of memory. */
+static int take_pair(sat_transfer *t, size_t k, size_t source_vertex_count) {
+  const sat_transfer *prev = t->previous;
+  pair_state *p = &t->pairs[k];
+  if (!prev) return 0;
+  for (size_t j = 0; j < prev->pair_count; j++) {
+    const pair_state *q = &prev->pairs[j];
+    if (t->taken[j] || !q->flags || !sat_digest_equal(&q->bind_key, &p->bind_key)) continue;
+    if (q->dP) { /* per-frame scratch: its own */
+      p->dP = sat_calloc(3 * source_vertex_count, sizeof(double));
+      if (!p->dP) return -1;
+    }
+    memcpy(p->radius, q->radius, sizeof p->radius);
+    p->sroi = q->sroi, p->sroi_count = q->sroi_count, p->smask = q->smask;
+    p->troi = q->troi, p->troi_count = q->troi_count, p->tmask = q->tmask;
+    p->kappa = q->kappa, p->wvertex = q->wvertex, p->fade = q->fade;
+    p->s0 = q->s0;
+    memcpy(p->rotation, q->rotation, sizeof p->rotation);
+    p->rot_vertex = q->rot_vertex;
+    p->W = q->W;
+    p->flags = q->flags, p->fallback_rows = q->fallback_rows, p->rejected_rows = q->rejected_rows;
+    p->mapped = q->mapped, p->roi_tris = q->roi_tris, p->roi_tri_count = q->roi_tri_count;
+    p->abs_sum = q->abs_sum;
+    p->borrowed = j + 1;
+    t->taken[j] = 1;
+    t->reuse.pairs_reused++;
+    return 1;
+  }
+  return 0;
+}
+
+/* The rebind succeeded: what was borrowed now belongs to t (the previous transfer forgets it). */
+static void rebind_commit(sat_transfer *t) {
+  sat_transfer *prev = t->previous;
+  for (size_t k = 0; k < t->pair_count; k++) {
+    pair_state *p = &t->pairs[k];
+    if (!p->borrowed) continue;
+    pair_state *q = &prev->pairs[p->borrowed - 1];
+    q->sroi = NULL, q->smask = NULL, q->troi = NULL, q->tmask = NULL;
+    q->kappa = NULL, q->wvertex = NULL, q->fade = NULL, q->rot_vertex = NULL;
+    memset(&q->W, 0, sizeof q->W);
+    q->flags = NULL, q->mapped = NULL, q->roi_tris = NULL, q->abs_sum = NULL;
+    p->borrowed = 0;
+  }
+  if (t->splits_borrowed) {
+    memset(&prev->graph, 0, sizeof prev->graph);
+    memset(&prev->tsplit, 0, sizeof prev->tsplit);
+    for (size_t s = 0; s < prev->source_count; s++) memset(&prev->ssplit[s], 0, sizeof prev->ssplit[s]);
+    t->splits_borrowed = 0;
+  }
+  if (t->smoother_borrowed) {
+    prev->smoother = NULL;
+    t->smoother_borrowed = 0;
+  }
+  t->previous = NULL;
+  sat_free(t->taken);
+  t->taken = NULL;
 }
 
 /* ------------------------------------------------------------------------------------------------
@@ -927,7 +1120,21 @@ static sat_status build_smoother(sat_transfer *t, const sat_pair *pairs, const s
   in.force_rotation = t->options.force_rotation;
   in.solver = t->options.solver;
   in.threads = sat_thread_count(t->options.threads);
-  st = sat_smoother_create(&in, &t->smoother, err);
+  /* the smoother reads the target, these weights and the options: the previous one when all match */
+  sat_digest *key = &t->smoother_key;
+  sat_digest_init(key, KEY_SMOOTHER);
+  sat_digest_digest(key, &t->options_key);
+  sat_digest_digest(key, &t->target_key);
+  sat_digest_bytes(key, ws, 4 * n * sizeof(double));
+  sat_digest_double(key, in.radius);
+  sat_digest_size(key, (size_t)in.threads);
+  if (t->previous && t->previous->smoother && sat_digest_equal(&t->previous->smoother_key, key)) {
+    t->smoother = t->previous->smoother;
+    t->smoother_borrowed = 1;
+    t->reuse.factor_reused = 1;
+  } else {
+    st = sat_smoother_create(&in, &t->smoother, err);
+  }
   sat_free(ws);
 cleanup:
   sat_free(w);
@@ -948,6 +1155,11 @@ static sat_status build_splits(sat_transfer *t, const sat_source *sources, const
   if (!strokes || !t->blend || !t->ssplit || !t->slot) {
     sat_free(strokes);
     return sat_fail_oom(err, "regions");
+  }
+  splits_digest(t);
+  if (take_splits(t)) {
+    sat_free(strokes);
+    return SAT_OK;
   }
   const sat_mesh tm = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
   st = sat_graph_build(&tm, tree, &t->graph, err);
@@ -1209,7 +1421,7 @@ static sat_status transfer_alloc(sat_transfer *t, const sat_mesh *target, bind_s
   b->foot_all = sat_malloc(3 * max_vertices * sizeof(double));
   if (!b->l_all || !b->foot_all) return sat_fail_oom(err, "transfer");
   b->tmesh = (sat_mesh){t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
-  return SAT_OK;
+  return rebind_digests(t, b->sources, err);
 }
 
 /* A1: the sketches of every pair. Pickers (BVH / splats) only for the meshes whose sketches are
@@ -1236,20 +1448,32 @@ static sat_status bind_sketches(sat_transfer *t, bind_scratch *b, sat_error *err
     p->source = d->source;
     p->weight = d->weight;
     p->blend = d->blend;
-    if (d->source_sketch.mode != SAT_SKETCH_AS_IS && !b->spickers[d->source]) {
+    for (int w = 0; w < 2; w++) { /* the raw sketch on its mesh, with the options (rebind.c) */
+      sat_digest_init(&p->sketch_key[w], KEY_SKETCH + (uint64_t)w);
+      sat_digest_digest(&p->sketch_key[w], &t->options_key);
+      sat_digest_digest(&p->sketch_key[w], w ? &t->target_key : &t->source_key[d->source]);
+      sat_digest_sketch(&p->sketch_key[w], w ? &d->target_sketch : &d->source_sketch);
+    }
+    const int taken_s = take_sketch(t, p, 0), taken_t = take_sketch(t, p, 1);
+    if (taken_s < 0 || taken_t < 0) return sat_fail_oom(err, "sketch");
+    if (!taken_s && d->source_sketch.mode != SAT_SKETCH_AS_IS && !b->spickers[d->source]) {
       const sat_mesh m = {sources[d->source].rest_positions, sources[d->source].vertex_count,
                           sources[d->source].triangles, sources[d->source].triangle_count};
       st = sat_picker_create(&m, &b->spickers[d->source], err);
       if (st != SAT_OK) return st;
     }
-    if (d->target_sketch.mode != SAT_SKETCH_AS_IS && !b->tpicker) {
+    if (!taken_t && d->target_sketch.mode != SAT_SKETCH_AS_IS && !b->tpicker) {
       st = sat_picker_create(&b->tmesh, &b->tpicker, err);
       if (st != SAT_OK) return st;
     }
-    st = process_sketch(p, k, 0, &d->source_sketch, b->spickers[d->source], b->sspacing[d->source], err);
-    if (st != SAT_OK) return st;
-    st = process_sketch(p, k, 1, &d->target_sketch, b->tpicker, b->tspacing, err);
-    if (st != SAT_OK) return st;
+    if (!taken_s) {
+      st = process_sketch(p, k, 0, &d->source_sketch, b->spickers[d->source], b->sspacing[d->source], err);
+      if (st != SAT_OK) return st;
+    }
+    if (!taken_t) {
+      st = process_sketch(p, k, 1, &d->target_sketch, b->tpicker, b->tspacing, err);
+      if (st != SAT_OK) return st;
+    }
   }
   return SAT_OK;
 }
@@ -1292,8 +1516,12 @@ static sat_status bind_neighbourhoods(sat_transfer *t, bind_scratch *b, sat_erro
 static sat_status bind_pairs(sat_transfer *t, bind_scratch *b, sat_error *err) {
   for (size_t k = 0; k < t->pair_count; k++) {
     const size_t s = b->pairs[k].source;
-    sat_status st = bind_pair(t, k, &b->pairs[k], &b->sources[s], t->options.roi_connected ? &b->sadj[s] : NULL,
-                              b->have_tadj ? &b->tadj : NULL, b->l_all, b->foot_all, err);
+    pair_digest(t, k, &b->pairs[k]);
+    const int taken = take_pair(t, k, b->sources[s].vertex_count);
+    if (taken < 0) return sat_fail_oom(err, "transfer");
+    sat_status st = taken ? SAT_OK
+                          : bind_pair(t, k, &b->pairs[k], &b->sources[s], t->options.roi_connected ? &b->sadj[s] : NULL,
+                                      b->have_tadj ? &b->tadj : NULL, b->l_all, b->foot_all, err);
     if (st != SAT_OK) return st;
     t->weight_nnz += t->pairs[k].W.ptr[t->pairs[k].W.rows];
     if (t->pairs[k].W.far_ptr) t->weight_far += t->pairs[k].W.far_ptr[t->pairs[k].W.rows];
@@ -1347,13 +1575,9 @@ static sat_status bind_factorize(sat_transfer *t, bind_scratch *b, sat_error *er
   return SAT_OK;
 }
 
-sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
-                               const sat_pair *pairs, size_t pair_count, const sat_options *options,
-                               sat_transfer **r_transfer, sat_error *err) {
-  sat_error_clear(err);
-  if (r_transfer) *r_transfer = NULL;
-  if (!target || !r_transfer || (!sources && source_count) || (!pairs && pair_count))
-    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_create: a required pointer is NULL");
+static sat_status transfer_bind(sat_transfer *previous, const sat_mesh *target, const sat_source *sources,
+                                size_t source_count, const sat_pair *pairs, size_t pair_count,
+                                const sat_options *options, sat_transfer **r_transfer, sat_error *err) {
   sat_options opt;
   sat_status st = check_inputs(target, sources, source_count, pairs, pair_count, options, &opt, err);
   if (st != SAT_OK) return st;
@@ -1371,6 +1595,14 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   t->tri_count = target->triangles ? target->triangle_count : 0;
   t->source_count = source_count;
   t->pair_count = pair_count;
+  if (previous) {
+    t->previous = previous;
+    t->taken = sat_calloc(previous->pair_count ? previous->pair_count : 1, 1);
+    if (!t->taken) {
+      st = sat_fail_oom(err, "transfer");
+      goto fail;
+    }
+  }
   if ((st = transfer_alloc(t, target, &b, err)) != SAT_OK) goto fail;
   if ((st = bind_sketches(t, &b, err)) != SAT_OK) goto fail;
   t->info.seconds[SAT_STAGE_SKETCH] = sat_now() - t0;
@@ -1387,15 +1619,45 @@ sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources
   t->info.covered_vertex_count = t->covered;
   t->info.weight_nonzeros = t->weight_nnz;
   t->info.weight_far_entries = t->weight_far;
+  if (previous) {
+    rebind_commit(t);
+    sat_transfer_free(previous);
+  }
   goto done;
 
 fail:
-  sat_transfer_free(t);
+  sat_transfer_free(t); /* frees only what t owns: previous stays as it was */
   t = NULL;
 done:
   bind_scratch_free(&b, source_count);
   *r_transfer = t;
   return st;
+}
+
+sat_status sat_transfer_create(const sat_mesh *target, const sat_source *sources, size_t source_count,
+                               const sat_pair *pairs, size_t pair_count, const sat_options *options,
+                               sat_transfer **r_transfer, sat_error *err) {
+  sat_error_clear(err);
+  if (r_transfer) *r_transfer = NULL;
+  if (!target || !r_transfer || (!sources && source_count) || (!pairs && pair_count))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_create: a required pointer is NULL");
+  return transfer_bind(NULL, target, sources, source_count, pairs, pair_count, options, r_transfer, err);
+}
+
+sat_status sat_transfer_rebind(sat_transfer *previous, const sat_mesh *target, const sat_source *sources,
+                               size_t source_count, const sat_pair *pairs, size_t pair_count,
+                               const sat_options *options, sat_transfer **r_transfer, sat_error *err) {
+  sat_error_clear(err);
+  if (r_transfer) *r_transfer = NULL;
+  if (!target || !r_transfer || (!sources && source_count) || (!pairs && pair_count))
+    return sat_fail(err, SAT_ERROR_ARGUMENT, "transfer", -1, "sat_transfer_rebind: a required pointer is NULL");
+  return transfer_bind(previous, target, sources, source_count, pairs, pair_count, options, r_transfer, err);
+}
+
+sat_status sat_transfer_get_reuse(const sat_transfer *t, sat_reuse_info *r_info) {
+  if (!t || !r_info) return SAT_ERROR_ARGUMENT;
+  *r_info = t->reuse;
+  return SAT_OK;
 }
 
 /* ------------------------------------------------------------------------------------------------

@@ -72,7 +72,7 @@ class BakeJob:
             recomputed = False
             if bound is None or bound.signature != inputs.signature:
                 recomputed = True
-                bound = yield from _bind_steps(scene, inputs, self.threaded, self, 0.3)
+                bound = yield from _bind_steps(scene, inputs, self.threaded, self, 0.3, previous=bound)
             self._check_cancel()
             objects = [bpy.data.objects[name] for name in bound.source_names]
             key_results = []

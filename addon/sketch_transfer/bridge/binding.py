@@ -62,7 +62,13 @@ def _scene_key(scene):
 
 
 def cached(scene):
-    return _BOUND.get(_scene_key(scene))
+    """The active target's cached Bound, or None. A binding that a rebind consumed but whose result
+    never arrived (its job was abandoned after it finished) counts as none."""
+    return _live(_BOUND.get(_scene_key(scene)))
+
+
+def _live(bound):
+    return bound if bound is not None and not bound.binding.closed else None
 
 
 def forget(scene=None):
@@ -218,10 +224,16 @@ def _coincide(flat):
     return all(abs(flat[i] - flat[i % 3]) <= 1e-12 * (1.0 + abs(flat[i % 3])) for i in range(3, len(flat)))
 
 
-def bind_now(inputs, progress=None):
-    """Runs the engine's bind on prepared inputs; returns a Bound (not yet cached)."""
+def bind_now(inputs, progress=None, previous=None):
+    """Runs the engine's bind on prepared inputs; returns a Bound (not yet cached).
+
+    ``previous``: the target's cached Bound, rebound from (the core takes every stage whose inputs
+    are unchanged, e.g. all but the one pair that changed; the result is identical to a full bind).
+    On success its binding is consumed: the caller stores the new Bound in its place.
+    """
+    old = previous.binding if previous is not None and not previous.binding.closed else None
     try:
-        binding = engine.bind(inputs.target, inputs.sources, inputs.pairs, inputs.options, progress)
+        binding = engine.bind(inputs.target, inputs.sources, inputs.pairs, inputs.options, progress, previous=old)
     except engine.EngineError as e:
         raise _engine_error(e, [p["name"] for p in inputs.pairs]) from None
     return Bound(inputs, binding)
@@ -241,7 +253,7 @@ def ensure_bound(scene, force=False):
     bound = cached(scene)
     if not force and bound is not None and bound.signature == inputs.signature:
         return bound, False
-    bound = bind_now(inputs)
+    bound = bind_now(inputs, previous=None if force else bound)
     store(scene, bound)
     return bound, True
 
@@ -262,8 +274,9 @@ def _source_frame(bound, depsgraph, objects, frame):
 class ThreadedBind:
     """Runs ``engine.bind`` in a worker thread (the core releases the GIL), cancellable."""
 
-    def __init__(self, inputs):
+    def __init__(self, inputs, previous=None):
         self.inputs = inputs
+        self.previous = previous
         self.stage = "bind"
         self.fraction = 0.0
         self.cancelled = False
@@ -277,7 +290,7 @@ class ThreadedBind:
 
     def _run(self):
         try:
-            self.result = bind_now(self.inputs, self._progress)
+            self.result = bind_now(self.inputs, self._progress, self.previous)
         except BaseException as e:  # handed to the main thread
             self.error = e
 
@@ -288,10 +301,11 @@ class ThreadedBind:
         return not self.thread.is_alive()
 
 
-def _bind_steps(scene, inputs, threaded, owner, fraction_scale=1.0):
-    """Generator: binds ``inputs`` (in a worker thread when ``threaded``), stores and returns Bound."""
+def _bind_steps(scene, inputs, threaded, owner, fraction_scale=1.0, previous=None):
+    """Generator: binds ``inputs`` (in a worker thread when ``threaded``), rebinding from ``previous``
+    (the target's cached Bound) when given; stores and returns the new Bound."""
     if threaded:
-        job = owner._bind_job = ThreadedBind(inputs)
+        job = owner._bind_job = ThreadedBind(inputs, previous)
         job.start()
         while not job.done():
             yield fraction_scale * job.fraction, "Binding (%s)" % job.stage
@@ -301,9 +315,9 @@ def _bind_steps(scene, inputs, threaded, owner, fraction_scale=1.0):
             raise job.error
         bound = job.result
     else:
-        bound = bind_now(inputs)
-    if owner.cancelled:
-        raise Cancelled()
+        bound = bind_now(inputs, previous=previous)
+    if owner.cancelled and (previous is None or not previous.binding.closed):
+        raise Cancelled()  # (a rebind that finished consumed the previous binding: keep its result)
     store(scene, bound)
     return bound
 
@@ -338,5 +352,6 @@ class BindJob:
             if not self.force and bound is not None and bound.signature == inputs.signature:
                 self.summary = {"rebound": False, "bound": bound}
                 return
-            bound = yield from _bind_steps(self.scene, inputs, self.threaded, self)
+            bound = yield from _bind_steps(self.scene, inputs, self.threaded, self,
+                                           previous=None if self.force else bound)
             self.summary = {"rebound": True, "bound": bound}

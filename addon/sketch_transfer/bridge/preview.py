@@ -8,7 +8,7 @@ run at once, and starting or stopping one never touches another target's keys.
 import bpy
 
 from .bake_write import PREVIEW_KEY, PREVIEW_RECORD, _remove_basis_if_alone, _remove_key, bake_record
-from .binding import _BOUND, _scene_key, _source_frame, ensure_bound
+from .binding import _BOUND, _live, _scene_key, _source_frame, ensure_bound
 from .errors import BridgeError
 from .inputs import _check_target, settings_of
 from .meshdata import _depsgraph, transform_flat
@@ -69,10 +69,12 @@ def _preview_write(scene, depsgraph=None, key=None):
     if state is None or state.get("error"):
         return
     try:
-        bound = _BOUND.get(key)
+        bound = _live(_BOUND.get(key))
         ob = bpy.data.objects.get(state["target"])
         if bound is None or ob is None:
             raise BridgeError("The binding or the target is gone; turn the preview off and on again.")
+        if bound.binding.running:
+            return  # a rebind is taking from this binding (in its worker thread): keep the last frame
         depsgraph = depsgraph or _depsgraph()
         objects = [bpy.data.objects[name] for name in bound.source_names]
         sources = _source_frame(bound, depsgraph, objects, scene.frame_current)

@@ -129,7 +129,7 @@ static sat_status bind(job *j, sat_transfer *previous, sat_transfer **r) {
   const sat_source src = {j->src.X, j->src.n, j->src.T, j->src.nt};
   sat_error err;
   sat_status st = sat_transfer_rebind(previous, &target, &src, 1, j->pairs, ARMS, &j->o, r, &err);
-  if (st != SAT_OK && err.status != SAT_ERROR_CANCELLED && err.status != SAT_ERROR_GEOMETRY)
+  if (st != SAT_OK && st != SAT_ERROR_CANCELLED && st != SAT_ERROR_GEOMETRY && st != SAT_ERROR_OUT_OF_MEMORY)
     fprintf(stderr, "bind: %s\n", err.message);
   return st;
 }
@@ -247,11 +247,75 @@ static void test_failed_rebind_keeps_previous(void) {
   job_free(&j);
 }
 
+/* Out of memory at allocations spread over a whole rebind (the first 40, then about 80 more evenly
+ * spaced): each fails cleanly and leaves the previous transfer's frame bit-identical, or, when the
+ * failed allocation had a fallback, succeeds with a fresh bind's frame. Leaks are the sanitizer
+ * run's business (make sanitize runs this file under ASan with leak detection). */
+#include "test_alloc.h"
+
+static void test_out_of_memory(void) {
+  job j;
+  job_init(&j, SAT_TRANSFER_MVC, SAT_REGIONS_SPLIT);
+  j.o.threads = 1; /* the injector is single-threaded */
+  sat_transfer *x = NULL, *y = NULL;
+  CHECK(bind(&j, NULL, &x) == SAT_OK);
+  if (!x) {
+    job_free(&j);
+    return;
+  }
+  double *before = frame_of(&j, x);
+  j.pairs[1].scale = 1.45;
+  sat_transfer *fresh = NULL;
+  CHECK(bind(&j, NULL, &fresh) == SAT_OK);
+  double *want = fresh ? frame_of(&j, fresh) : NULL;
+  sat_transfer_free(fresh);
+  const sat_allocator fi = {fi_malloc, fi_realloc, fi_free, NULL};
+  sat_set_allocator(&fi);
+  fail_countdown = -1;
+  alloc_calls = 0;
+  CHECK(bind(&j, x, &y) == SAT_OK); /* counts a rebind's allocations (x consumed) */
+  const long total = alloc_calls;
+  sat_transfer_free(y);
+  CHECK(total > 50);
+  int kept = 1, right = 1, failures = 0;
+  for (long i = 0; i < total && want; i += i < 40 ? 1 : total / 80 + 1) {
+    j.pairs[1].scale = 0.0;
+    fail_countdown = -1;
+    x = NULL;
+    bind(&j, NULL, &x); /* a new previous (its own allocations do not fail) */
+    j.pairs[1].scale = 1.45;
+    fail_countdown = i;
+    y = NULL;
+    const sat_status st = bind(&j, x, &y);
+    fail_countdown = -1;
+    if (st == SAT_OK) {
+      double *got = frame_of(&j, y);
+      right &= memcmp(got, want, 3 * j.tgt.n * sizeof(double)) == 0;
+      free(got);
+      sat_transfer_free(y);
+    } else {
+      failures++;
+      double *got = frame_of(&j, x);
+      kept &= memcmp(got, before, 3 * j.tgt.n * sizeof(double)) == 0 && y == NULL;
+      free(got);
+      sat_transfer_free(x);
+    }
+  }
+  sat_set_allocator(NULL);
+  CHECK(kept);
+  CHECK(right);
+  CHECK(failures > 20);
+  free(before);
+  free(want);
+  job_free(&j);
+}
+
 int main(void) {
   test_rebind(SAT_TRANSFER_MVC, SAT_REGIONS_SPLIT);
   test_rebind(SAT_TRANSFER_MVC, SAT_REGIONS_RADIUS);
   test_rebind(SAT_TRANSFER_GRADIENT, SAT_REGIONS_SPLIT);
   test_rebind(SAT_TRANSFER_GRADIENT, SAT_REGIONS_RADIUS);
   test_failed_rebind_keeps_previous();
+  test_out_of_memory();
   return check_report("rebind");
 }

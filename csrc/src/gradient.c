@@ -14,7 +14,10 @@
  *  - Correspondence (bind): each target triangle takes, per pair covering it, the mapped source ROI
  *    triangle nearest to its centroid whose normal is compatible (n_t . n_s >= NORMAL_COS); where the
  *    pair's target only resembles its mapped source, among the triangles of the pair's own source
- *    cell (regions "split") that are not slivers (shape quality >= SHAPE_QUALITY_MIN).
+ *    cell (regions "split") that are not slivers (shape quality >= SHAPE_QUALITY_MIN), and a triangle
+ *    whose centroid lies d off that surface averages the candidates within d of its closest point
+ *    (a correspondence patch, patch_of), so that neighbouring triangles far off the surface do not
+ *    take unrelated guesses. Normals are compared times the pair's facing (build_carried).
  *  - Blend across pairs with the cover's omega (mean over the triangle's corners): polar-decompose
  *    each M = Q P, average the rotations (polar factor of sum omega Q) and the stretches separately,
  *    so that blending two rotations does not shrink the triangle (SPEC §11.1).
@@ -43,6 +46,8 @@
  * motion (on the cat a triangle of quality 0.03 reported a stretch of 52 and made the lion's hind-leg
  * spike), and the measured distortion fell as the bar rose to 0.5 (docs/quality.md) */
 #define SHAPE_QUALITY_MIN 0.5
+/* most source triangles in a correspondence patch (the nearest by centroid) */
+#define PATCH_MAX 16
 /* weight of a pair whose mapped surface is far from a target triangle, against 1 for one through it */
 #define NEAR_FLOOR 1e-3
 /* data weight (times a / h^2) of a vertex that no pair covers */
@@ -100,6 +105,10 @@ struct sat_gradient {
   int32_t *ent_ref;
   double *ent_w;
   double *ent_motion;
+  size_t *epat_ptr;         /* E + 1 (NULL: no patches): an entry's correspondence patch, whose members'
+                               gradients it averages (linearly: they are neighbours of one pair) */
+  int32_t *epat_ref;        /* used triangle */
+  double *epat_w;           /* normalized weight */
   double *target_grad;      /* 9 per target triangle: this frame's blended T_j */
   double *rhs;              /* 3 n */
   double *x;                /* 3 n */
@@ -242,7 +251,8 @@ void sat_gradient_free(sat_gradient *g) {
                     g->used_vinv, g->used_rot, g->used_m, g->used_qp, g->used_need, g->sent_ptr, g->sent_pair,
                     g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u,
                     g->car_sent, g->car_qinv,
-                    g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->target_grad, g->rhs, g->x};
+                    g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->epat_ptr, g->epat_ref, g->epat_w,
+                    g->target_grad, g->rhs, g->x};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   sat_factor_free(g->factor);
   sat_free(g);
@@ -256,6 +266,7 @@ typedef struct pair_search {
                                source cell of shape quality >= SHAPE_QUALITY_MIN (NULL: all of them) */
   int32_t *own_tri;         /* own tree's point -> ROI triangle */
   double facing;            /* +1, or -1 when the ROI's winding is the opposite of the target's */
+  double *area;             /* per ROI triangle: area of the mapped triangle */
 } pair_search;
 
 
@@ -276,13 +287,15 @@ static void search_free(pair_search *ps) {
   sat_kdtree_free(ps->own);
   sat_free(ps->normal);
   sat_free(ps->own_tri);
+  sat_free(ps->area);
 }
 
 static sat_status search_build(const sat_gradient_pair *p, pair_search *ps, sat_error *err) {
   const size_t T = p->triangle_count;
   double *cent = sat_malloc(3 * (T ? T : 1) * sizeof(double));
   ps->normal = sat_malloc(3 * (T ? T : 1) * sizeof(double));
-  if (!cent || !ps->normal) {
+  ps->area = sat_malloc((T ? T : 1) * sizeof(double));
+  if (!cent || !ps->normal || !ps->area) {
     sat_free(cent);
     return sat_fail_oom(err, STAGE);
   }
@@ -291,6 +304,11 @@ static sat_status search_build(const sat_gradient_pair *p, pair_search *ps, sat_
     const double *a = p->mapped + 3 * (size_t)tr[0], *b = p->mapped + 3 * (size_t)tr[1], *c = p->mapped + 3 * (size_t)tr[2];
     for (int i = 0; i < 3; i++) cent[3 * f + i] = (a[i] + b[i] + c[i]) / 3.0;
     unit_normal(a, b, c, ps->normal + 3 * f);
+    double e1[3], e2[3], nn[3];
+    sat_v3_sub(e1, b, a);
+    sat_v3_sub(e2, c, a);
+    sat_v3_cross(nn, e1, e2);
+    ps->area[f] = 0.5 * sat_v3_length(nn);
   }
   sat_status st = sat_kdtree_create(cent, T, &ps->tree, err);
   /* the correspondence candidates: the triangles of the pair's own source cell (two corners or three
@@ -443,6 +461,9 @@ typedef struct build {
   int32_t *vent;        /* K n: a (vertex, pair)'s surface entry, -1 for none */
   int32_t *car_of;      /* K F: a (pair, triangle)'s carried index, -1 for none */
   int32_t *map;         /* ROI triangle -> used index, for one pair at a time */
+  size_t *pat_ptr;      /* K F + 1: a (pair, triangle)'s correspondence patch, ranges into the two below */
+  int32_t *pat_tri;     /* ROI triangle (global used index after build_used) */
+  double *pat_w;        /* normalized weights */
   double *vertex_area;  /* n */
   double *sw;           /* n: the surface weight s_v */
   double *vnormal;      /* 3 n: area-weighted unit vertex normals */
@@ -459,7 +480,7 @@ static void build_free(build *b) {
   sat_free(b->search);
   sat_csc_free(&b->N);
   void *arrays[] = {b->corr, b->cdist, b->vent, b->car_of, b->vertex_area, b->sw, b->ti,
-                    b->tj,   b->tx,    b->map,  b->vnormal, b->coincide,   b->compat};
+                    b->tj,   b->tx,    b->map,  b->vnormal, b->coincide,   b->compat, b->pat_ptr, b->pat_tri, b->pat_w};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
 }
 
@@ -637,6 +658,138 @@ static sat_status build_surface(build *b, sat_error *err) {
   return SAT_OK;
 }
 
+/* Correspondence patches: where a pair's target only resembles its mapped source, a target triangle
+ * whose centroid lies d off the mapped surface takes the gradients of the candidates (own cell, no
+ * slivers, compatible normal) whose centroids lie within d of its closest point, weighted by mapped
+ * area times (1 - (r / d)^2)^2 (its nearest triangle by its area alone), instead of the nearest one's:
+ * off the surface the nearest triangle is a guess that jumps between neighbouring target triangles. */
+typedef struct patch_job {
+  const sat_gradient_input *in;
+  const pair_search *search;
+  const int32_t *tris;
+  const double *X;
+  size_t F;
+  const int32_t *corr;
+  const double *cdist;
+  const double *coincide;
+  size_t *count;        /* pass 1: per (pair, triangle) the members (0: no patch) */
+  const size_t *ptr;    /* pass 2: where they go */
+  int32_t *tri;
+  double *w;
+} patch_job;
+
+/* The patch of (pair k, target triangle j): members into r_tri / r_w (normalized); returns their
+ * count, 0 where the triangle keeps its one correspondence. */
+static size_t patch_of(const patch_job *jb, size_t k, size_t j, int32_t r_tri[PATCH_MAX], double r_w[PATCH_MAX]) {
+  const sat_gradient_input *in = jb->in;
+  const size_t n = in->rest->vertex_count, at = k * jb->F + j;
+  const int32_t *tr = jb->tris + 3 * j;
+  const pair_search *ps = &jb->search[k];
+  const int32_t f = jb->corr[at];
+  if (!ps->own || f < 0 || jb->coincide[2 * k] >= 0.5 || !(jb->cdist[at] > 0.0) || !isfinite(jb->cdist[at])) return 0;
+  if (!(omega_of(in, k, n, (size_t)tr[0]) > 0.0 || omega_of(in, k, n, (size_t)tr[1]) > 0.0 ||
+        omega_of(in, k, n, (size_t)tr[2]) > 0.0))
+    return 0;
+  const sat_gradient_pair *p = &in->pairs[k];
+  const double *a = jb->X + 3 * (size_t)tr[0], *b = jb->X + 3 * (size_t)tr[1], *c = jb->X + 3 * (size_t)tr[2];
+  double q[3], nt[3], bc[3], cp[3];
+  for (int i = 0; i < 3; i++) q[i] = (a[i] + b[i] + c[i]) / 3.0;
+  unit_normal(a, b, c, nt);
+  for (int i = 0; i < 3; i++) nt[i] *= ps->facing;
+  const int32_t *sr = p->triangles + 3 * (size_t)f;
+  closest_on_triangle(q, p->mapped + 3 * (size_t)sr[0], p->mapped + 3 * (size_t)sr[1], p->mapped + 3 * (size_t)sr[2],
+                      bc);
+  for (int i = 0; i < 3; i++)
+    cp[i] = bc[0] * p->mapped[3 * (size_t)sr[0] + i] + bc[1] * p->mapped[3 * (size_t)sr[1] + i] +
+            bc[2] * p->mapped[3 * (size_t)sr[2] + i];
+  const double r = jb->cdist[at];
+  int32_t idx[PATCH_MAX];
+  double d2[PATCH_MAX];
+  size_t got = sat_kdtree_radius(ps->own, cp, r, idx, d2, PATCH_MAX);
+  if (got > PATCH_MAX) got = PATCH_MAX;
+  size_t m = 0;
+  double wsum = 0.0;
+  r_tri[m] = f;
+  r_w[m] = ps->area[f];
+  wsum += r_w[m++];
+  for (size_t e = 0; e < got && m < PATCH_MAX; e++) {
+    const int32_t t = ps->own_tri[idx[e]];
+    if (t == f || sat_v3_dot(nt, ps->normal + 3 * (size_t)t) < in->normal_cos) continue;
+    const double u = 1.0 - d2[e] / (r * r);
+    r_tri[m] = t;
+    r_w[m] = ps->area[t] * u * u;
+    wsum += r_w[m++];
+  }
+  if (m < 2 || !(wsum > 0.0)) return 0;
+  for (size_t e = 0; e < m; e++) r_w[e] /= wsum;
+  return m;
+}
+
+static void patch_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  const patch_job *jb = user;
+  const size_t K = jb->in->pair_count;
+  int32_t tri[PATCH_MAX];
+  double w[PATCH_MAX];
+  for (size_t j = begin; j < end; j++)
+    for (size_t k = 0; k < K; k++) {
+      const size_t m = patch_of(jb, k, j, tri, w), at = k * jb->F + j;
+      if (!jb->ptr) {
+        jb->count[at] = m;
+        continue;
+      }
+      memcpy(jb->tri + jb->ptr[at], tri, m * sizeof(int32_t));
+      memcpy(jb->w + jb->ptr[at], w, m * sizeof(double));
+    }
+}
+
+static sat_status build_patches(build *b, sat_error *err) {
+  const size_t KF = b->K * b->F;
+  b->pat_ptr = sat_calloc(KF + 1, sizeof(size_t));
+  if (!b->pat_ptr) return sat_fail_oom(err, STAGE);
+  patch_job jb = {b->in, b->search, b->in->rest->triangles, b->X, b->F, b->corr, b->cdist, b->coincide,
+                  b->pat_ptr + 1, NULL, NULL, NULL};
+  sat_parallel_for(b->F, b->g->threads, patch_range, &jb);
+  for (size_t i = 0; i < KF; i++) b->pat_ptr[i + 1] += b->pat_ptr[i];
+  const size_t P = b->pat_ptr[KF];
+  b->pat_tri = sat_malloc((P ? P : 1) * sizeof(int32_t));
+  b->pat_w = sat_malloc((P ? P : 1) * sizeof(double));
+  if (!b->pat_tri || !b->pat_w) return sat_fail_oom(err, STAGE);
+  jb.count = NULL;
+  jb.ptr = b->pat_ptr;
+  jb.tri = b->pat_tri;
+  jb.w = b->pat_w;
+  sat_parallel_for(b->F, b->g->threads, patch_range, &jb);
+  return SAT_OK;
+}
+
+/* Each entry of a target triangle whose (pair, triangle) has a patch takes the patch's members. */
+static sat_status attach_patches(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const size_t F = b->F, K = b->K;
+  if (b->pat_ptr[K * F] == 0) return SAT_OK;
+  const size_t E = g->ent_ptr[F];
+  g->epat_ptr = sat_calloc(E + 1, sizeof(size_t));
+  g->epat_ref = sat_malloc(b->pat_ptr[K * F] * sizeof(int32_t));
+  g->epat_w = sat_malloc(b->pat_ptr[K * F] * sizeof(double));
+  if (!g->epat_ptr || !g->epat_ref || !g->epat_w) return sat_fail_oom(err, STAGE);
+  size_t o = 0;
+  for (size_t j = 0; j < F; j++) {
+    size_t e = g->ent_ptr[j];
+    for (size_t k = 0; k < K; k++) {
+      if (b->corr[k * F + j] == INT32_MIN) continue;
+      const size_t p0 = b->pat_ptr[k * F + j], p1 = b->pat_ptr[k * F + j + 1];
+      if (g->ent_ref[e] >= 0)
+        for (size_t q = p0; q < p1; q++, o++) {
+          g->epat_ref[o] = b->pat_tri[q];
+          g->epat_w[o] = b->pat_w[q];
+        }
+      g->epat_ptr[++e] = o;
+    }
+  }
+  return SAT_OK;
+}
+
 /* Per pair and target triangle: the nearest compatible mapped source triangle (every triangle, so
  * that a triangle no pair covers can take its nearest pair's; the searches on all threads), the
  * carried triangles and the fallback of the uncovered ones. */
@@ -668,6 +821,8 @@ static sat_status build_carried(build *b, sat_error *err) {
     triangle_job tj_ = {in, b->search, m->triangles, X, F, corr, b->cdist, b->compat, b->coincide};
     sat_parallel_for(F, g->threads, triangle_range, &tj_);
   }
+  const sat_status pst = build_patches(b, err);
+  if (pst != SAT_OK) return pst;
   size_t carried = 0;
   for (size_t k = 0; k < K; k++) {
     for (size_t j = 0; j < F; j++) {
@@ -761,6 +916,8 @@ static sat_status build_used(build *b, sat_error *err) {
     for (size_t j = 0; j < F; j++) {
       const int32_t f = corr[k * F + j];
       if (f >= 0 && car_of[k * F + j] < 0 && map[f] < 0) map[f] = (int32_t)used++;
+      for (size_t q = b->pat_ptr[k * F + j]; q < b->pat_ptr[k * F + j + 1]; q++)
+        if (map[b->pat_tri[q]] < 0) map[b->pat_tri[q]] = (int32_t)used++;
     }
     g->used_ptr[k + 1] = g->used_ptr[k] + used;
     used_total += used;
@@ -782,18 +939,23 @@ static sat_status build_used(build *b, sat_error *err) {
         corr[k * F + j] = -1 - car_of[k * F + j]; /* now a carried reference */
         continue;
       }
-      if (map[f] < 0) {
-        map[f] = (int32_t)(used - g->used_ptr[k]);
-        g->used_tri[used] = f;
-        const int32_t *sr = p->triangles + 3 * (size_t)f;
-        double V[9];
-        double *vinv = g->used_vinv + 9 * used;
-        if (!edge_frame(p->source_rest + 3 * (size_t)sr[0], p->source_rest + 3 * (size_t)sr[1],
-                        p->source_rest + 3 * (size_t)sr[2], V) ||
-            sat_m3_inverse(V, vinv) != 0)
-          memset(vinv, 0, 9 * sizeof(double)); /* a zero-area source triangle reports I every frame */
-        triangle_rotation(p, sr, g->used_rot + 9 * used);
-        used++;
+      const size_t q0 = b->pat_ptr[k * F + j], q1 = b->pat_ptr[k * F + j + 1];
+      for (size_t q = q0; q <= q1; q++) {
+        const int32_t t = q < q1 ? b->pat_tri[q] : f; /* the patch's members, then the nearest */
+        if (map[t] < 0) {
+          map[t] = (int32_t)(used - g->used_ptr[k]);
+          g->used_tri[used] = t;
+          const int32_t *sr = p->triangles + 3 * (size_t)t;
+          double V[9];
+          double *vinv = g->used_vinv + 9 * used;
+          if (!edge_frame(p->source_rest + 3 * (size_t)sr[0], p->source_rest + 3 * (size_t)sr[1],
+                          p->source_rest + 3 * (size_t)sr[2], V) ||
+              sat_m3_inverse(V, vinv) != 0)
+            memset(vinv, 0, 9 * sizeof(double)); /* a zero-area source triangle reports I every frame */
+          triangle_rotation(p, sr, g->used_rot + 9 * used);
+          used++;
+        }
+        if (q < q1) b->pat_tri[q] = (int32_t)g->used_ptr[k] + map[t];
       }
       corr[k * F + j] = (int32_t)g->used_ptr[k] + map[f]; /* now a global used index */
     }
@@ -939,6 +1101,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   if (st == SAT_OK) st = build_carried(&b, err);
   if (st == SAT_OK) st = build_used(&b, err);
   if (st == SAT_OK) st = build_entries(&b, err);
+  if (st == SAT_OK) st = attach_patches(&b, err);
   if (st == SAT_OK) st = build_factor(&b, err);
   /* the one cleanup path: the scratch always, the handle unless it is returned */
   if (st == SAT_OK)
@@ -1046,7 +1209,15 @@ static void carried_gradient(const sat_gradient *g, size_t c, double r_m[9]) {
 static void entry_gradient(const sat_gradient *g, size_t e, double r_m[9]) {
   const int32_t ref = g->ent_ref[e];
   if (ref >= 0) {
-    memcpy(r_m, g->used_m + 9 * (size_t)ref, 9 * sizeof(double));
+    if (g->epat_ptr && g->epat_ptr[e + 1] > g->epat_ptr[e]) {
+      memset(r_m, 0, 9 * sizeof(double));
+      for (size_t q = g->epat_ptr[e]; q < g->epat_ptr[e + 1]; q++) {
+        const double w = g->epat_w[q], *M = g->used_m + 9 * (size_t)g->epat_ref[q];
+        for (int i = 0; i < 9; i++) r_m[i] += w * M[i];
+      }
+    } else {
+      memcpy(r_m, g->used_m + 9 * (size_t)ref, 9 * sizeof(double));
+    }
     if (g->ent_motion[e] != 1.0) scale_motion(r_m, g->ent_motion[e]);
   } else {
     carried_gradient(g, (size_t)(-1 - ref), r_m); /* the key scale is in the carried displacements */
@@ -1073,7 +1244,7 @@ static void blend_range(void *user, size_t begin, size_t end, int thread) {
     for (size_t e = e0; e < e1; e++) {
       double qp[18];
       const double *q = qp, *p = qp + 9;
-      if (g->ent_ref[e] >= 0 && g->ent_motion[e] == 1.0) {
+      if (g->ent_ref[e] >= 0 && g->ent_motion[e] == 1.0 && !(g->epat_ptr && g->epat_ptr[e + 1] > g->epat_ptr[e])) {
         q = g->used_qp + 18 * (size_t)g->ent_ref[e]; /* factored once this frame (source_range) */
         p = q + 9;
       } else {
@@ -1120,7 +1291,8 @@ static int frame_cache(sat_gradient *g) {
   for (size_t j = 0; j < g->tri_count; j++) {
     if (g->ent_ptr[j + 1] - g->ent_ptr[j] < 2) continue;
     for (size_t e = g->ent_ptr[j]; e < g->ent_ptr[j + 1]; e++)
-      if (g->ent_ref[e] >= 0 && g->ent_motion[e] == 1.0) g->used_need[g->ent_ref[e]] = 1;
+      if (g->ent_ref[e] >= 0 && g->ent_motion[e] == 1.0 && !(g->epat_ptr && g->epat_ptr[e + 1] > g->epat_ptr[e]))
+        g->used_need[g->ent_ref[e]] = 1;
   }
   return 0;
 }

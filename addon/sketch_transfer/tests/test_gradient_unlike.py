@@ -5,6 +5,7 @@
   0.03) whose gradient stretched 52 times, and the hind leg grew a spike 18 times its rest edge length.
 - gallop -> Cyberware scan (examples/horse-cyberware): the scan's normals face inwards, so the correspondence took
   the far side of a leg for 82 % of the triangles, and frame 18 had a needle out of the belly.
+- both: target triangles far off the mapped surface took unrelated nearest triangles (now a patch's average).
 
 The bounds are what the fixed code reaches, with a margin (docs/quality.md, "Unlike shapes under the gradient
 transfer"). The job's options are pinned to the gradient transfer, whatever the default."""
@@ -45,9 +46,9 @@ class CatLion(unittest.TestCase):
         cls.r, cls.frames = quality.run_case(cls.lc, GRADIENT)
 
     def test_no_spike(self):
-        # measured: longest edge 3.73 x its rest (18.3 before), 6 edges over 3 x (74 before)
-        self.assertLess(self.r["stretch"]["max"], 4.0)
-        self.assertLessEqual(self.r["stretch"]["edges_over_3x"], 10)
+        # measured: longest edge 3.24 x its rest (18.3 before), 6 edges over 3 x (74 before)
+        self.assertLess(self.r["stretch"]["max"], 3.5)
+        self.assertLessEqual(self.r["stretch"]["edges_over_3x"], 8)
         u, v = LION_SPIKE_EDGE
         X = self.lc.target.positions
         rest = qm._lengths(X, [u], [v])[0]
@@ -55,9 +56,9 @@ class CatLion(unittest.TestCase):
             self.assertLess(qm._lengths(y, [u], [v])[0], 2.0 * rest, f"pose {self.lc.job.keyframes[i]}")
 
     def test_distortion(self):
-        # measured: mean 12.3 % (14.4 % before; the cat poses' own 12.0 %), worst pose 17.2 % (goal 18.0 %)
-        self.assertLess(self.r["distortion"]["mean"], 0.125)
-        self.assertLess(self.r["distortion"]["worst"], 0.18)
+        # measured: mean 11.7 % (14.4 % before; goal: the cat poses' own 12.0 %), worst pose 16.4 % (goal 18.0 %)
+        self.assertLess(self.r["distortion"]["mean"], 0.12)
+        self.assertLess(self.r["distortion"]["worst"], 0.17)
         self.assertLessEqual(self.r["lagging"]["count"], 5)
 
     def test_reversed_winding_changes_nothing(self):
@@ -78,7 +79,7 @@ class Cyberware(unittest.TestCase):
         skip_without_data("static", "cyberware-horse.obj")
         lc = _loaded("horse-cyberware", keyframes=[18])
         r, _frames = quality.run_case(lc, GRADIENT)
-        # measured: longest edge 2.75 x its rest at frame 18 (363 edges over 3 x over the gallop before the fix)
+        # measured: no edge over 3 x its rest at frame 18 (285 before the fix; 363 over the gallop)
         self.assertEqual(r["stretch"]["edges_over_3x"], 0)
         self.assertLess(r["stretch"]["max"], 3.0)
 

@@ -15,7 +15,7 @@
  *    triangle nearest to its centroid whose normal is compatible (n_t . n_s >= NORMAL_COS); where the
  *    pair's target only resembles its mapped source, among the triangles of the pair's own source
  *    cell (regions "split") that are not slivers (shape quality >= SHAPE_QUALITY_MIN), and a triangle
- *    whose centroid lies d off that surface averages the candidates within d of its closest point
+ *    whose centroid lies d off that surface averages the candidates within 3 d of its closest point
  *    (a correspondence patch, patch_of), so that neighbouring triangles far off the surface do not
  *    take unrelated guesses. Normals are compared times the pair's facing (build_carried).
  *  - Blend across pairs with the cover's omega (mean over the triangle's corners): polar-decompose
@@ -46,8 +46,11 @@
  * motion (on the cat a triangle of quality 0.03 reported a stretch of 52 and made the lion's hind-leg
  * spike), and the measured distortion fell as the bar rose to 0.5 (docs/quality.md) */
 #define SHAPE_QUALITY_MIN 0.5
-/* most source triangles in a correspondence patch (the nearest by centroid) */
+/* most source triangles in a correspondence patch (the nearest by centroid), and its radius in
+ * distances d of the target triangle from the mapped surface (measured 0.5, 1, 2, 3: the mean
+ * distortion fell on all four unlike cases up to 3; docs/quality.md) */
 #define PATCH_MAX 16
+#define PATCH_REACH 3.0
 /* weight of a pair whose mapped surface is far from a target triangle, against 1 for one through it */
 #define NEAR_FLOOR 1e-3
 /* data weight (times a / h^2) of a vertex that no pair covers */
@@ -660,8 +663,9 @@ static sat_status build_surface(build *b, sat_error *err) {
 
 /* Correspondence patches: where a pair's target only resembles its mapped source, a target triangle
  * whose centroid lies d off the mapped surface takes the gradients of the candidates (own cell, no
- * slivers, compatible normal) whose centroids lie within d of its closest point, weighted by mapped
- * area times (1 - (r / d)^2)^2 (its nearest triangle by its area alone), instead of the nearest one's:
+ * slivers, compatible normal) whose centroids lie within R = PATCH_REACH d of its closest point,
+ * weighted by mapped area times (1 - (r / R)^2)^2 (its nearest triangle by its area alone), instead
+ * of the nearest one's:
  * off the surface the nearest triangle is a guess that jumps between neighbouring target triangles. */
 typedef struct patch_job {
   const sat_gradient_input *in;
@@ -702,7 +706,7 @@ static size_t patch_of(const patch_job *jb, size_t k, size_t j, int32_t r_tri[PA
   for (int i = 0; i < 3; i++)
     cp[i] = bc[0] * p->mapped[3 * (size_t)sr[0] + i] + bc[1] * p->mapped[3 * (size_t)sr[1] + i] +
             bc[2] * p->mapped[3 * (size_t)sr[2] + i];
-  const double r = jb->cdist[at];
+  const double r = PATCH_REACH * jb->cdist[at];
   int32_t idx[PATCH_MAX];
   double d2[PATCH_MAX];
   size_t got = sat_kdtree_radius(ps->own, cp, r, idx, d2, PATCH_MAX);

@@ -46,9 +46,9 @@ class CatLion(unittest.TestCase):
         cls.r, cls.frames = quality.run_case(cls.lc, GRADIENT)
 
     def test_no_spike(self):
-        # measured: longest edge 3.24 x its rest (18.3 before), 6 edges over 3 x (74 before)
+        # measured: longest edge 3.16 x its rest (18.3 before), 4 edges over 3 x (74 before)
         self.assertLess(self.r["stretch"]["max"], 3.5)
-        self.assertLessEqual(self.r["stretch"]["edges_over_3x"], 8)
+        self.assertLessEqual(self.r["stretch"]["edges_over_3x"], 6)
         u, v = LION_SPIKE_EDGE
         X = self.lc.target.positions
         rest = qm._lengths(X, [u], [v])[0]
@@ -56,7 +56,7 @@ class CatLion(unittest.TestCase):
             self.assertLess(qm._lengths(y, [u], [v])[0], 2.0 * rest, f"pose {self.lc.job.keyframes[i]}")
 
     def test_distortion(self):
-        # measured: mean 11.7 % (14.4 % before; goal: the cat poses' own 12.0 %), worst pose 16.4 % (goal 18.0 %)
+        # measured: mean 11.5 % (14.4 % before; goal: the cat poses' own 12.0 %), worst pose 16.2 % (goal 18.0 %)
         self.assertLess(self.r["distortion"]["mean"], 0.12)
         self.assertLess(self.r["distortion"]["worst"], 0.17)
         self.assertLessEqual(self.r["lagging"]["count"], 5)

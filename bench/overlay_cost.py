@@ -10,8 +10,9 @@
 Builds a bending tube (source) and a 22,350-vertex tube (target) with two pairs, one half of the
 target in no region, binds, opens the sidebar at its default width on the Sketch Transfer tab, and
 times Blender's own redraw loop of the 3D view (``wm.redraw_timer`` DRAW, 40 redraws) with the overlay
-off and on (after one redraw that builds its batches), and the overlay's draw callback alone (CPU
-time: the batches are drawn, nothing is recomputed). Prints one JSON line; quits. Under Xvfb the
+off, on, and on with the source ghosts (each after one redraw that builds its batches), and the
+overlay's draw callback alone (CPU time: the batches are drawn, nothing is recomputed). With
+--shot X.png it also writes X-ghost.png (the ghosts on) and X-report.png (the Bind Report). Prints one JSON line; quits. Under Xvfb the
 GPU is Mesa's software renderer: the redraw figures are the CPU's, not a graphics card's.
 """
 
@@ -55,7 +56,7 @@ def mesh(name, positions, tris):
 def scene():
     for ob in list(bpy.data.objects):
         bpy.data.objects.remove(ob)
-    rest, tris = shapes.tube(0.2, 2.0, 20, 16)
+    rest, tris = shapes.tube(0.2, 2.0, 150, 148)  # 22,350 vertices too: the ghosts draw its regions
     src = mesh("Bender", rest, tris)
     src.shape_key_add(name="Basis", from_mix=False)
     kb = src.shape_key_add(name="bend", from_mix=False)
@@ -162,6 +163,25 @@ def step():
         result["batch_lookup_ms_median"] = round(1000.0 * statistics.median(lookups), 3)
         result["draw_callback_ms_median"] = round(1000.0 * statistics.median(times), 3)
         result["draw_callback_calls"] = len(times)
+        # the ghosts: built on the first redraw with Ghost on (mapped_source and the region's
+        # triangles), then only drawn
+        s.show_ghost = True
+        t = time.perf_counter()
+        with bpy.context.temp_override(window=win, area=area, region=region):
+            bpy.ops.wm.redraw_timer(type="DRAW", iterations=1)
+        result["ghost_first_redraw_ms"] = round(1000.0 * (time.perf_counter() - t), 1)
+        times.clear()
+        del lookups[:]
+        ghost_on = redraw_ms(win, area, region)
+        result["ghost_draw_callback_ms_median"] = round(1000.0 * statistics.median(times), 3)
+        result["redraw_ms_ghost"] = round(ghost_on, 2)
+        bound = overlay.bridge.cached(bpy.context.scene)
+        result["ghost_triangles"] = sum(len(overlay.ghost_triangles(bound, k)[1]) for k in range(2))
+        overlay._GHOSTS.clear()
+        t = time.perf_counter()
+        overlay.ghosts(bpy.context.scene, bound)  # what the first redraw with Ghost on builds
+        result["ghost_build_ms"] = round(1000.0 * (time.perf_counter() - t), 1)
+        s.show_ghost = False
         off2 = (s.__setattr__("show_overlay", False), redraw_ms(win, area, region))[1]
         s.show_overlay = True
         bpy.types.SpaceView3D.draw_handler_remove(handle, "WINDOW")
@@ -175,10 +195,29 @@ def step():
         if SHOT:
             with bpy.context.temp_override(window=win, area=area):
                 bpy.ops.screen.screenshot(filepath=os.path.abspath(SHOT))
+            state["phase"] = "ghost"
+            s.show_ghost = True
+            return 0.5
+        state["phase"] = "report"
+        return 0.5
+    if state["phase"] == "ghost":
+        # a Rotation that is off (30 degrees about the view axis): the upper pair's ghost leaves the target
+        upper = s.pairs["upper"]
+        upper.rotation = (0.0, 0.0, math.radians(30.0))
+        api.bind()
+        state["phase"] = "ghost-shot"
+        return 1.0
+    if state["phase"] == "ghost-shot":
+        with bpy.context.temp_override(window=win, area=area):
+            bpy.ops.screen.screenshot(filepath=os.path.abspath(SHOT[:-4] + "-ghost.png"))
+        s.show_ghost = False
+        if SHOT:
             ui = [r for r in area.regions if r.type == "UI"][0]
             with bpy.context.temp_override(window=win, area=area, region=ui):
-                for _ in range(60):  # down to the Active Pair's Bind Report
+                for _ in range(60):  # to the end of the panels, then back up to the Bind Report's header
                     bpy.ops.view2d.scroll_down()
+                for _ in range(3):
+                    bpy.ops.view2d.scroll_up()
         state["phase"] = "report"
         return 0.5
     if state["phase"] == "report":

@@ -39,8 +39,8 @@ ROOT = os.path.dirname(HERE)
 ADDON_DIR = os.path.join(ROOT, "addon", "sketch_transfer")
 
 MAX_BYTES = 400_000          # each PNG stays under this
-SIDEBAR_WIDTH = 380          # pixels; the factory sidebar (229) truncates every label
-TIME_LIMIT = 400.0           # seconds for the whole drive, then give up
+SIDEBAR_WIDTH = None         # pixels, or None: the factory width, which the pictures show (the panel is made for it)
+TIME_LIMIT = 1500.0         # seconds for the whole drive, then give up (the bake under Xvfb at load 10 takes minutes)
 SUBPANELS = ("SKETCH_TRANSFER_PT_pairs", "SKETCH_TRANSFER_PT_pair", "SKETCH_TRANSFER_PT_options",
              "SKETCH_TRANSFER_PT_frames", "SKETCH_TRANSFER_PT_output")  # in drawing order
 MAIN = "SKETCH_TRANSFER_PT_main"
@@ -489,8 +489,11 @@ SIDEBAR = Sidebar()
 
 
 def open_panels(names):
-    """From all sub-panels closed: opens ``names`` (bottom first, so the headers above keep their
-    place), then checks that exactly these draw."""
+    """From all sub-panels closed: finds the headers again (the status box above them changes
+    height with what it says: bound, warnings, baked, stale), opens ``names`` (bottom first, so the
+    headers above keep their place), then checks that exactly these draw."""
+    yield from settle()
+    SIDEBAR.find_headers(screenshot("headers"))
     for name in sorted(names, key=SUBPANELS.index, reverse=True):
         yield from SIDEBAR.click_header(name)
     yield from draws_during()
@@ -598,6 +601,7 @@ def shot_panel():
         raise RuntimeError("Bind returned %s" % result)
     yield from settle()
     pic = screenshot("panel")
+    SIDEBAR.find_headers(pic)  # the status box grew with the bind's lines
     write("ui-panel.png", sidebar_crop(pic, SIDEBAR.top, SIDEBAR.end, tabs=True),
           "the main panel after Bind: target, status box (bound, baked), Bind/Preview/Bake/Clear Bake")
 
@@ -623,84 +627,152 @@ def shot_pairs():
     yield from close_panels(["SKETCH_TRANSFER_PT_pairs"])
 
 
-def vertical_offset(a, b, x0, x1, y0, y1):
-    """d such that row y of picture ``b`` shows what row y + d of picture ``a`` shows (the same
-    sidebar scrolled), from the rows between y0 and y1 that occur once in ``a``."""
-    seen = {}
+def _rows_agree(a, b, d, y0, y1):
+    """Fraction of the non-blank sidebar rows of ``b`` (rows y0..y1) that equal row y + d of ``a``."""
+    xa, xb = SIDEBAR.rect()[0] + 12, SIDEBAR.right - 12
+    same = total = 0
     for y in range(y0, y1):
-        key = bytes(a.rows[y][3 * x0:3 * x1])
-        seen[key] = None if key in seen else y
-    votes = {}
-    for y in range(y0, y1):
-        ya = seen.get(bytes(b.rows[y][3 * x0:3 * x1]))
-        if ya is not None:
-            votes[ya - y] = votes.get(ya - y, 0) + 1
-    if not votes:
-        raise RuntimeError("the scrolled sidebar shares no row with the unscrolled one")
-    d, n = max(votes.items(), key=lambda kv: kv[1])
-    if n < 10:
-        raise RuntimeError("only %d rows of the scrolled sidebar match the unscrolled one" % n)
-    return d
+        if not y0 <= y + d < y1:
+            continue
+        rb = bytes(b.rows[y][3 * xa:3 * xb])
+        if len(set(rb[i:i + 3] for i in range(0, len(rb), 3))) <= 2:
+            continue  # blank rows agree at any shift
+        total += 1
+        same += rb == bytes(a.rows[y + d][3 * xa:3 * xb])
+    return same / total if total else 1.0, total
 
 
-def stack(top, bottom):
-    """One picture above the other (same width)."""
-    return Picture(top.width, top.height + bottom.height, top.rows + bottom.rows)
+def tall_panel_pictures(name, tag):
+    """The sub-panel ``name`` open, seen from the top and scrolled down in steps of 400 pixels to
+    its end. Each step's shift is read from the sidebar's View2D and checked against the pictures
+    (consecutive ones must agree where they overlap). Sets tall_panel_pictures.last to
+    (pictures [(Picture, shift)], head, end): head and end are unscrolled rows bounding the panel."""
+    yield from open_panels([name])
+    x0, y0, x1, y1 = SIDEBAR.rect()
+    area = view3d()[0]
+    move(area.x + area.width // 3, y1 - 200)  # the pointer off the sidebar: no row highlighted under it
+    view_y = lambda: view3d()[2].view2d.region_to_view(0, 0)[1]  # noqa: E731
+    v0 = view_y()
+    pictures = [(screenshot("%s-0" % tag), 0)]
+    for step in range(1, 12):
+        scroll_sidebar(400)
+        yield from settle()
+        shift = int(round(v0 - view_y()))
+        if shift <= pictures[-1][1]:
+            break  # the view stopped at the end of the panels
+        pic = screenshot("%s-%d" % (tag, step))
+        prev, prev_shift = pictures[-1]
+        frac, rows = _rows_agree(prev, pic, shift - prev_shift, SIDEBAR.top, y1 - 8)
+        if rows and frac < 0.95:
+            raise RuntimeError("%s: the sidebar scrolled by %d pixels does not match the picture before "
+                               "(%.0f%% of %d rows)" % (name, shift - prev_shift, 100 * frac, rows))
+        pictures.append((pic, shift))
+    last, shift = pictures[-1]
+    body = [r for r in runs(last, SIDEBAR.column(), max(SIDEBAR.top, SIDEBAR.headers[name] - shift), y1)
+            if r[2] != SIDEBAR.panel and r[1] - r[0] > 20]
+    if not body:
+        raise RuntimeError("the body of %s is not in view after scrolling to its end" % name)
+    head = SIDEBAR.headers[name] - SIDEBAR.header_height // 2
+    tall_panel_pictures.last = (pictures, head, body[0][1] + shift)
+    scroll_sidebar(-400 * len(pictures) - 400)
+    yield from settle()
+    yield from close_panels([name])
+
+
+def tall_panel_crop(file_name, extra=0, start=None, margin=4):
+    """The panel of tall_panel_pictures.last as one picture, each row from the first picture that
+    shows it unobstructed (below the main panel's top, above the region's bottom edge); ``extra``
+    rows below its body (a closed child panel's header), ``start`` an unscrolled row to begin at."""
+    pictures, head, end = tall_panel_pictures.last
+    x0, y0, x1, y1 = SIDEBAR.rect()
+    first, last = (head if start is None else start) - margin, end + extra + margin
+    rows, used = [], set()
+    for r in range(first, last + 1):
+        for k, (pic, shift) in enumerate(pictures):
+            if SIDEBAR.top <= r - shift <= y1 - 8:
+                rows.append(pic.rows[r - shift][3 * (x0 + 1):3 * (SIDEBAR.right + margin + 1)])
+                used.add(k)
+                break
+        else:
+            raise RuntimeError("%s: row %d is in no picture" % (file_name, r))
+    if len(used) > 1:
+        report["notes"].append("%s: the panel (%d rows) is taller than the sidebar: %d screenshots, scrolled by %s, "
+                               "joined" % (file_name, last - first, len(used), [pictures[k][1] for k in sorted(used)]))
+    return Picture(len(rows[0]) // 3, len(rows), rows)
 
 
 def active_pair_pictures(pair_name, tag):
-    """The Active Pair panel of ``pair_name`` open, seen unscrolled and scrolled to its end.
-    Returns (unscrolled, scrolled, d, head, end): rows of the scrolled picture are rows + d of
-    the unscrolled one; head and end (unscrolled rows) bound the panel."""
-    s = bpy.context.scene.sketch_transfer
-    s.active_pair_index = pair_index(pair_name)
-    name = "SKETCH_TRANSFER_PT_pair"
-    yield from open_panels([name])
-    a = screenshot(tag + "-top")
-    scroll_sidebar(2400)  # the view stops at the end of the panels
-    yield from settle()
-    b = screenshot(tag + "-end")
-    x0, y0, x1, y1 = SIDEBAR.rect()
-    d = vertical_offset(a, b, x0 + 12, SIDEBAR.right - 12, y0, y1)
-    body = [r for r in runs(b, SIDEBAR.column(), y0, y1) if r[2] != SIDEBAR.panel and r[1] - r[0] > 20]
-    if not body:
-        raise RuntimeError("the Active Pair body is not in view after scrolling to the end")
-    head = SIDEBAR.headers[name] - SIDEBAR.header_height // 2
-    active_pair_pictures.last = (a, b, d, head, body[0][1] + d)
-    scroll_sidebar(-2400)
-    yield from settle()
-    yield from close_panels([name])
+    bpy.context.scene.sketch_transfer.active_pair_index = pair_index(pair_name)
+    yield from tall_panel_pictures("SKETCH_TRANSFER_PT_pair", tag)
 
 
 def shot_active_pair():
     yield from active_pair_pictures("near wheel", "active-pair")
-    a, b, d, head, end = active_pair_pictures.last
-    x0, y0, x1, y1 = SIDEBAR.rect()
-    cut = y1 - 8  # unscrolled rows above this from the first picture, the rest from the second
-    if end <= cut:
-        pic = sidebar_crop(a, head, end)
-    else:
-        pic = stack(sidebar_crop(a, head - 4, cut - 1, margin=0), sidebar_crop(b, cut - d, end - d + 4, margin=0))
-        report["notes"].append("ui-active-pair.png: the panel (%d rows) is taller than the sidebar: two "
-                               "screenshots, unscrolled and scrolled by %d rows, joined at row %d" % (end - head, d, cut))
-    write("ui-active-pair.png", pic, "the Active Pair panel of 'near wheel': source Wheel 2D, both strokes Inside "
-          "with their view directions, radii, target plane, scale")
+    write("ui-active-pair.png", tall_panel_crop("ui-active-pair.png", extra=SIDEBAR.header_height - 6),
+          "the Active Pair panel of 'near wheel': source Wheel 2D, both strokes Inside with their view directions, "
+          "radii, target plane, scale, and the closed Bind Report")
 
 
 def shot_keys():
     yield from active_pair_pictures("tail", "keys")
-    a, b, d, head, end = active_pair_pictures.last
-    write("ui-keys.png", sidebar_crop(b, end - d - 233, end - d),
+    pictures, head, end = tall_panel_pictures.last
+    write("ui-keys.png", tall_panel_crop("ui-keys.png", start=end - 233),
           "the end of the Active Pair panel of 'tail': mapping and its weight/scale keys along the target stroke")
 
 
-def shot_subpanel(name, file_name, what):
-    yield from open_panels([name])
-    pic = screenshot(file_name)
-    a, b = SIDEBAR.body(pic, name)
-    head = SIDEBAR.headers[name] - SIDEBAR.header_height // 2
-    write(file_name + ".png", sidebar_crop(pic, head, b), what)
-    yield from close_panels([name])
+def shot_tall_subpanel(name, file_name, what, extra=0):
+    yield from tall_panel_pictures(name, file_name)
+    write(file_name + ".png", tall_panel_crop(file_name + ".png", extra), what)
+
+
+def shot_import():
+    """File > Import > Mesh Sequence as Source, its file browser on an OBJ sequence of the demo's
+    snake (written here, 24 frames), with the operator's settings in the browser's sidebar."""
+    from sketch_transfer import objio
+
+    folder = os.path.join(tempfile.mkdtemp(prefix="st-seq-"), "snake")
+    os.makedirs(folder)
+    scene = bpy.context.scene
+    snake = bpy.data.objects["Snake"]
+    frame = scene.frame_current
+    for f in range(1, 25):
+        scene.frame_set(f)
+        ev = snake.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        me = ev.to_mesh()
+        pos = [c for v in me.vertices for c in v.co]
+        tris = [i for poly in me.polygons for i in poly.vertices]  # the snake is all triangles and quads
+        sizes = [len(poly.vertices) for poly in me.polygons]
+        ev.to_mesh_clear()
+        mesh = objio.ObjMesh(pos, None, sizes, tris)
+        objio.write_obj(os.path.join(folder, "snake_%04d.obj" % f), pos, mesh)
+    scene.frame_set(frame)
+    before = len(bpy.context.window_manager.windows)
+    with override():
+        bpy.ops.sketch_transfer.import_sequence("INVOKE_DEFAULT", directory=folder + os.sep, step=2.0,
+                                                y_up=False)
+    for _ in range(20):
+        yield 0.3
+        if len(bpy.context.window_manager.windows) > before:
+            break
+    else:
+        skip("ui-import.png", "the file browser did not open in its own window")
+        return
+    browser = bpy.context.window_manager.windows[-1]
+    yield 1.0
+    for area in browser.screen.areas:
+        area.tag_redraw()
+    yield 0.6
+    path = os.path.join(RAW, "import.png")
+    with bpy.context.temp_override(window=browser, area=browser.screen.areas[0]):
+        bpy.ops.screen.screenshot(filepath=path)
+    pic = Picture.load(path)
+    write("ui-import.png", pic, "File > Import > Mesh Sequence as Source: the file browser on a 24-file OBJ "
+          "sequence, with Files, Pattern, Offset, Step, Rest File, Store As, Y Up and Name in its sidebar")
+    file_area = next(a for a in browser.screen.areas if a.type == "FILE_BROWSER")
+    with bpy.context.temp_override(window=browser, area=file_area,
+                                   region=next(r for r in file_area.regions if r.type == "WINDOW")):
+        bpy.ops.file.cancel()
+    yield from settle(0.5)
 
 
 def shot_bake_progress():
@@ -711,14 +783,14 @@ def shot_bake_progress():
         raise RuntimeError("Bake (invoked) returned %s" % result)
     start = time.time()
     shots = []
-    while not _bake_ends and time.time() - start < 120:
+    while not _bake_ends and time.time() - start < 600:
         yield 0.35
         if _bake_ends:
             break
         shots.append((time.time() - start, bpy.context.scene.frame_current,
                       screenshot("bake-%02d" % len(shots), load=False)))
     if not _bake_ends:
-        raise RuntimeError("the bake did not end within 120 s")
+        raise RuntimeError("the bake did not end within 600 s")
     took = _bake_ends[0] - start
     rec = bridge.bake_record(bpy.context.scene.sketch_transfer.target) or {}
     if len(rec.get("times", [])) != bpy.context.scene.frame_end - bpy.context.scene.frame_start + 1:
@@ -967,7 +1039,9 @@ def drive():
     area.spaces.active.show_region_ui = True
     yield from settle(0.5)
     yield from pick_tab()
-    yield from widen_sidebar(SIDEBAR_WIDTH)
+    if SIDEBAR_WIDTH:
+        yield from widen_sidebar(SIDEBAR_WIDTH)
+    report["notes"].append("the sidebar is %d pixels wide" % view3d()[2].width)
     yield from settle(0.5)
     shot_demo_opened()
 
@@ -985,11 +1059,13 @@ def drive():
     yield from shot_pairs()
     yield from shot_active_pair()
     yield from shot_keys()
-    yield from shot_subpanel("SKETCH_TRANSFER_PT_options", "ui-options", "the Options panel, Hole Rule = Keep Centroid")
-    yield from shot_subpanel("SKETCH_TRANSFER_PT_frames", "ui-frames", "the Frames panel: rest frame, scene range, "
+    yield from shot_tall_subpanel("SKETCH_TRANSFER_PT_options", "ui-options", "the Options panel, Hole Rule = "
+                                  "Keep Centroid, and the closed Advanced sub-panel", extra=SIDEBAR.header_height - 6)
+    yield from shot_tall_subpanel("SKETCH_TRANSFER_PT_frames", "ui-frames", "the Frames panel: rest frame, scene range, "
                              "the output-frame summary")
-    yield from shot_subpanel("SKETCH_TRANSFER_PT_output", "ui-export", "the Output panel: Store As, Export FBX, "
+    yield from shot_tall_subpanel("SKETCH_TRANSFER_PT_output", "ui-export", "the Output panel: Store As, Export FBX, "
                              "Export OBJ Sequence")
+    yield from shot_import()
     yield from shot_bake_progress()
     yield from shot_shape_keys()
     yield from shot_playing()

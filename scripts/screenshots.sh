@@ -32,7 +32,7 @@ echo "screenshots: building the demo scene in $TMP/demo ..."
 
 echo "screenshots: driving the UI under Xvfb ..."
 status=0
-timeout 600 xvfb-run -a -s "-screen 0 1600x900x24" "$BLENDER" --factory-startup --enable-event-simulate \
+timeout 1800 xvfb-run -a -s "-screen 0 1600x900x24" "$BLENDER" --factory-startup --enable-event-simulate \
     "$TMP/demo/demo.blend" --python "$ROOT/scripts/screenshots.py" -- "$OUT" --raw "$RAW" \
     --result "$TMP/result.json" >"$TMP/ui.log" 2>&1 || status=$?
 cp "$TMP/ui.log" "$RAW/ui.log" 2>/dev/null || true

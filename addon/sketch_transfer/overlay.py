@@ -5,8 +5,8 @@ For each pair shown (the pair's *Show in Overlay*): its target region's vertices
 region's vertices as dots in the pair's colour, and both processed strokes as lines with a larger
 dot at their start; target vertices in no pair's region as red dots. With *Ghost*, also the pair's
 source region at rest mapped into target space by the bind's own map (SPEC §2.5,
-``Binding.mapped_source``), as translucent triangles: where it misses the target, Scale or Rotation
-is off. Positions are those of the bind (world space at the rest frame).
+``Binding.mapped_source``), as translucent triangles and their edges, drawn through the meshes:
+where it misses the target, Scale or Rotation is off. Positions are those of the bind (world space at the rest frame).
 
 The vertex batches are built once per binding, on the first redraw after a bind (the ghosts on the
 first redraw with Ghost on), and reused; a redraw only sets colours and draws (see docs/addon.md
@@ -23,7 +23,8 @@ START_RGBA = (1.0, 1.0, 1.0, 1.0)
 _HANDLE = None
 _BATCHES = {}  # scene name -> (Bound, {pair name: {...batches}}, uncovered batch or None)
 _GHOSTS = {}   # scene name -> (Bound, {pair name: triangle batch or None})
-GHOST_ALPHA = 0.3
+GHOST_ALPHA = 0.2
+GHOST_EDGE_ALPHA = 0.6
 
 
 def _points(positions, mask):
@@ -105,7 +106,13 @@ def ghosts(scene, bound):
         made = {}
         for k, name in enumerate(bound.binding.pair_names):
             pos, tris = ghost_triangles(bound, k)
-            made[name] = batch_for_shader(shader, "TRIS", {"pos": pos}, indices=tris) if tris else None
+            if not tris:
+                made[name] = None
+                continue
+            edges = sorted({(min(a, b), max(a, b))
+                            for t in tris for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))})
+            made[name] = (batch_for_shader(shader, "TRIS", {"pos": pos}, indices=tris),
+                          batch_for_shader(shader, "LINES", {"pos": pos}, indices=edges))
         entry = (bound, made)
         _GHOSTS[scene.name] = entry
     return entry[1]
@@ -145,12 +152,17 @@ def draw():
         shader.uniform_float("color", UNCOVERED_RGBA)
         uncovered.draw(shader)
     if settings.show_ghost:
-        gpu.state.depth_mask_set(False)  # translucent: the target behind it stays visible
+        # on top of everything (it lies on and in the target it is compared with), translucent
+        gpu.state.depth_test_set("NONE")
+        gpu.state.depth_mask_set(False)
         for pair, batch in ((p, ghosts(scene, _bound).get(p.name)) for p in settings.pairs):
             if batch is not None and pair.show_overlay:
                 shader.uniform_float("color", _pair_rgba(pair, GHOST_ALPHA))
-                batch.draw(shader)
+                batch[0].draw(shader)
+                shader.uniform_float("color", _pair_rgba(pair, GHOST_EDGE_ALPHA))
+                batch[1].draw(shader)
         gpu.state.depth_mask_set(True)
+        gpu.state.depth_test_set("LESS_EQUAL")
     gpu.state.depth_test_set("NONE")  # the strokes and their starts show through the meshes
     gpu.state.line_width_set(2.0)
     for pair in settings.pairs:

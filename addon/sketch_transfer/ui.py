@@ -201,10 +201,7 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         layout.use_property_decorate = False
         pair = _active_pair(_settings(context))
         layout.prop(pair, "source")
-        split = layout.split(factor=0.4, align=True)
-        split.alignment = "RIGHT"
-        split.label(text="Import")
-        row = split.row(align=True)
+        row = layout.row(align=True)  # the pair's source from files (full width: the labels fit at 229 pixels)
         row.operator("sketch_transfer.import_sequence", text="Sequence", icon="IMPORT").set_pair_source = True
         row.operator("sketch_transfer.import_masks", text="Masks", icon="IMAGE_DATA").set_pair_source = True
         layout.prop(pair, "show_overlay", text="Overlay")
@@ -397,10 +394,10 @@ class SKETCH_TRANSFER_PT_output(_SidebarPanel, Panel):
         layout.prop(s, "bake_mode")
         if s.bake_mode == "CACHE":
             layout.prop(s, "cache_path")
-        row = layout.row(align=True)
-        row.operator("sketch_transfer.export_fbx", icon="EXPORT")
-        row.operator("sketch_transfer.export_obj", icon="EXPORT")
-        layout.operator("sketch_transfer.export_alembic", icon="EXPORT")
+        col = layout.column(align=True)  # one a row: side by side their labels are cut at the default width
+        col.operator("sketch_transfer.export_fbx", icon="EXPORT")
+        col.operator("sketch_transfer.export_obj", icon="EXPORT")
+        col.operator("sketch_transfer.export_alembic", icon="EXPORT")
 
 
 classes = (

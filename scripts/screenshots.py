@@ -686,10 +686,12 @@ def tall_panel_crop(file_name, extra=0, start=None, margin=4):
     pictures, head, end = tall_panel_pictures.last
     x0, y0, x1, y1 = SIDEBAR.rect()
     first, last = (head if start is None else start) - margin, end + extra + margin
+    last = min(last, y1 - 1 + pictures[-1][1])  # a panel that ends at the region's bottom edge
     rows, used = [], set()
     for r in range(first, last + 1):
         for k, (pic, shift) in enumerate(pictures):
-            if SIDEBAR.top <= r - shift <= y1 - 8:
+            bottom = y1 - 1 if k == len(pictures) - 1 else y1 - 8  # the last one: nothing further below
+            if SIDEBAR.top <= r - shift <= bottom:
                 rows.append(pic.rows[r - shift][3 * (x0 + 1):3 * (SIDEBAR.right + margin + 1)])
                 used.add(k)
                 break

@@ -213,6 +213,7 @@ def run_case(lc, options, reference_frames=None):
         "diagonal": d,
         "covered": info["covered_vertex_count"],
         "transfer": info["transfer"],  # the transfer that ran (a point cloud runs "mvc")
+        "weight_nonzeros": info["weight_nonzeros"],  # 0: no MVC row was computed (gradient_anchor "surface")
         "gradient_uncovered": info["gradient_uncovered"],
         "rejected_rows": info["rejected_rows"],
         "fallback_rows": info["fallback_rows"],

@@ -192,9 +192,11 @@ def execute(job, loaded, out_dir, *, log, force=False, span=None):
     binding = engine.bind(target, sources, job.pairs, job.options, log.progress, names=job.pair_names)
     try:
         info = binding.info()
+        rows = _rows_note(info)
         log(f"bound in {binding.bind_seconds:.2f} s: {info['covered_vertex_count']} of {target.vertex_count} "
-            f"target vertices covered, {info['weight_nonzeros']} weights"
-            + (f" and {info['weight_far_entries']} far-field terms" if info["weight_far_entries"] else ""))
+            f"target vertices covered, "
+            + (rows if rows else f"{info['weight_nonzeros']} weights"
+               + (f" and {info['weight_far_entries']} far-field terms" if info["weight_far_entries"] else "")))
         binding.set_progress(None)  # per-frame stage lines would drown the frame lines
         temp = staging.open()
         try:
@@ -350,6 +352,9 @@ def _evaluate(job, loaded, binding, temp, log, diag, span=None):
             "gradient_uncovered": info["gradient_uncovered"],
         },
         "transfer": info["transfer"],
+        # "rows: none, gradient transfer" when no MVC row was computed (gradient_anchor "surface"): the
+        # rejected and fallback counts are 0 because no row exists, not because every row passed
+        "weight_rows": "none, gradient transfer" if _rows_note(info) else "mvc",
         "job_format": job.format,
         "displacement": {"max": largest, "max_relative": largest / diag if diag > 0 else 0.0,
                          "bbox_diagonal": diag},
@@ -361,6 +366,14 @@ def _evaluate(job, loaded, binding, temp, log, diag, span=None):
     if span is not None:
         report["range"] = {"start": first, "stop": stop, "total": total}
     return report
+
+
+def _rows_note(info):
+    """'rows: none, gradient transfer' when the bind computed no MVC weight row (the gradient transfer with
+    gradient_anchor "surface"), else None."""
+    if info["transfer"] == "gradient" and info["weight_nonzeros"] == 0 and info["covered_vertex_count"] > 0:
+        return "rows: none, gradient transfer"
+    return None
 
 
 def _effective_options(given):

@@ -232,6 +232,11 @@ typedef enum sat_transfer_rule {
                                   the MVC positions weighted by their reliability; triangle-mesh targets only
                                   (a point cloud keeps the MVC path: sat_transfer_info.transfer says which ran) */
 } sat_transfer_rule;
+typedef enum sat_gradient_anchor {
+  SAT_ANCHOR_MVC = 0,          /* the gradient transfer's placement term on the MVC positions (each row's
+                                  reliability): the MVC weight rows are computed as on the paper's path */
+  SAT_ANCHOR_SURFACE = 1       /* on the surface-carried positions only: no MVC row is computed */
+} sat_gradient_anchor;
 
 /* Progress: called from the calling thread with a stage name and a fraction in [0, 1]. Return
  * non-zero to cancel; the operation then fails with SAT_ERROR_CANCELLED and frees what it took. */
@@ -280,12 +285,15 @@ typedef struct sat_options {
    * length, a target vertex within about gradient_sigma h of a pair's mapped source surface, where that
    * pair's target coincides with its source, is pulled toward its surface-carried position with weight
    * gradient_data exp(-(d / (gradient_sigma h))^2) a / h^2, and every vertex toward its MVC position
-   * with weight gradient_floor r a / h^2 (r: its rows' reliability, 0 for rejected or fallback rows).
+   * with weight gradient_floor r a / h^2 (r: its rows' reliability, 0 for rejected or fallback rows),
+   * or with gradient_anchor SAT_ANCHOR_SURFACE toward its surface-carried position with weight
+   * gradient_floor a / h^2, and then no MVC row is computed (sat_transfer_info.weight_nonzeros 0).
    * The solver is CHOLMOD unless options.solver is UMFPACK; the smoothing weights, eq52 and far_field
    * are not used. */
   double gradient_data;
   double gradient_floor;
   double gradient_sigma;
+  sat_gradient_anchor gradient_anchor; /* what gradient_floor pulls toward (SAT_ANCHOR_MVC) */
   sat_progress_fn progress;    /* may be NULL */
   void *progress_user;
 } sat_options;

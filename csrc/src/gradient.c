@@ -25,10 +25,14 @@
  *    gradient of the piecewise-linear coordinate functions on the rest triangle j (area a_j): the 4th
  *    vertex eliminated, this is the cotangent-Laplacian form (G^T M G + D) x = G^T M t + D y of SPEC
  *    §11.1, its matrix a function of the rest only: factored once, three back-substitutions a frame.
- *    y are the MVC positions (the paper's pipeline up to the multi-ROI average); w_v is large where
- *    that vertex's MVC rows are reliable (on the mapped source surface, a convex row, no fallback)
- *    and small elsewhere, so the answer is the MVC one where it is known to be right and the
- *    gradients' elsewhere, and global placement comes from the data term.
+ *  - Data term, no MVC rows: y_v is the vertex carried along with its closest points on the pairs'
+ *    mapped source surfaces, X_v + sum_e w_e kappa_e R_e (sum_i b_i dP_i) (the barycentric carry
+ *    of the closest point, the offset X_v - q_e kept). Its weight is (lambda nu_v + floor) a_v / h^2:
+ *    lambda = gradient_data where the vertex lies on the mapped surface of a pair whose target
+ *    coincides with its mapped source (nu_v its nearness, so that a copy of the source is carried
+ *    exactly), and the small floor = gradient_floor everywhere, which fixes the global placement of
+ *    every component from the nearest surfaces. A vertex no pair covers gets an entry of every pair
+ *    (the nearest surface wins), so the band that explicit radii cut out of a split is carried too.
  *
  * Every target triangle gets a bounded gradient (a source triangle's, or I where no pair covers
  * it), so nothing extrapolates.
@@ -53,7 +57,8 @@
 #define PATCH_REACH 3.0
 /* weight of a pair whose mapped surface is far from a target triangle, against 1 for one through it */
 #define NEAR_FLOOR 1e-3
-/* data weight (times a / h^2) of a vertex that no pair covers */
+/* MVC anchor: data weight (times a / h^2) toward the MVC position of a vertex that no pair covers
+ * (its MVC position is the harmonic follow's, regions.c; the surface entries place it) */
 #define UNCOVERED_DATA 1e-10
 /* distances equal to this relative precision count as a tie (nearest_triangle) */
 #define TIE_RELATIVE 1e-9
@@ -72,7 +77,7 @@ struct sat_gradient {
   double *grad;             /* 9 per target triangle: the hat-function gradients g1 g2 g3 (rows) */
   double *area;             /* per target triangle (0: degenerate, skipped) */
   double *data_surface;     /* per vertex: weight of the surface-carried position */
-  double *data_mvc;         /* per vertex: weight of the MVC position */
+  double *data_mvc;         /* per vertex: weight of the MVC position (NULL: the surface anchor) */
   size_t pair_count;
   sat_gradient_pair *pairs; /* copies of the descriptions (pointers borrowed) */
   /* per pair: the source ROI triangles used, their rest inverse V^-1 and rotation, this frame's M */
@@ -97,6 +102,8 @@ struct sat_gradient {
   double *sent_rot;         /* 9 per entry */
   double *sent_q;           /* 3 per entry */
   double *sent_u;           /* 3 per entry: this frame's R (sum b_i dP_i), unscaled */
+  double *sent_c;           /* 3 per entry: the offset R^T (X - q) in the source triangle's rest frame */
+  double *sent_o;           /* 3 per entry: this frame's offset, R F~ c (F~ the triangle's frame now) */
   /* carried triangles: a target triangle whose corners all lie on a pair's mapped surface takes the
    * gradient of its corners' carried positions */
   size_t carried_count;
@@ -190,6 +197,31 @@ static double closest_on_triangle(const double p[3], const double a[3], const do
   return sat_v3_dot(d, d);
 }
 
+/* Orthonormal frame of a triangle, F = [t b n] (columns): t along the first edge, n the normal,
+ * b = n x t; returns 0 (and F = I) when the triangle has no area. */
+static int local_frame(const double *a, const double *b, const double *c, double r_f[9]) {
+  double t[3], e2[3], n[3], bb[3];
+  sat_v3_sub(t, b, a);
+  sat_v3_sub(e2, c, a);
+  sat_v3_cross(n, t, e2);
+  const double lt = sat_v3_length(t), ln = sat_v3_length(n);
+  if (!(lt > 0.0) || !(ln > 0.0)) {
+    for (int i = 0; i < 9; i++) r_f[i] = (i % 4) == 0 ? 1.0 : 0.0;
+    return 0;
+  }
+  for (int i = 0; i < 3; i++) {
+    t[i] /= lt;
+    n[i] /= ln;
+  }
+  sat_v3_cross(bb, n, t);
+  for (int i = 0; i < 3; i++) {
+    r_f[3 * i] = t[i];
+    r_f[3 * i + 1] = bb[i];
+    r_f[3 * i + 2] = n[i];
+  }
+  return 1;
+}
+
 static void unit_normal(const double *a, const double *b, const double *c, double r_n[3]) {
   double e1[3], e2[3];
   sat_v3_sub(e1, b, a);
@@ -252,7 +284,7 @@ void sat_gradient_free(sat_gradient *g) {
   if (!g) return;
   void *arrays[] = {g->grad, g->area, g->data_surface, g->data_mvc, g->pairs, g->used_ptr, g->used_tri,
                     g->used_vinv, g->used_rot, g->used_m, g->used_qp, g->used_need, g->sent_ptr, g->sent_pair,
-                    g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u,
+                    g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u, g->sent_c, g->sent_o,
                     g->car_sent, g->car_qinv,
                     g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->epat_ptr, g->epat_ref, g->epat_w,
                     g->target_grad, g->rhs, g->x};
@@ -401,6 +433,27 @@ static double motion_of(const sat_gradient_input *in, size_t k, size_t n, size_t
   return in->pair_motion ? in->pair_motion[k * n + v] : 1.0;
 }
 
+/* ((d_min + eps h) / (d + eps h))^4: 1 for the nearest of several surfaces, small for one much farther
+ * than it when the nearest passes (almost) through the point, gentle among surfaces all far away. */
+#define RELATIVE_EPS 0.05
+static double relative_nearness(double d, double dmin, double h) {
+  const double r = (dmin + RELATIVE_EPS * h) / (d + RELATIVE_EPS * h);
+  return r * r * r * r;
+}
+
+static int any_pair_covers(const sat_gradient_input *in, size_t n, const int32_t *tr) {
+  for (size_t k = 0; k < in->pair_count; k++)
+    for (int i = 0; i < 3; i++)
+      if (omega_of(in, k, n, (size_t)tr[i]) > 0.0) return 1;
+  return 0;
+}
+
+static int covered_by_any(const sat_gradient_input *in, size_t n, size_t v) {
+  for (size_t k = 0; k < in->pair_count; k++)
+    if (omega_of(in, k, n, v) > 0.0) return 1;
+  return 0;
+}
+
 /* The nearest compatible mapped triangle of every target triangle's centroid, for every pair. */
 typedef struct triangle_job {
   const sat_gradient_input *in;
@@ -471,6 +524,8 @@ typedef struct build {
   double *sw;           /* n: the surface weight s_v */
   double *vnormal;      /* 3 n: area-weighted unit vertex normals */
   double *coincide;     /* 2 K */
+  double *sdist;        /* per surface entry: the distance to its closest point */
+  int32_t *sent_f;      /* per surface entry: its mapped triangle (index into the pair's triangles) */
   pair_search *search;  /* K */
   int32_t *ti, *tj;     /* triplets of the normal matrix */
   double *tx;
@@ -483,7 +538,8 @@ static void build_free(build *b) {
   sat_free(b->search);
   sat_csc_free(&b->N);
   void *arrays[] = {b->corr, b->cdist, b->vent, b->car_of, b->vertex_area, b->sw, b->ti,
-                    b->tj,   b->tx,    b->map,  b->vnormal, b->coincide,   b->compat, b->pat_ptr, b->pat_tri, b->pat_w};
+                    b->tj,   b->tx,    b->map,  b->vnormal, b->coincide,   b->compat, b->pat_ptr, b->pat_tri, b->pat_w,
+                    b->sdist, b->sent_f};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
 }
 
@@ -502,7 +558,7 @@ static int build_alloc(build *b) {
   g->grad = sat_malloc(9 * F * sizeof(double));
   g->area = sat_malloc(F * sizeof(double));
   g->data_surface = sat_calloc(n, sizeof(double));
-  g->data_mvc = sat_calloc(n, sizeof(double));
+  if (in->row_reliability) g->data_mvc = sat_calloc(n, sizeof(double));
   g->pairs = sat_malloc((K ? K : 1) * sizeof(sat_gradient_pair));
   g->used_ptr = sat_calloc(K + 1, sizeof(size_t));
   g->sent_ptr = sat_calloc(n + 1, sizeof(size_t));
@@ -520,7 +576,7 @@ static int build_alloc(build *b) {
   b->vnormal = sat_calloc(3 * n, sizeof(double));
   b->compat = sat_malloc((K ? K : 1) * F);
   b->coincide = sat_calloc(2 * (K ? K : 1), sizeof(double));
-  if (!g->grad || !g->area || !g->data_surface || !g->data_mvc || !g->pairs || !g->used_ptr || !g->sent_ptr ||
+  if (!g->grad || !g->area || !g->data_surface || (in->row_reliability && !g->data_mvc) || !g->pairs || !g->used_ptr || !g->sent_ptr ||
       !g->ent_ptr || !g->target_grad || !g->rhs || !g->x || !b->corr || !b->cdist || !b->vent || !b->car_of ||
       !b->vertex_area || !b->sw || !b->search || !b->vnormal || !b->coincide || !b->compat)
     return -1;
@@ -575,20 +631,71 @@ static sat_status build_rest(build *b, sat_error *err) {
   return SAT_OK;
 }
 
+/* Surface entry e of vertex v and pair k: the closest point on the pair's mapped surface among the
+ * triangles whose normal makes a cosine >= min_cos with nt (any, when none does or min_cos < -1):
+ * its triangle, barycentrics, point q, displacement factors, rotation and offset in the source
+ * triangle's rest frame; its distance in b->sdist[e], its triangle in b->sent_f[e]. */
+static void surface_entry(build *b, size_t v, size_t k, size_t e, double min_cos, const double nt[3], int uncovered) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const size_t n = b->n;
+  const double *X = b->X;
+  const sat_gradient_pair *p = &in->pairs[k];
+  double d, bc[3];
+  const int32_t f = nearest_triangle(p, &b->search[k], 0, X + 3 * v, nt, min_cos, &d, bc, NULL);
+  const int32_t *sr = p->triangles + 3 * (size_t)f;
+  g->sent_pair[e] = (int32_t)k;
+  memcpy(g->sent_src + 3 * e, sr, 3 * sizeof(int32_t));
+  memcpy(g->sent_b + 3 * e, bc, sizeof bc);
+  for (int i = 0; i < 3; i++)
+    g->sent_q[3 * e + i] = bc[0] * p->mapped[3 * (size_t)sr[0] + i] + bc[1] * p->mapped[3 * (size_t)sr[1] + i] +
+                           bc[2] * p->mapped[3 * (size_t)sr[2] + i];
+  const double ms = uncovered ? 1.0 : motion_of(in, k, n, v); /* no key scale off the pair's region */
+  g->sent_kappa[e] = p->length_ratio * ms;
+  g->sent_gscale[e] = p->scale * ms;
+  triangle_rotation(p, sr, g->sent_rot + 9 * e);
+  /* the offset in the source triangle's rest frame: c = F^T R^T (X - q) */
+  const double *R = g->sent_rot + 9 * e;
+  double o[3], ro[3], fr[9];
+  sat_v3_sub(o, X + 3 * v, g->sent_q + 3 * e);
+  for (int i = 0; i < 3; i++) ro[i] = R[i] * o[0] + R[3 + i] * o[1] + R[6 + i] * o[2];
+  local_frame(p->source_rest + 3 * (size_t)sr[0], p->source_rest + 3 * (size_t)sr[1], p->source_rest + 3 * (size_t)sr[2],
+              fr);
+  for (int i = 0; i < 3; i++) g->sent_c[3 * e + i] = fr[i] * ro[0] + fr[3 + i] * ro[1] + fr[6 + i] * ro[2];
+  b->sdist[e] = d;
+  b->sent_f[e] = f;
+}
+
+/* The best cosine between the mapped triangle f of pair k (its normal turned by the pair's facing)
+ * and vertex v's normal or one of its triangles' normals. */
+static double normal_agreement(const build *b, const size_t *fptr, const int32_t *fidx, size_t v, size_t k, int32_t f,
+                               double facing) {
+  const double *ns = b->search[k].normal + 3 * (size_t)f, *X = b->X;
+  const int32_t *tris = b->in->rest->triangles;
+  double c = facing * sat_v3_dot(b->vnormal + 3 * v, ns);
+  for (size_t q = fptr[v]; q < fptr[v + 1]; q++) {
+    const int32_t *tr = tris + 3 * (size_t)fidx[q];
+    double nt[3];
+    unit_normal(X + 3 * (size_t)tr[0], X + 3 * (size_t)tr[1], X + 3 * (size_t)tr[2], nt);
+    c = fmax(c, facing * sat_v3_dot(nt, ns));
+  }
+  return c;
+}
+
 /* Surface entries: every covered (vertex, pair) gets its closest point on the pair's mapped surface,
  * its nearness, the pair's coincidence and the normalized weights of the carried positions. */
 static sat_status build_surface(build *b, sat_error *err) {
   sat_gradient *g = b->g;
   const sat_gradient_input *in = b->in;
   const size_t n = b->n, K = b->K;
-  const double *X = b->X;
   const double h = b->h;
   double *coincide = b->coincide;
+  /* a vertex no pair covers gets an entry of every pair (the nearest surface wins in pass 3) */
   for (size_t v = 0; v < n; v++) {
     size_t c = 0;
     for (size_t k = 0; k < K; k++)
       if (omega_of(in, k, n, v) > 0.0) c++;
-    g->sent_ptr[v + 1] = g->sent_ptr[v] + c;
+    g->sent_ptr[v + 1] = g->sent_ptr[v] + (c ? c : K);
   }
   const size_t S = g->sent_ptr[n] ? g->sent_ptr[n] : 1;
   g->sent_pair = sat_malloc(S * sizeof(int32_t));
@@ -600,41 +707,92 @@ static sat_status build_surface(build *b, sat_error *err) {
   g->sent_rot = sat_malloc(9 * S * sizeof(double));
   g->sent_q = sat_malloc(3 * S * sizeof(double));
   g->sent_u = sat_calloc(3 * S, sizeof(double));
-  if (!g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot ||
-      !g->sent_q || !g->sent_u)
+  g->sent_c = sat_malloc(3 * S * sizeof(double));
+  g->sent_o = sat_calloc(3 * S, sizeof(double));
+  b->sdist = sat_malloc(S * sizeof(double));
+  b->sent_f = sat_malloc(S * sizeof(int32_t));
+  if (!b->sdist || !b->sent_f || !g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot ||
+      !g->sent_q || !g->sent_u || !g->sent_c || !g->sent_o)
     return sat_fail_oom(err, STAGE);
-  /* pass 1: closest points and their nearness nu = exp(-(d / (sigma h))^2), times how well the
-   * vertex normal agrees with the mapped triangle's (a surface that only crosses the target's is not
-   * near it: along the crossing the normals differ) */
+  /* per vertex its triangles (CSR), for the normal agreement below */
+  const sat_mesh *m = in->rest;
+  const size_t F = b->F;
+  size_t *fptr = sat_calloc(n + 1, sizeof(size_t));
+  int32_t *fidx = sat_malloc(3 * (F ? F : 1) * sizeof(int32_t));
+  if (!fptr || !fidx) {
+    sat_free(fptr);
+    sat_free(fidx);
+    return sat_fail_oom(err, STAGE);
+  }
+  for (size_t j = 0; j < 3 * F; j++) fptr[m->triangles[j] + 1]++;
+  for (size_t v = 0; v < n; v++) fptr[v + 1] += fptr[v];
+  {
+    size_t *fill = sat_malloc((n ? n : 1) * sizeof(size_t));
+    if (!fill) {
+      sat_free(fptr);
+      sat_free(fidx);
+      return sat_fail_oom(err, STAGE);
+    }
+    memcpy(fill, fptr, n * sizeof(size_t));
+    for (size_t j = 0; j < F; j++)
+      for (int c = 0; c < 3; c++) fidx[fill[m->triangles[3 * j + c]]++] = (int32_t)j;
+    sat_free(fill);
+  }
+  /* pass 1: every entry's closest point on the pair's mapped surface, of any normal */
   for (size_t v = 0; v < n; v++) {
     size_t e = g->sent_ptr[v];
+    const int uncovered = g->sent_ptr[v + 1] - e == K && !covered_by_any(in, n, v);
     for (size_t k = 0; k < K; k++) {
       b->vent[k * n + v] = -1;
-      const double om = omega_of(in, k, n, v);
-      if (!(om > 0.0)) continue;
-      const sat_gradient_pair *p = &in->pairs[k];
-      double d, bc[3];
-      const int32_t f = nearest_triangle(p, &b->search[k], 0, X + 3 * v, b->vnormal + 3 * v, -2.0, &d, bc, NULL);
-      const int32_t *sr = p->triangles + 3 * (size_t)f;
-      g->sent_pair[e] = (int32_t)k;
-      memcpy(g->sent_src + 3 * e, sr, 3 * sizeof(int32_t));
-      memcpy(g->sent_b + 3 * e, bc, sizeof bc);
-      for (int i = 0; i < 3; i++)
-        g->sent_q[3 * e + i] = bc[0] * p->mapped[3 * (size_t)sr[0] + i] + bc[1] * p->mapped[3 * (size_t)sr[1] + i] +
-                               bc[2] * p->mapped[3 * (size_t)sr[2] + i];
-      g->sent_kappa[e] = p->length_ratio * motion_of(in, k, n, v);
-      g->sent_gscale[e] = p->scale * motion_of(in, k, n, v);
-      triangle_rotation(p, sr, g->sent_rot + 9 * e);
-      const double u = in->sigma > 0.0 ? d / (in->sigma * h) : INFINITY;
-      const double c = sat_v3_dot(b->vnormal + 3 * v, b->search[k].normal + 3 * (size_t)f);
-      const double agree = fmin(1.0, fmax(0.0, (c - NORMAL_AGREE_LO) / (NORMAL_AGREE_HI - NORMAL_AGREE_LO)));
-      g->sent_w[e] = exp(-u * u) * agree;
+      if (!(omega_of(in, k, n, v) > 0.0) && !uncovered) continue;
+      surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, uncovered);
       b->vent[k * n + v] = (int32_t)e;
-      coincide[2 * k] += b->vertex_area[v] * om * g->sent_w[e];
-      coincide[2 * k + 1] += b->vertex_area[v] * om;
       e++;
     }
   }
+  /* each pair's facing, from these entries (as build_carried has it), so that the normals below
+   * compare the right way round on a target wound the other way */
+  double *facing = sat_calloc(K ? K : 1, sizeof(double));
+  if (!facing) {
+    sat_free(fptr);
+    sat_free(fidx);
+    return sat_fail_oom(err, STAGE);
+  }
+  for (size_t v = 0; v < n; v++)
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
+      const size_t k = (size_t)g->sent_pair[e];
+      facing[k] += b->vertex_area[v] * omega_of(in, k, n, v) *
+                   sat_v3_dot(b->search[k].normal + 3 * (size_t)b->sent_f[e], b->vnormal + 3 * v);
+    }
+  for (size_t k = 0; k < K; k++) facing[k] = facing[k] < 0.0 ? -1.0 : 1.0;
+  /* pass 2: nearness nu = exp(-(d / (sigma h))^2) times how well the target's normal there agrees
+   * with the mapped triangle's (a surface that only crosses the target's is not near it: along the
+   * crossing the normals differ). The best agreeing of the vertex's own triangles counts, not the
+   * vertex normal alone: at a crease (an armpit of the remeshed horse) the vertex normal is the mean
+   * of two sides and agrees with neither. An entry that does not agree at all looks again among the
+   * triangles that do (at a crease of the source the nearest one may be the side facing away;
+   * measured 0.5 % of the diagonal off there) */
+  for (size_t v = 0; v < n; v++) {
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
+      const size_t k = (size_t)g->sent_pair[e];
+      const double om = omega_of(in, k, n, v);
+      double c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
+      if (c < NORMAL_AGREE_LO) {
+        const double fn[3] = {facing[k] * b->vnormal[3 * v], facing[k] * b->vnormal[3 * v + 1],
+                              facing[k] * b->vnormal[3 * v + 2]};
+        surface_entry(b, v, k, e, NORMAL_AGREE_LO, fn, !covered_by_any(in, n, v));
+        c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
+      }
+      const double u = in->sigma > 0.0 ? b->sdist[e] / (in->sigma * h) : INFINITY;
+      const double agree = fmin(1.0, fmax(0.0, (c - NORMAL_AGREE_LO) / (NORMAL_AGREE_HI - NORMAL_AGREE_LO)));
+      g->sent_w[e] = exp(-u * u) * agree;
+      coincide[2 * k] += b->vertex_area[v] * om * g->sent_w[e];
+      coincide[2 * k + 1] += b->vertex_area[v] * om;
+    }
+  }
+  sat_free(facing);
+  sat_free(fptr);
+  sat_free(fidx);
   /* per pair: does its target coincide with its mapped source (a copy, the answer known)? The
    * omega- and area-weighted mean nearness over its target ROI, ramped from COINCIDE_LO to
    * COINCIDE_HI; a target that merely resembles the source in places keeps to the gradients */
@@ -642,21 +800,36 @@ static sat_status build_surface(build *b, sat_error *err) {
     const double frac = coincide[2 * k + 1] > 0.0 ? coincide[2 * k] / coincide[2 * k + 1] : 0.0;
     coincide[2 * k] = fmin(1.0, fmax(0.0, (frac - COINCIDE_LO) / (COINCIDE_HI - COINCIDE_LO)));
   }
-  /* pass 2: weights of the carried positions */
+  /* pass 3: weights of the carried positions. Two means over the vertex's entries: the near one, by
+   * omega (1 off every region) times nearness nu, for the pull lambda nu_v, and the placement one, by
+   * omega alone, for the floor; each times the relative kernel, so that a surface that passes
+   * through the vertex outweighs one whose grown region ends a little short of it (that one's
+   * closest point lies on its border: a wrong correspondence, measured 0.45 h off on the remeshed
+   * horse). One weight per entry holds both: w_e = (lambda nu_v w_near + floor w_place) / D_v. */
   for (size_t v = 0; v < n; v++) {
-    double wsum = 0.0, near = 0.0;
-    const size_t e = g->sent_ptr[v + 1];
-    for (size_t q = g->sent_ptr[v]; q < e; q++) {
+    double nsum = 0.0, psum = 0.0, near = 0.0, dmin = INFINITY;
+    const size_t e0 = g->sent_ptr[v], e1 = g->sent_ptr[v + 1];
+    const int uncovered = !covered_by_any(in, n, v);
+    for (size_t q = e0; q < e1; q++) dmin = fmin(dmin, b->sdist[q]);
+    for (size_t q = e0; q < e1; q++) {
       const size_t k = (size_t)g->sent_pair[q];
       const double nu = g->sent_w[q] * coincide[2 * k];
-      g->sent_w[q] = omega_of(in, k, n, v) * nu;
-      wsum += g->sent_w[q];
+      const double place = (uncovered ? 1.0 : omega_of(in, k, n, v)) * relative_nearness(b->sdist[q], dmin, h);
+      b->sdist[q] = place;           /* sdist now holds the placement weight, sent_w the near one */
+      g->sent_w[q] = place * nu;
+      nsum += g->sent_w[q];
+      psum += place;
       if (nu > near) near = nu;
     }
-    /* the surface weight: as near as the nearest pair's surface (the carried position itself is the
-     * mean over the pairs by omega times nearness, so a pair whose surface is near wins) */
-    b->sw[v] = near;
-    for (size_t q = g->sent_ptr[v]; q < e; q++) g->sent_w[q] = wsum > 0.0 ? g->sent_w[q] / wsum : 0.0;
+    /* the surface weight: as near as the nearest pair's surface */
+    /* the floor is this mean's only with the surface anchor (the MVC anchor's is build_entries') */
+    double dp = in->row_reliability ? 0.0 : in->data_floor;
+    const double dn = in->data_weight * near, D = dn + dp;
+    b->sw[v] = D;
+    for (size_t q = e0; q < e1; q++) {
+      const double wn = nsum > 0.0 ? g->sent_w[q] / nsum : 0.0, wp = psum > 0.0 ? b->sdist[q] / psum : 0.0;
+      g->sent_w[q] = D > 0.0 ? (dn * wn + dp * wp) / D : 0.0;
+    }
   }
   return SAT_OK;
 }
@@ -839,9 +1012,12 @@ static sat_status build_carried(build *b, sat_error *err) {
       const int compatible = b->compat[k * F + j];
       if (!covered) {
         corr[k * F + j] = -1 - corr[k * F + j]; /* kept for an uncovered triangle's fallback */
-        continue;
+        /* a triangle no pair covers is still carried by a pair whose surface passes through it (the
+         * surface entries of its corners exist for every pair, gradient.c build_surface) */
+        if (any_pair_covers(in, n, tr)) continue;
+      } else if (!compatible) {
+        g->incompatible++;
       }
-      if (!compatible) g->incompatible++;
       /* carried: all three corners within sigma h of this pair's surface, the projected triangle not
        * collapsed (a quarter of the area at least) and facing the same way */
       const int32_t *vent = b->vent;
@@ -991,6 +1167,9 @@ static sat_status build_entries(build *b, sat_error *err) {
   for (size_t j = 0; j < F; j++) {
     size_t e = g->ent_ptr[j];
     const int32_t *tr = m->triangles + 3 * j;
+    double dmin = INFINITY;
+    for (size_t k = 0; k < K; k++)
+      if (corr[k * F + j] != INT32_MIN) dmin = fmin(dmin, cdist[k * F + j]);
     for (size_t k = 0; k < K; k++) {
       if (corr[k * F + j] == INT32_MIN) continue;
       g->ent_ref[e] = corr[k * F + j];
@@ -1002,9 +1181,9 @@ static sat_status build_entries(build *b, sat_error *err) {
       if (w > 0.0) {
         g->ent_w[e] = w * (exp(-u * u) * coincide[2 * k] + NEAR_FLOOR);
       } else {
-        /* a triangle no pair covers: each pair by the nearness of its mapped surface, (h / (d + h))^4 */
-        const double r = h / (cdist[k * F + j] + h);
-        g->ent_w[e] = r * r * r * r;
+        /* a triangle no pair covers: each pair by the nearness of its mapped surface relative to the
+         * nearest one's */
+        g->ent_w[e] = relative_nearness(cdist[k * F + j], dmin, h);
       }
       /* the key scale, averaged over the corners the pair covers (1 where it covers none) */
       double ms = 0.0;
@@ -1019,24 +1198,24 @@ static sat_status build_entries(build *b, sat_error *err) {
     }
   }
 
-  /* data weights, per vertex of area a: (lambda s_v) a / h^2 toward the surface-carried position,
-   * s_v the nearness of the nearest pair's mapped surface (0 where no pair's target coincides with
-   * its mapped source); (floor max(r_v, 0.01)) a / h^2 toward the MVC position, r_v its rows'
-   * omega-weighted reliability */
+  /* data weights, per vertex of area a: (lambda nu_v + floor) a / h^2 toward the surface-carried
+   * position (build_surface); an isolated vertex has no area and no gradient term: the data term
+   * alone places it */
   for (size_t v = 0; v < n; v++) {
+    const double a = b->vertex_area[v] > 0.0 ? b->vertex_area[v] : h2;
+    g->data_surface[v] = b->sw[v] * a / h2;
+    if (!g->data_mvc) continue;
+    /* the MVC anchor: (floor max(r_v, 0.01)) a / h^2 toward the MVC position, r_v the vertex's rows'
+     * omega-weighted reliability; a vertex no pair covers has no MVC row (the fill's position stands
+     * in): the surface entries place it, this only keeping the system definite */
     double r = 0.0, osum = 0.0;
     for (size_t k = 0; k < K; k++) {
       const double om = omega_of(in, k, n, v);
       if (!(om > 0.0)) continue;
-      r += om * (in->row_reliability ? in->row_reliability[k * n + v] : 1.0);
+      r += om * in->row_reliability[k * n + v];
       osum += om;
     }
     r = osum > 0.0 ? r / osum : 0.0;
-    /* an isolated vertex has no area and no gradient term: the data term alone places it */
-    const double a = b->vertex_area[v] > 0.0 ? b->vertex_area[v] : h2;
-    g->data_surface[v] = in->data_weight * b->sw[v] * a / h2;
-    /* a vertex no pair covers has no MVC position (the rest stands in): it follows its triangles'
-     * gradients, the data term only keeping the system definite */
     g->data_mvc[v] = (osum > 0.0 ? in->data_floor * (r > 0.01 ? r : 0.01) : UNCOVERED_DATA) * a / h2;
   }
   return SAT_OK;
@@ -1071,7 +1250,7 @@ static sat_status build_factor(build *b, sat_error *err) {
   for (size_t v = 0; v < n; v++) {
     ti[z] = (int32_t)v;
     tj[z] = (int32_t)v;
-    tx[z] = g->data_surface[v] + g->data_mvc[v];
+    tx[z] = g->data_surface[v] + (g->data_mvc ? g->data_mvc[v] : 0.0);
     z++;
   }
   sat_status st = sat_csc_from_triplets(n, ti, tj, tx, z, &b->N, err);
@@ -1113,6 +1292,129 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   else
     sat_gradient_free(b.g);
   build_free(&b);
+  return st;
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * The automatic scale of the gradient transfer
+ * --------------------------------------------------------------------------------------------- */
+
+/* Iterations of the scale fit: each is one closest-point pass; the scale of a tube about its stroke
+ * is found in one, the measured cases settle (|ds| < 1e-12 s) within 10. */
+#define FIT_ITERATIONS 25
+/* Tukey's biweight cut-off of the fit, in target mean edge lengths: a target vertex farther than this
+ * from the mapped source surface (a region the source does not have, a part shaped otherwise) does
+ * not pull the scale */
+#define FIT_CUTOFF 3.0
+/* the largest shift of the fit, in target mean edge lengths */
+#define FIT_SHIFT 1.0
+/* the fit is kept only where the target lies on the fitted surface: the mean biweight over the
+ * target ROI at least this (measured: every pair of the remeshed horse 1.00; unlike shapes 0.15 to
+ * 0.90, and cat -> lion's fitted scales, e.g. 0.39 -> 0.85, raised its edge distortion from 15.7 % to
+ * 17.3 %: there the PCA scale stays) */
+#define FIT_MIN_SHARE 0.95
+
+sat_status sat_gradient_fit_scale(const double *base, const double *dir, const int32_t *triangles,
+                                  size_t triangle_count, const double *query, size_t query_count, double spacing,
+                                  double *r_scale, double r_shift[3], sat_error *err) {
+  const size_t T = triangle_count;
+  if (T == 0 || query_count == 0 || !(*r_scale > 0.0) || !(spacing > 0.0)) return SAT_OK;
+  /* the mapped positions are affine in the scale, base + s dir, and so is a closest point of fixed
+   * barycentrics: each iteration takes the closest points at the current s and solves the
+   * weighted least squares sum w |x - c(s)|^2 for s in closed form (point to point, so that the
+   * answer is a continuous function of the geometry and a similar copy gets the similar scale) */
+  double *mapped = sat_malloc(9 * T * sizeof(double)); /* the three corners of every ROI triangle */
+  double *cent = sat_malloc(3 * T * sizeof(double));
+  if (!mapped || !cent) {
+    sat_free(mapped);
+    sat_free(cent);
+    return sat_fail_oom(err, STAGE);
+  }
+  double s = *r_scale, sh[3] = {0.0, 0.0, 0.0}, share = 0.0;
+  const double cut = FIT_CUTOFF * spacing, max_shift = FIT_SHIFT * spacing;
+  sat_status st = SAT_OK;
+  for (int it = 0; it < FIT_ITERATIONS; it++) {
+    for (size_t f = 0; f < T; f++)
+      for (int c = 0; c < 3; c++) {
+        const size_t v = (size_t)triangles[3 * f + c];
+        for (int i = 0; i < 3; i++) mapped[9 * f + 3 * c + i] = base[3 * v + i] + s * dir[3 * v + i] + sh[i];
+      }
+    for (size_t f = 0; f < T; f++)
+      for (int i = 0; i < 3; i++)
+        cent[3 * f + i] = (mapped[9 * f + i] + mapped[9 * f + 3 + i] + mapped[9 * f + 6 + i]) / 3.0;
+    sat_kdtree *tree = NULL;
+    st = sat_kdtree_create(cent, T, &tree, err);
+    if (st != SAT_OK) break;
+    /* weighted sums for min sum w |x - c0 - s cd - t|^2 over (s, t): t = rbar - s cdbar and s from
+     * the centred sums */
+    double sw = 0.0, scd[3] = {0, 0, 0}, sr[3] = {0, 0, 0}, scc = 0.0, scr = 0.0;
+    for (size_t q = 0; q < query_count; q++) {
+      const double *x = query + 3 * q;
+      int32_t idx[CANDIDATES];
+      double d2[CANDIDATES];
+      const size_t got = sat_kdtree_knn(tree, x, CANDIDATES, idx, d2);
+      double best = INFINITY, bb[3] = {0, 0, 0};
+      int32_t bf = -1;
+      for (size_t e = 0; e < got; e++) {
+        double bc[3];
+        const double *m = mapped + 9 * (size_t)idx[e];
+        const double dd = closest_on_triangle(x, m, m + 3, m + 6, bc);
+        if (dd < best || (dd == best && idx[e] < bf)) {
+          best = dd;
+          bf = idx[e];
+          memcpy(bb, bc, sizeof bb);
+        }
+      }
+      if (bf < 0) continue;
+      const double u = sqrt(best) / cut;
+      if (!(u < 1.0)) continue;
+      const double w = (1.0 - u * u) * (1.0 - u * u);
+      double c0[3] = {0, 0, 0}, cd[3] = {0, 0, 0};
+      for (int c = 0; c < 3; c++) {
+        const size_t v = (size_t)triangles[3 * (size_t)bf + c];
+        for (int i = 0; i < 3; i++) {
+          c0[i] += bb[c] * base[3 * v + i];
+          cd[i] += bb[c] * dir[3 * v + i];
+        }
+      }
+      sw += w;
+      for (int i = 0; i < 3; i++) {
+        const double r = x[i] - c0[i];
+        scd[i] += w * cd[i];
+        sr[i] += w * r;
+        scc += w * cd[i] * cd[i];
+        scr += w * cd[i] * r;
+      }
+    }
+    sat_kdtree_free(tree);
+    share = sw / (double)query_count;
+    if (!(sw > 0.0)) break;
+    const double den = scc - sat_v3_dot(scd, scd) / sw, num = scr - sat_v3_dot(scd, sr) / sw;
+    if (!(den > 0.0)) break;
+    const double next = num / den;
+    /* a fit that would turn the map inside out or blow it up keeps the scale it has */
+    if (!(next > 0.25 * s) || !(next < 4.0 * s) || !isfinite(next)) break;
+    double t[3];
+    for (int i = 0; i < 3; i++) t[i] = (sr[i] - next * scd[i]) / sw;
+    /* the shift only takes up the two meshes' small differences: along a tube it is free, and it must
+     * not slide a part along its stroke */
+    const double tl = sat_v3_length(t);
+    if (tl > max_shift)
+      for (int i = 0; i < 3; i++) t[i] *= max_shift / tl;
+    double dt[3];
+    sat_v3_sub(dt, t, sh);
+    const double ds = fabs(next - s);
+    s = next;
+    memcpy(sh, t, sizeof sh);
+    if (ds <= 1e-12 * s && sat_v3_length(dt) <= 1e-12 * spacing) break;
+  }
+  sat_free(mapped);
+  sat_free(cent);
+  /* share is that of the last closest-point pass (at the scale and shift before its update) */
+  if (st == SAT_OK && share >= FIT_MIN_SHARE) {
+    *r_scale = s;
+    memcpy(r_shift, sh, sizeof sh);
+  }
   return st;
 }
 
@@ -1188,6 +1490,14 @@ static void surface_range(void *user, size_t begin, size_t end, int thread) {
       for (int i = 0; i < 3; i++) d[i] += b[c] * (P[3 * (size_t)sr[c] + i] - P0[3 * (size_t)sr[c] + i]);
     double *u = g->sent_u + 3 * e;
     for (int i = 0; i < 3; i++) u[i] = R[3 * i] * d[0] + R[3 * i + 1] * d[1] + R[3 * i + 2] * d[2];
+    /* the offset turned with the source triangle's frame, o = R F~ c (F~ = F at rest: o = X - q) */
+    double F[9], w[3];
+    const double *c = g->sent_c + 3 * e;
+    if (!local_frame(P + 3 * (size_t)sr[0], P + 3 * (size_t)sr[1], P + 3 * (size_t)sr[2], F))
+      local_frame(P0 + 3 * (size_t)sr[0], P0 + 3 * (size_t)sr[1], P0 + 3 * (size_t)sr[2], F);
+    for (int i = 0; i < 3; i++) w[i] = F[3 * i] * c[0] + F[3 * i + 1] * c[1] + F[3 * i + 2] * c[2];
+    double *o = g->sent_o + 3 * e;
+    for (int i = 0; i < 3; i++) o[i] = R[3 * i] * w[0] + R[3 * i + 1] * w[1] + R[3 * i + 2] * w[2];
   }
 }
 
@@ -1316,16 +1626,17 @@ sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_posit
   sat_parallel_for(S, S >= GRADIENT_MIN_WORK ? g->threads : 1, surface_range, g);
   sat_parallel_for_interleaved(g->tri_count, FRAME_BLOCK, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1,
                                blend_range, g);
-  /* right-hand side sum_j a_j G_j^T t_j + D_s y_s + D_m y_m, coordinate c in rhs[c n ..] */
+  /* right-hand side sum_j a_j G_j^T t_j + D y, coordinate c in rhs[c n ..] */
   for (size_t v = 0; v < n; v++) {
-    double ys[3] = {g->X[3 * v], g->X[3 * v + 1], g->X[3 * v + 2]};
-    if (g->data_surface[v] > 0.0) {
-      /* y_s = X + sum_e w_e u_e: the vertex carried along with its closest points */
-      for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++)
-        for (int c = 0; c < 3; c++) ys[c] += g->sent_w[e] * g->sent_kappa[e] * g->sent_u[3 * e + c];
-    }
-    for (int c = 0; c < 3; c++)
-      g->rhs[c * n + v] = g->data_mvc[v] * data_positions[3 * v + c] + g->data_surface[v] * ys[c];
+    /* y = sum_e w_e (q_e + kappa_e u_e + o_e): the vertex carried along with its closest points, its
+     * offset from each turned with the source triangle there (sum_e w_e = 1 where D > 0) */
+    double ys[3] = {0.0, 0.0, 0.0};
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++)
+      for (int c = 0; c < 3; c++)
+        ys[c] += g->sent_w[e] * (g->sent_q[3 * e + c] + g->sent_kappa[e] * g->sent_u[3 * e + c] + g->sent_o[3 * e + c]);
+    for (int c = 0; c < 3; c++) g->rhs[c * n + v] = g->data_surface[v] * ys[c];
+    if (g->data_mvc)
+      for (int c = 0; c < 3; c++) g->rhs[c * n + v] += g->data_mvc[v] * data_positions[3 * v + c];
   }
   for (size_t j = 0; j < g->tri_count; j++) {
     const double a = g->area[j];

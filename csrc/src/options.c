@@ -27,6 +27,7 @@ _Static_assert(sizeof(sat_weighting) == sizeof(int), "enum options are int-sized
 _Static_assert(sizeof(sat_region_rule) == sizeof(int), "enum options are int-sized");
 _Static_assert(sizeof(sat_fill_rule) == sizeof(int), "enum options are int-sized");
 _Static_assert(sizeof(sat_transfer_rule) == sizeof(int), "enum options are int-sized");
+_Static_assert(sizeof(sat_gradient_anchor) == sizeof(int), "enum options are int-sized");
 
 static const sat_option_choice HOLE_CHOICES[] = {
     {"paper", SAT_HOLE_PAPER, "Paper", "Virtual vertex at infinity with a safeguard (SPEC §3.2)"},
@@ -95,6 +96,13 @@ static const sat_option_choice TRANSFER_CHOICES[] = {
     {"gradient", SAT_TRANSFER_GRADIENT, "Gradient",
      "Each target triangle takes the deformation of its source triangle through the sketches, and the target "
      "is solved to match them: it keeps its own shape where the shapes differ (a point cloud keeps MVC)"},
+    {NULL, 0, NULL, NULL}};
+
+static const sat_option_choice ANCHOR_CHOICES[] = {
+    {"mvc", SAT_ANCHOR_MVC, "MVC Positions",
+     "The placement pulls toward the MVC positions, by each row's reliability (the MVC rows are computed)"},
+    {"surface", SAT_ANCHOR_SURFACE, "Surface",
+     "The placement pulls toward the positions carried on the mapped source surfaces; no MVC row is computed"},
     {NULL, 0, NULL, NULL}};
 
 #define OFF(field) offsetof(sat_options, field)
@@ -202,12 +210,16 @@ static const sat_option_spec SCHEMA[] = {
            "coincides with the mapped source (a copy), against the gradients",
            "advanced", "1 (2026-12-18)"),
     NUMBER("gradient_floor", gradient_floor, 0.001, 0.0, INF, SAT_OPTION_MIN_OPEN, 0.0, "", "Placement Weight",
-           "Transfer \"gradient\": pull toward the MVC positions (times each vertex's row reliability), which "
-           "fixes the global placement",
+           "Transfer \"gradient\": pull of every vertex toward its MVC position (times its rows' reliability) or, "
+           "with gradient_anchor \"surface\", toward its surface-carried position, which fixes the global placement",
            "advanced", "1 (2026-12-18)"),
     NUMBER("gradient_sigma", gradient_sigma, 0.5, 0.0, INF, 0, 0.0, "mean edge lengths", "Surface Distance",
            "Transfer \"gradient\": how near a target vertex must lie to a pair's mapped source surface to ride on "
            "it; 0: never (pure gradients)",
+           "advanced", "1 (2026-12-18)"),
+    CHOICE("gradient_anchor", gradient_anchor, SAT_ANCHOR_MVC, ANCHOR_CHOICES, NULL, NULL, "Placement",
+           "Transfer \"gradient\": what the placement weight (gradient_floor) pulls toward; \"surface\" needs no MVC "
+           "rows (faster bind and frame, the report's rows none)",
            "advanced", "1 (2026-12-18)"),
 };
 

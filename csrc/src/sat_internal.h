@@ -671,14 +671,16 @@ typedef struct sat_gradient_input {
   const double *pair_weight;      /* pair_count x vertex_count: the cover's omega of pair k at vertex v
                                      (0: the pair does not cover v) */
   const double *pair_motion;      /* pair_count x vertex_count: key scale s (SPEC §2.6) at v; NULL: 1 */
-  const double *row_reliability;  /* pair_count x vertex_count in [0, 1]: how far pair k's MVC row of v
-                                     is to be trusted (0: rejected or fallback); NULL: 1 */
   double spacing;                 /* h: the target's mean edge length */
   double data_weight;             /* lambda: weight of a vertex on a pair's mapped source surface toward
                                      its surface-carried position, relative to the gradient term
                                      (lambda exp(-(d / (sigma h))^2) a_v / h^2, d its distance) */
-  double data_floor;              /* weight toward the MVC position (global placement), times the
-                                     rows' reliability (at least 0.01): floor r_v a_v / h^2 */
+  const double *row_reliability;  /* the MVC anchor: pair_count x vertex_count in [0, 1], how far pair
+                                     k's MVC row of v is to be trusted (0: rejected or fallback); NULL:
+                                     the surface anchor (no MVC positions) */
+  double data_floor;              /* placement weight of every vertex, floor a_v / h^2: toward its MVC
+                                     position (times the rows' reliability, at least 0.01), or with
+                                     the surface anchor toward its surface-carried position */
   double sigma;                   /* the distance scale above, in mean edge lengths h; a triangle
                                      whose corners all lie within sigma h of a pair's mapped surface
                                      takes the gradient of their carried positions; <= 0: off */
@@ -692,15 +694,26 @@ typedef struct sat_gradient sat_gradient;
 sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err);
 void sat_gradient_free(sat_gradient *gradient);
 /* Positions x (vertex_count x 3) best matching this frame's carried gradients and the data term
- * toward data_positions (vertex_count x 3, the MVC positions). source_positions[s]: source s's frame. */
+ * toward the surface-carried positions and, with the MVC anchor, toward data_positions (vertex_count
+ * x 3, the MVC positions; NULL with the surface anchor). source_positions[s]: source s's frame. */
 sat_status sat_gradient_solve(sat_gradient *gradient, const double *const *source_positions,
                               const double *data_positions, double *r_x, sat_error *err);
+/* The gradient transfer's automatic scale s0 of one pair: the mapped source region is base + s dir (3
+ * per source vertex, read at the triangles' corners); returns in *r_scale (in: the starting scale)
+ * and r_shift the s and the shift t (|t| <= spacing) whose mapped surface base + s dir + t lies
+ * nearest the target ROI's vertices query (robust least squares, a vertex beyond 3 spacing from the
+ * surface left out), so that a target lying on the source gets s0 = 1 whatever its regions' PCA
+ * boxes say. */
+sat_status sat_gradient_fit_scale(const double *base, const double *dir, const int32_t *triangles,
+                                  size_t triangle_count, const double *query, size_t query_count, double spacing,
+                                  double *r_scale, double r_shift[3], sat_error *err);
 size_t sat_gradient_matrix_nonzeros(const sat_gradient *gradient);
 size_t sat_gradient_incompatible(const sat_gradient *gradient); /* correspondences without a compatible normal */
 size_t sat_gradient_uncovered(const sat_gradient *gradient);    /* target triangles with gradient I */
 size_t sat_gradient_carried(const sat_gradient *gradient);     /* target triangles carried on a mapped surface */
 /* This frame's blended target gradients (9 per target triangle, row-major) and the data weights per
- * vertex (which = 0: toward the surface-carried position, 1: toward the MVC position), for tests. */
+ * vertex (which = 0: toward the surface-carried position, 1: toward the MVC position, NULL with the
+ * surface anchor), for tests. */
 const double *sat_gradient_target_gradients(const sat_gradient *gradient);
 const double *sat_gradient_data_weights(const sat_gradient *gradient, int which);
 

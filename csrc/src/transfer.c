@@ -56,7 +56,7 @@ typedef struct pair_state {
   double *mapped;     /* mapped source positions, 3 per source vertex */
   int32_t *roi_tris;  /* source ROI triangles */
   size_t roi_tri_count;
-  double *abs_sum;    /* per target ROI row: sum |lambda| */
+  double *abs_sum;    /* gradient transfer, MVC anchor: per target ROI row, sum |lambda| */
   const double *frame_dP; /* this frame's displacements the pair reads (source's, or dP above) */
   /* rebind (rebind.c): digests of what its two sketches and its bind_pair stages read */
   sat_digest sketch_key[2];
@@ -83,7 +83,8 @@ struct sat_transfer {
   sat_cover cover;
   sat_smoother *smoother;
   sat_gradient *gradient; /* the gradient transfer's stage (NULL on the MVC path) */
-  const double *const *frame_sources; /* this key frame's source positions (gradient stage) */
+  int surface_anchor;     /* the gradient transfer without MVC rows (options.gradient_anchor "surface") */
+  const double *const *frame_sources; /* this key frame's source positions (gradient stage, MVC anchor) */
   double *vnew;           /* scratch: V^new */
   double *result;         /* scratch: output before it is copied out */
   size_t covered;
@@ -618,86 +619,6 @@ static int pair_progress_fn(void *user, const char *stage, double f) {
 /* Rings of source triangles added around the source ROI for the gradient transfer. */
 #define GRADIENT_GROWTH_RINGS 2
 
-/* The gradient transfer carries target vertices on the mapped source surface, and a target ROI's
- * border seldom matches its source ROI's: the source region it reads is the ROI grown by
- * GRADIENT_GROWTH_RINGS rings of triangles, the added vertices mapped like the ROI's (SPEC §2.5).
- * Writes p->roi_tris / roi_tri_count and, for the added vertices, mapped (and p->rot_vertex for rmf). */
-static sat_status grow_for_gradient(pair_state *p, size_t k, const sat_source *src, double *source_l,
-                                    double *source_foot, double *mapped, sat_error *err) {
-  const size_t sn = src->vertex_count;
-  sat_status st = SAT_OK;
-  uint8_t *mask = sat_malloc(sn);
-  int32_t *added = NULL;
-  double *added_mapped = NULL, *added_rot = NULL;
-  if (!mask) return sat_fail_oom(err, "transfer");
-  memcpy(mask, p->smask, sn);
-  for (int ring = 0; ring < GRADIENT_GROWTH_RINGS; ring++) {
-    uint8_t *next = sat_malloc(sn);
-    if (!next) {
-      st = sat_fail_oom(err, "transfer");
-      goto cleanup;
-    }
-    memcpy(next, mask, sn);
-    for (size_t f = 0; f < src->triangle_count; f++) {
-      const int32_t *tr = src->triangles + 3 * f;
-      if (mask[tr[0]] || mask[tr[1]] || mask[tr[2]]) next[tr[0]] = next[tr[1]] = next[tr[2]] = 1;
-    }
-    sat_free(mask);
-    mask = next;
-  }
-  size_t count = 0, tris = 0;
-  for (size_t v = 0; v < sn; v++)
-    if (mask[v] && !p->smask[v]) count++;
-  for (size_t f = 0; f < src->triangle_count; f++) {
-    const int32_t *tr = src->triangles + 3 * f;
-    if (mask[tr[0]] && mask[tr[1]] && mask[tr[2]]) tris++;
-  }
-  added = sat_malloc((count ? count : 1) * sizeof(int32_t));
-  added_mapped = sat_malloc(3 * (count ? count : 1) * sizeof(double));
-  added_rot = p->rot_vertex ? sat_malloc(9 * (count ? count : 1) * sizeof(double)) : NULL;
-  p->roi_tris = sat_malloc(3 * (tris ? tris : 1) * sizeof(int32_t));
-  if (!added || !added_mapped || (p->rot_vertex && !added_rot) || !p->roi_tris) {
-    st = sat_fail_oom(err, "transfer");
-    goto cleanup;
-  }
-  count = 0;
-  const sat_polyline sl = pair_line(p, 0), tl = pair_line(p, 1);
-  for (size_t v = 0; v < sn; v++) {
-    if (!mask[v] || p->smask[v]) continue;
-    sat_foot foot;
-    sat_polyline_nearest(&sl, src->rest_positions + 3 * v, &foot);
-    source_l[v] = foot.l;
-    memcpy(source_foot + 3 * v, foot.foot, 3 * sizeof(double));
-    added[count++] = (int32_t)v;
-  }
-  if (count) {
-    st = sat_map_vertices(src->rest_positions, added, count, source_l, source_foot, &sl, &tl, p->s0, p->rotation,
-                          p->rot_vertex ? SAT_MAP_RMF : SAT_MAP_PAPER, added_mapped, added_rot, err);
-    if (st != SAT_OK) goto cleanup;
-  }
-  for (size_t r = 0; r < count; r++) {
-    const size_t v = (size_t)added[r];
-    memcpy(mapped + 3 * v, added_mapped + 3 * r, 3 * sizeof(double));
-    if (added_rot) memcpy(p->rot_vertex + 9 * v, added_rot + 9 * r, 9 * sizeof(double));
-  }
-  tris = 0;
-  for (size_t f = 0; f < src->triangle_count; f++) {
-    const int32_t *tr = src->triangles + 3 * f;
-    if (mask[tr[0]] && mask[tr[1]] && mask[tr[2]]) {
-      memcpy(p->roi_tris + 3 * tris, tr, 3 * sizeof(int32_t));
-      tris++;
-    }
-  }
-  p->roi_tri_count = tris;
-  (void)k;
-cleanup:
-  sat_free(mask);
-  sat_free(added);
-  sat_free(added_mapped);
-  sat_free(added_rot);
-  return st;
-}
-
 /* A2–A5 for one pair. l_all / foot_all: scratch of max(vertex counts) (x3 for foot). */
 /* One bind_pair call: its inputs and the scratch its steps share (freed by pair_bind_free). */
 typedef struct pair_bind {
@@ -713,6 +634,8 @@ typedef struct pair_bind {
   size_t tri_count;
   double *mapped;             /* per source vertex: the mapped position P^ (ROI vertices set) */
   int keep_for_gradient;
+  int mvc_anchor;             /* the gradient transfer's placement on the MVC positions: rows computed */
+  double spacing;             /* the target's mean edge length h */
 } pair_bind;
 
 static void pair_bind_free(pair_bind *b) {
@@ -855,6 +778,141 @@ cleanup:
   return st;
 }
 
+/* The source region the gradient transfer reads, its map, and its automatic scale (gradient.c).
+ *
+ * Region: the gradient transfer carries target vertices on the mapped source surface, and a target
+ * ROI's border seldom matches its source ROI's: the region is the ROI grown by GRADIENT_GROWTH_RINGS
+ * rings of triangles and, with regions "split", the whole of the stroke's share of the source split,
+ * uncut by an explicit radius or the planes, so that a target vertex those cut off still finds its
+ * closest point on the mapped surface of the pair nearest to it.
+ *
+ * Scale: the PCA boxes' s0 (SPEC T4) compares regions whose borders lie where two meshes' geodesic
+ * splits happen to fall, and their vertex-weighted axes follow the meshing (measured on the remeshed
+ * horse: 0.88 to 1.03 where the answer is 1). Unless the pair gives its scale, the gradient transfer
+ * starts from it and takes the scale, and a shift of at most one target edge length (the two
+ * meshes' processed strokes differ by up to a third of one on the remeshed horse), whose mapped
+ * region lies nearest the target ROI (sat_gradient_fit_scale). The map is affine in s0 for both
+ * rules (P^ = A^t(l) + s0 F (P - foot)), so two maps give it at every scale.
+ *
+ * Writes p->roi_tris / roi_tri_count, p->s0, and mapped (and p->rot_vertex for rmf) for the region. */
+static sat_status gradient_region(pair_bind *b, sat_error *err) {
+  const sat_transfer *t = b->t;
+  pair_state *p = &b->t->pairs[b->k];
+  const sat_source *src = b->src;
+  const size_t sn = src->vertex_count, k = b->k;
+  sat_status st = SAT_OK;
+  uint8_t *mask = sat_malloc(sn), *next = sat_malloc(sn);
+  int32_t *all = NULL;
+  double *m1 = NULL, *m2 = NULL, *rot = NULL, *base = NULL, *dir = NULL;
+  if (!mask || !next) {
+    st = sat_fail_oom(err, "transfer");
+    goto cleanup;
+  }
+  memcpy(mask, p->smask, sn);
+  const sat_split *ss = t->options.regions == SAT_REGIONS_SPLIT && t->ssplit[p->source].ptr ? &t->ssplit[p->source] : NULL;
+  if (ss)
+    for (size_t e = ss->ptr[t->slot[k]]; e < ss->ptr[t->slot[k] + 1]; e++) mask[ss->vertex[e]] = 1;
+  for (int ring = 0; ring < GRADIENT_GROWTH_RINGS; ring++) {
+    memcpy(next, mask, sn);
+    for (size_t f = 0; f < src->triangle_count; f++) {
+      const int32_t *tr = src->triangles + 3 * f;
+      if (mask[tr[0]] || mask[tr[1]] || mask[tr[2]]) next[tr[0]] = next[tr[1]] = next[tr[2]] = 1;
+    }
+    memcpy(mask, next, sn);
+  }
+  size_t count = 0, tris = 0;
+  for (size_t v = 0; v < sn; v++)
+    if (mask[v]) count++;
+  for (size_t f = 0; f < src->triangle_count; f++) {
+    const int32_t *tr = src->triangles + 3 * f;
+    if (mask[tr[0]] && mask[tr[1]] && mask[tr[2]]) tris++;
+  }
+  all = sat_malloc(count * sizeof(int32_t));
+  m1 = sat_malloc(3 * count * sizeof(double));
+  m2 = sat_malloc(3 * count * sizeof(double));
+  rot = p->rot_vertex ? sat_malloc(9 * count * sizeof(double)) : NULL;
+  base = sat_calloc(3 * sn, sizeof(double));
+  dir = sat_calloc(3 * sn, sizeof(double));
+  p->roi_tris = sat_malloc(3 * (tris ? tris : 1) * sizeof(int32_t));
+  if (!all || !m1 || !m2 || (p->rot_vertex && !rot) || !base || !dir || !p->roi_tris) {
+    st = sat_fail_oom(err, "transfer");
+    goto cleanup;
+  }
+  count = 0;
+  const sat_polyline sl = pair_line(p, 0), tl = pair_line(p, 1);
+  for (size_t v = 0; v < sn; v++) {
+    if (!mask[v]) continue;
+    if (!p->smask[v]) {
+      sat_foot foot;
+      sat_polyline_nearest(&sl, src->rest_positions + 3 * v, &foot);
+      b->source_l[v] = foot.l;
+      memcpy(b->source_foot + 3 * v, foot.foot, 3 * sizeof(double));
+    }
+    all[count++] = (int32_t)v;
+  }
+  tris = 0;
+  for (size_t f = 0; f < src->triangle_count; f++) {
+    const int32_t *tr = src->triangles + 3 * f;
+    if (mask[tr[0]] && mask[tr[1]] && mask[tr[2]]) {
+      memcpy(p->roi_tris + 3 * tris, tr, 3 * sizeof(int32_t));
+      tris++;
+    }
+  }
+  p->roi_tri_count = tris;
+  const sat_map_rule rule = p->rot_vertex ? SAT_MAP_RMF : SAT_MAP_PAPER;
+  double shift[3] = {0.0, 0.0, 0.0};
+  if (!(b->desc->scale > 0.0)) {
+    st = sat_map_vertices(src->rest_positions, all, count, b->source_l, b->source_foot, &sl, &tl, 1.0, p->rotation,
+                          rule, m1, NULL, err);
+    if (st == SAT_OK)
+      st = sat_map_vertices(src->rest_positions, all, count, b->source_l, b->source_foot, &sl, &tl, 2.0, p->rotation,
+                            rule, m2, NULL, err);
+    if (st != SAT_OK) goto cleanup;
+    for (size_t r = 0; r < count; r++) {
+      const size_t v = (size_t)all[r];
+      for (int i = 0; i < 3; i++) {
+        dir[3 * v + i] = m2[3 * r + i] - m1[3 * r + i];
+        base[3 * v + i] = m1[3 * r + i] - dir[3 * v + i];
+      }
+    }
+    st = sat_gradient_fit_scale(base, dir, p->roi_tris, p->roi_tri_count, b->query, p->troi_count, b->spacing,
+                                &p->s0, shift, err);
+    if (st != SAT_OK) goto cleanup;
+  }
+  st = sat_map_vertices(src->rest_positions, all, count, b->source_l, b->source_foot, &sl, &tl, p->s0, p->rotation,
+                        rule, m1, rot, err);
+  if (st != SAT_OK) goto cleanup;
+  for (size_t r = 0; r < count; r++) {
+    const size_t v = (size_t)all[r];
+    for (int i = 0; i < 3; i++) b->mapped[3 * v + i] = m1[3 * r + i] + shift[i];
+    if (rot) memcpy(p->rot_vertex + 9 * v, rot + 9 * r, 9 * sizeof(double));
+  }
+cleanup:
+  sat_free(mask);
+  sat_free(next);
+  sat_free(all);
+  sat_free(m1);
+  sat_free(m2);
+  sat_free(rot);
+  sat_free(base);
+  sat_free(dir);
+  return st;
+}
+
+/* The gradient transfer computes no MVC rows (gradient.c anchors on the mapped source surface): the
+ * pair gets an empty weight matrix and no row flags set, so that the cover keeps every row and the
+ * counts of rejected and fallback rows are 0 because no row exists. */
+static sat_status no_weights(pair_bind *b, sat_error *err) {
+  pair_state *p = &b->t->pairs[b->k];
+  p->flags = sat_calloc(p->troi_count ? p->troi_count : 1, 1);
+  p->W.ptr = sat_calloc(p->troi_count + 1, sizeof(size_t));
+  if (!p->flags || !p->W.ptr) return sat_fail_oom(err, "transfer");
+  p->W.rows = p->troi_count;
+  p->W.cols = b->src->vertex_count;
+  p->fallback_rows = p->rejected_rows = 0;
+  return SAT_OK;
+}
+
 /* A5: windowed MVC weights of the target ROI vertices in the mapped source ROI (SPEC §3). */
 static sat_status pair_weights(pair_bind *b, sat_error *err) {
   sat_transfer *t = b->t;
@@ -901,7 +959,7 @@ static sat_status pair_weights(pair_bind *b, sat_error *err) {
 /* A2-A5 for pair k: ROIs, map and weights, each step timed into its stage. */
 static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, const sat_source *src,
                             const sat_adjacency *sadj, const sat_adjacency *tadj, double *l_all, double *foot_all,
-                            sat_error *err) {
+                            double spacing, sat_error *err) {
   pair_bind b;
   memset(&b, 0, sizeof b);
   b.t = t;
@@ -910,7 +968,9 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   b.src = src;
   b.l_all = l_all;
   b.foot_all = foot_all;
+  b.spacing = spacing;
   b.keep_for_gradient = t->options.transfer == SAT_TRANSFER_GRADIENT && t->tri_count > 0;
+  b.mvc_anchor = b.keep_for_gradient && t->options.gradient_anchor == SAT_ANCHOR_MVC;
   double t0 = sat_now();
   sat_status st = pair_source_roi(&b, sadj, err);
   if (st == SAT_OK) st = pair_target_roi(&b, tadj, err);
@@ -920,12 +980,18 @@ static sat_status bind_pair(sat_transfer *t, size_t k, const sat_pair *desc, con
   t0 = sat_now();
   if ((st = pair_map(&b, err)) != SAT_OK) goto cleanup;
   t->info.seconds[SAT_STAGE_MAPPING] += sat_now() - t0;
-  t0 = sat_now();
-  if ((st = pair_weights(&b, err)) != SAT_OK) goto cleanup;
-  t->info.seconds[SAT_STAGE_WEIGHTS] += sat_now() - t0;
+  if (!b.keep_for_gradient || b.mvc_anchor) {
+    t0 = sat_now();
+    if ((st = pair_weights(&b, err)) != SAT_OK) goto cleanup;
+    t->info.seconds[SAT_STAGE_WEIGHTS] += sat_now() - t0;
+  }
   if (b.keep_for_gradient) {
-    st = grow_for_gradient(&t->pairs[k], k, src, b.source_l, b.source_foot, b.mapped, err);
-    if (st != SAT_OK) goto cleanup;
+    /* the gradient transfer: its source region, map and scale (timed as the mapping); with the
+     * surface anchor no MVC rows */
+    t0 = sat_now();
+    if ((st = gradient_region(&b, err)) != SAT_OK || (!b.mvc_anchor && (st = no_weights(&b, err)) != SAT_OK))
+      goto cleanup;
+    t->info.seconds[SAT_STAGE_MAPPING] += sat_now() - t0;
     t->pairs[k].mapped = b.mapped;
     b.mapped = NULL;
   }
@@ -1237,7 +1303,7 @@ static sat_status build_fill(sat_transfer *t, const sat_kdtree *tree, sat_error 
   return SAT_OK;
 }
 
-/* Reliability of one MVC row for the gradient transfer's data term: 0 for a fallback or rejected
+/* Reliability of one MVC row for the gradient transfer's MVC anchor: 0 for a fallback or rejected
  * row, 1 for a convex one (sum |lambda| = 1), falling as 1 / (sum |lambda|)^2 beyond. */
 static double row_reliability(uint8_t flags, double abs_sum) {
   if (flags & (SAT_ROW_KEEP_CENTROID | SAT_ROW_SHEPARD | SAT_ROW_REJECTED)) return 0.0;
@@ -1245,16 +1311,17 @@ static double row_reliability(uint8_t flags, double abs_sum) {
   return 1.0 / (abs_sum * abs_sum);
 }
 
-/* A7 of the gradient transfer: per pair and target vertex the cover's omega, the key scale and the
- * row's reliability, then the gradient stage (correspondences, operator, factorization once). */
+/* A7 of the gradient transfer: per pair and target vertex the cover's omega, the key scale and (MVC
+ * anchor) the row's reliability, then the gradient stage (correspondences, operator, factorization
+ * once). */
 static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double spacing, sat_error *err) {
   const size_t n = t->n, K = t->pair_count;
   sat_status st = SAT_OK;
   double *omega = sat_calloc(K * n, sizeof(double));
   double *motion = sat_calloc(K * n, sizeof(double));
-  double *rel = sat_calloc(K * n, sizeof(double));
+  double *rel = t->surface_anchor ? NULL : sat_calloc(K * n, sizeof(double));
   sat_gradient_pair *gp = sat_calloc(K, sizeof(sat_gradient_pair));
-  if (!omega || !motion || !rel || !gp) {
+  if (!omega || !motion || (!t->surface_anchor && !rel) || !gp) {
     st = sat_fail_oom(err, "gradient");
     goto cleanup;
   }
@@ -1264,7 +1331,7 @@ static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double
       const pair_state *p = &t->pairs[k];
       omega[k * n + v] = t->cover.omega[e];
       motion[k * n + v] = p->kappa[r] / (p->length[1] / p->length[0]); /* the key scale s (SPEC §2.6) */
-      rel[k * n + v] = row_reliability(p->flags[r], p->abs_sum[r]);
+      if (rel) rel[k * n + v] = row_reliability(p->flags[r], p->abs_sum[r]);
     }
   for (size_t k = 0; k < K; k++) {
     const pair_state *p = &t->pairs[k];
@@ -1521,7 +1588,7 @@ static sat_status bind_pairs(sat_transfer *t, bind_scratch *b, sat_error *err) {
     if (taken < 0) return sat_fail_oom(err, "transfer");
     sat_status st = taken ? SAT_OK
                           : bind_pair(t, k, &b->pairs[k], &b->sources[s], t->options.roi_connected ? &b->sadj[s] : NULL,
-                                      b->have_tadj ? &b->tadj : NULL, b->l_all, b->foot_all, err);
+                                      b->have_tadj ? &b->tadj : NULL, b->l_all, b->foot_all, b->tspacing, err);
     if (st != SAT_OK) return st;
     t->weight_nnz += t->pairs[k].W.ptr[t->pairs[k].W.rows];
     if (t->pairs[k].W.far_ptr) t->weight_far += t->pairs[k].W.far_ptr[t->pairs[k].W.rows];
@@ -1540,8 +1607,14 @@ static sat_status bind_setup(sat_transfer *t, bind_scratch *b, sat_error *err) {
   if (st != SAT_OK) return st;
   t->info.seconds[SAT_STAGE_SETUP] = sat_now() - ta;
   ta = sat_now();
-  st = build_fill(t, b->tree, err);
-  if (st != SAT_OK) return st;
+  if (t->surface_anchor) {
+    /* the gradient transfer carries a vertex no region covers on the nearest pairs' surfaces itself
+     * (the fill only feeds the MVC anchor) */
+    t->info.component_count = t->graph.n ? t->graph.component_count : 0;
+  } else {
+    st = build_fill(t, b->tree, err);
+    if (st != SAT_OK) return st;
+  }
   t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
   return SAT_OK;
 }
@@ -1591,6 +1664,8 @@ static sat_status transfer_bind(sat_transfer *previous, const sat_mesh *target, 
   const double t0 = sat_now();
   t->options = opt;
   t->threads = sat_thread_count(opt.threads);
+  t->surface_anchor = opt.transfer == SAT_TRANSFER_GRADIENT && opt.gradient_anchor == SAT_ANCHOR_SURFACE &&
+                      target->triangles && target->triangle_count > 0;
   t->n = target->vertex_count;
   t->tri_count = target->triangles ? target->triangle_count : 0;
   t->source_count = source_count;
@@ -1694,6 +1769,23 @@ static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *e
   return SAT_OK;
 }
 
+/* A key frame of the gradient transfer: the sources' positions are all it reads (no MVC rows, no
+ * parts, no alignment: gradient.c carries the gradients and the surface positions itself). */
+static sat_status gradient_frame(sat_transfer *t, const double *const *source_positions, double *r_positions,
+                                 sat_error *err) {
+  const double t0 = sat_now();
+  sat_status st = sat_gradient_solve(t->gradient, source_positions, NULL, t->result, err);
+  t->info.seconds[SAT_STAGE_SMOOTH] += sat_now() - t0;
+  if (st != SAT_OK) return st;
+  for (size_t i = 0; i < 3 * t->n; i++)
+    if (!isfinite(t->result[i]))
+      return sat_fail(err, SAT_ERROR_NUMERIC, "transfer", (long)(i / 3), "target vertex %zu came out as NaN or Inf",
+                      i / 3);
+  t->info.frames_evaluated++;
+  memcpy(r_positions, t->result, 3 * t->n * sizeof(double));
+  return SAT_OK;
+}
+
 /* Entries (weights, or 4 per far term) below which a second thread costs more than it saves. */
 #define DEFORM_MIN_WORK 200000
 
@@ -1733,6 +1825,10 @@ sat_status sat_transfer_frame(sat_transfer *t, const double *const *source_posit
                         "source %zu: vertex %zu of this frame is not a finite number", s, i / 3);
       d[i] = P[i] - P0[i];
     }
+  }
+  if (t->gradient && t->surface_anchor) {
+    t->info.seconds[SAT_STAGE_DEFORM] += sat_now() - t0;
+    return gradient_frame(t, source_positions, r_positions, err);
   }
   /* B2: per pair dV = W (R dP), (5.1), (5.2): the displacements each pair reads and its cluster
    * moments, then the rows of all pairs in one parallel loop, then the rotation R and (5.2) */

@@ -232,6 +232,39 @@ static double source_gradient_norm(const double *rest, const double *frame, cons
   return sqrt(f);
 }
 
+static void source_gradient(const double *rest, const double *frame, const int32_t *tr, double S[9]) {
+  double V[2][9];
+  const double *P[2] = {rest, frame};
+  for (int w = 0; w < 2; w++) {
+    const double *a = P[w] + 3 * tr[0], *b = P[w] + 3 * tr[1], *c = P[w] + 3 * tr[2];
+    double e1[3], e2[3], n[3];
+    for (int i = 0; i < 3; i++) e1[i] = b[i] - a[i], e2[i] = c[i] - a[i];
+    n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+    n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+    n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    const double sc = sqrt(sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]));
+    for (int i = 0; i < 3; i++) V[w][3 * i] = e1[i], V[w][3 * i + 1] = e2[i], V[w][3 * i + 2] = n[i] / sc;
+  }
+  double inv[9];
+  if (sat_m3_inverse(V[0], inv) != 0) {
+    for (int i = 0; i < 9; i++) S[i] = (i % 4) == 0 ? 1.0 : 0.0;
+    return;
+  }
+  sat_m3_mul(V[1], inv, S);
+}
+
+/* Singular values of a 3x3 matrix, descending (square roots of the eigenvalues of M^T M). */
+static void singular_values(const double M[9], double r_s[3]) {
+  double mt[9], mtm[9], vec[9];
+  sat_m3_transpose(M, mt);
+  sat_m3_mul(mt, M, mtm);
+  sat_m3_sym_eigen(mtm, r_s, vec);
+  for (int i = 0; i < 3; i++) r_s[i] = sqrt(fmax(r_s[i], 0.0));
+}
+
+/* The source triangle's deformation gradient S = V~ V^-1 itself (as source_gradient_norm). */
+static void source_gradient(const double *rest, const double *frame, const int32_t *tr, double S[9]);
+
 /* On a target of another shape (a fatter, shorter tube: no carried triangles), with two overlapping
  * pairs, every blended target gradient is bounded by the largest source gradient; the answer does not
  * depend on the order in which frames are evaluated (one factorization, no state). */
@@ -287,7 +320,7 @@ static void test_bounded_and_stateless(void) {
   double largest = 0.0;
   for (size_t f = 0; f < src.nt; f++) largest = fmax(largest, source_gradient_norm(src.pos, fa, src.tri + 3 * f));
   const double *frame_a[1] = {fa}, *frame_b[1] = {fb};
-  CHECK(sat_gradient_solve(g, frame_a, data, xa, &err) == SAT_OK);
+  CHECK(sat_gradient_solve(g, frame_a, NULL, xa, &err) == SAT_OK);
   const double *T = sat_gradient_target_gradients(g);
   double worst = 0.0;
   for (size_t j = 0; j < tgt.nt; j++) {
@@ -297,8 +330,28 @@ static void test_bounded_and_stateless(void) {
   }
   CHECK(largest > 1.8); /* the bend does stretch */
   CHECK(worst <= largest * (1.0 + 1e-12));
-  CHECK(sat_gradient_solve(g, frame_b, data, xb, &err) == SAT_OK);
-  CHECK(sat_gradient_solve(g, frame_a, data, xa2, &err) == SAT_OK);
+  /* bounded gradients: every blended target gradient's singular values lie within the range of the
+   * source gradients' (a blend of rotations times a mean of stretches cannot stretch more, or less,
+   * than its parts) */
+  double smin = INFINITY, smax = 0.0;
+  for (size_t f = 0; f < src.nt; f++) {
+    double S[9], sv[3];
+    source_gradient(src.pos, fa, src.tri + 3 * f, S);
+    singular_values(S, sv);
+    smax = fmax(smax, sv[0]);
+    smin = fmin(smin, sv[2]);
+  }
+  size_t outside = 0;
+  for (size_t j = 0; j < tgt.nt; j++) {
+    double sv[3];
+    singular_values(T + 9 * j, sv);
+    if (sv[0] > smax * (1.0 + 1e-9) || sv[2] < smin * (1.0 - 1e-9)) outside++;
+  }
+  CHECK(smax > 1.3 && smin < 0.95); /* the bend stretches and compresses */
+  CHECK(outside == 0);
+  if (outside) fprintf(stderr, "%zu target gradients outside the source's singular values [%g, %g]\n", outside, smin, smax);
+  CHECK(sat_gradient_solve(g, frame_b, NULL, xb, &err) == SAT_OK);
+  CHECK(sat_gradient_solve(g, frame_a, NULL, xa2, &err) == SAT_OK);
   CHECK(max_diff(xa, xa2, n) == 0.0);
   CHECK(max_diff(xa, xb, n) > 1e-3);
   free(fa);
@@ -392,8 +445,45 @@ static void test_point_cloud_and_options(void) {
   free_tube(&t);
 }
 
+/* The surface anchor (options.gradient_anchor "surface"): no MVC row is computed (the counts are 0
+ * because no row exists), and a static, a rigid and an affine motion of the source are still
+ * reproduced on the source itself and a rigid one on another tessellation of it. */
+static void test_surface_anchor(void) {
+  tube t = make_tube(12, 16, 0.2, 1.0), coarse = make_tube(12, 8, 0.2, 1.0);
+  sat_options opt = gradient_options();
+  opt.gradient_anchor = SAT_ANCHOR_SURFACE;
+  double *frame = malloc(3 * t.nv * sizeof(double)), *expect = malloc(3 * coarse.nv * sizeof(double));
+  sat_transfer_info info;
+  double e = transfer_error(&t, &t, &opt, t.pos, t.pos, &info);
+  CHECK(e >= 0.0 && e <= 1e-12);
+  CHECK(info.transfer == SAT_TRANSFER_GRADIENT);
+  CHECK(info.weight_nonzeros == 0 && info.rejected_rows == 0 && info.fallback_rows == 0);
+  double R[9];
+  const double ax[3] = {0.3, 1.0, -0.2}, shift[3] = {0.4, -0.25, 0.9};
+  rotation_about(ax, 37.0, R);
+  affine(t.pos, t.nv, R, shift, frame);
+  e = transfer_error(&t, &t, &opt, frame, frame, NULL);
+  CHECK(e >= 0.0 && e <= 1e-9);
+  const double A[9] = {1.2, 0.3, 0.0, -0.1, 0.9, 0.2, 0.05, 0.0, 1.1};
+  affine(t.pos, t.nv, A, shift, frame);
+  e = transfer_error(&t, &t, &opt, frame, frame, NULL);
+  CHECK(e >= 0.0 && e <= 1e-9);
+  if (!(e >= 0.0 && e <= 1e-9)) fprintf(stderr, "surface anchor, affine self-transfer error %g\n", e);
+  affine(t.pos, t.nv, R, shift, frame);
+  affine(coarse.pos, coarse.nv, R, shift, expect);
+  e = transfer_error(&coarse, &t, &opt, frame, expect, &info);
+  CHECK(e >= 0.0 && e <= 1e-9);
+  if (!(e >= 0.0 && e <= 1e-9)) fprintf(stderr, "surface anchor, rigid, other tessellation: error %g\n", e);
+  CHECK(info.weight_nonzeros == 0);
+  free(frame);
+  free(expect);
+  free_tube(&t);
+  free_tube(&coarse);
+}
+
 int main(void) {
   test_static_rigid_affine_self();
+  test_surface_anchor();
   test_rigid_other_tessellation();
   test_bounded_and_stateless();
   test_similarity();

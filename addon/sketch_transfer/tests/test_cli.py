@@ -72,8 +72,9 @@ class CliRuns(unittest.TestCase):
             report = json.load(f)
         self.assertEqual(report["format"], "sketch-transfer-report/1")
         self.assertEqual(set(report), {"format", "job", "seconds", "counts", "displacement", "options", "warnings",
-                                       "pairs", "frames", "transfer", "job_format"})
+                                       "pairs", "frames", "transfer", "job_format", "weight_rows"})
         self.assertEqual(report["transfer"], "mvc")
+        self.assertEqual(report["weight_rows"], "mvc")
         self.assertEqual(report["job_format"], "sketch-transfer-job/2")
         s = report["seconds"]
         for key in ("bind", "per_frame", "per_keyframe", "read", "write", "total"):
@@ -224,6 +225,19 @@ class CliRuns(unittest.TestCase):
         self.assertIn("transfer 'mvc': set in the job's options", self.check_says(explicit))
         self.assertIn("transfer 'gradient': the default of job format 2", self.check_says(new))
         self.assertIn("transfer 'gradient': set in the job's options", self.check_says(asked))
+
+    def test_surface_anchor_reports_no_rows(self):
+        """gradient_anchor "surface" computes no MVC row: the report says so (weight_rows) instead of counting
+        0 rejected and 0 fallback rows as if they had been checked; the default anchor computes them."""
+        surface, _ = tube_job(os.path.join(self.dir, "surface"), options={"gradient_anchor": "surface"})
+        default, _ = tube_job(os.path.join(self.dir, "default"), options={})
+        r = self.run_report(surface, "surface")
+        self.assertEqual((r["transfer"], r["weight_rows"]), ("gradient", "none, gradient transfer"))
+        c = r["counts"]
+        self.assertEqual((c["weight_nonzeros"], c["rejected_rows"], c["fallback_rows"]), (0, 0, 0))
+        d = self.run_report(default, "default")
+        self.assertEqual((d["transfer"], d["weight_rows"]), ("gradient", "mvc"))
+        self.assertGreater(d["counts"]["weight_nonzeros"], 0)
 
     def test_point_cloud_target_says_it_runs_mvc(self):
         job, rest = tube_job(self.dir, options={})

@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Issue #13's goals 1 and 2 for the gradient-domain transfer, on the remeshed self-transfer of bench/quality_cases.py
 (horse gallop onto a Blender voxel remesh of its rest pose, ground truth by barycentric carrying): the error against
-the truth, and the same job under a similarity. Every 6th key frame (4 of 24) to keep the run short; docs/algorithm.md
-has the full-run numbers. The remesh is built with Blender once and cached in build/quality."""
+the truth (with strokes, radii and planes, and with strokes only), and the same job under a similarity; both data
+terms (gradient_anchor "mvc", the default, and "surface", which computes no MVC row). Every 6th key frame (4 of 24)
+to keep the run short; docs/quality.md has the full-run numbers. The remesh is built with Blender once and cached in build/quality."""
 
 import os
 import shutil
@@ -16,7 +17,9 @@ sys.path.insert(0, os.path.join(REPO, "bench"))
 import quality  # noqa: E402
 import quality_cases  # noqa: E402
 
-GRADIENT = {"transfer": "gradient", "regions": "radius"}
+# the defaults (transfer "gradient", regions "split"); the surface anchor is the same but without MVC rows
+DEFAULT = {}
+SURFACE = {"gradient_anchor": "surface"}
 
 
 def _remesh_available():
@@ -35,18 +38,43 @@ class RemeshedSelfTransfer(unittest.TestCase):
             prerequisites.unavailable("Blender is needed once to build the remeshed horse (bench/quality_cases.py)")
         remesh = quality_cases.remeshed_horse()
         cls.remesh = quality.LoadedCase(remesh, every=6)
+        cls.auto = quality.LoadedCase(quality_cases.remeshed_horse_auto(base=remesh), every=6)
         cls.similar = quality.LoadedCase(quality_cases.similar_horse(base=remesh), every=6)
+        cls.results = {}
 
-    def test_goal1_error_against_the_truth(self):
-        r, _frames = quality.run_case(self.remesh, GRADIENT)
-        # measured on all 24 frames: worst 0.40 %, mean 0.0089 % of the diagonal (goal: 0.1 %, 0.01 %)
-        self.assertLess(r["truth"]["mean"], 1e-4)
-        self.assertLess(r["truth"]["max"], 5e-3)
+    def run_case(self, name, options):
+        key = (name, tuple(sorted(options.items())))
+        if key not in self.results:
+            self.results[key] = quality.run_case(getattr(self, name), options)
+        return self.results[key]
+
+    def check_truth(self, r):
+        # goal 13.1: mean <= 0.01 % of the diagonal (met: 0.0051 % / 0.0065 % measured on all 24 frames);
+        # worst <= 0.1 % is NOT met: 0.37 % / 0.34 % on all 24 frames (docs/quality.md says what is missing),
+        # so the worst is held to what is reached
+        self.assertLessEqual(r["truth"]["mean"], 1e-4)
+        self.assertLess(r["truth"]["max"], 4.5e-3)
         self.assertEqual(r["truth"]["over_1pct"], 0.0)
 
+    def test_goal1_remesh(self):
+        r, _frames = self.run_case("remesh", DEFAULT)
+        self.assertEqual(r["transfer"], "gradient")
+        self.check_truth(r)
+
+    def test_goal1_remesh_auto(self):
+        r, _frames = self.run_case("auto", DEFAULT)
+        self.check_truth(r)
+
+    def test_goal1_surface_anchor_has_no_rows(self):
+        for name in ("remesh", "auto"):
+            r, _frames = self.run_case(name, SURFACE)
+            self.check_truth(r)
+            self.assertEqual((r["rejected_rows"], r["fallback_rows"]), (0, 0))
+            self.assertEqual(r["weight_nonzeros"], 0)
+
     def test_goal2_similarity_invariance(self):
-        _r, frames = quality.run_case(self.remesh, GRADIENT)
-        r, _ = quality.run_case(self.similar, GRADIENT, reference_frames=frames)
+        _r, frames = self.run_case("remesh", DEFAULT)
+        r, _ = quality.run_case(self.similar, DEFAULT, reference_frames=frames)
         self.assertLess(r["similarity"]["max"], 1e-9)
 
 

@@ -198,9 +198,9 @@ static const sat_option_spec SCHEMA[] = {
            "general", "1 (2026-12-18)"),
     /* Gradient-domain transfer (issue #13, docs/algorithm.md). The default since job format 2
      * (a format-1 job without the key runs "mvc": addon/sketch_transfer/jobfile.py). Measured
-     * (docs/quality.md): better than the MVC path on every unlike-shape measure (horse -> camel edge
-     * distortion 6.9 % vs 10.8 %, cat -> lion 14.4 % vs 27.6 %) and on the remeshed self-transfer
-     * (mean error 0.024 % vs 0.53 % of the diagonal). */
+     * (docs/quality.md, main at e80ecb2): better than the MVC path on every unlike-shape measure
+     * (horse -> camel edge distortion 6.2 % vs 10.8 %, cat -> lion 11.5 % vs 27.6 %) and on the
+     * remeshed self-transfer (mean error 0.0051 % vs 0.53 % of the diagonal). */
     CHOICE("transfer", transfer, SAT_TRANSFER_GRADIENT, TRANSFER_CHOICES, NULL, NULL, "Transfer",
            "Which transfer runs (docs/algorithm.md, gradient-domain transfer); \"gradient\" does not use the "
            "smoothing options, eq52 or far_field; the report's transfer says which ran",

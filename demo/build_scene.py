@@ -1032,8 +1032,9 @@ def _plane_empty(name, location, normal, collection):
 # nearest covered one rigidly, here a turning wheel (1.45 m off, measured by test_demo).
 # Transfer "MVC (Paper)" (not the default Gradient): under the gradient transfer a triangle that no
 # region covers takes the deformation of its nearest pair, so the cart's box, which no stroke reaches,
-# turns with the nearest wheel (1.26 m off by frame 48, test_demo's cart-box check) instead of
-# standing still as the MVC path's uncovered vertices do (SPEC §3.7). The walker, tail, wheels and
+# turns with the nearest wheel (1.26 m off within the 12 frames of the small scene test_demo bakes,
+# its cart-box check; measured again on e80ecb2) instead of standing still as the MVC path's
+# uncovered vertices do (SPEC §3.7). The walker, tail, wheels and
 # point cloud pass test_demo's other checks under either transfer.
 DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS", "transfer": "MVC"}
 

@@ -1313,6 +1313,12 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
  * 0.90, and cat -> lion's fitted scales, e.g. 0.39 -> 0.85, raised its edge distortion from 15.7 % to
  * 17.3 %: there the PCA scale stays) */
 #define FIT_MIN_SHARE 0.95
+/* ... and it is only pursued where the first closest-point pass, at the PCA scale, already finds the
+ * target on the mapped surface for at least this share: a target that lies on its source (a remesh, a
+ * retopology) starts there (measured: the remeshed horse's pairs 0.93 to 1.00 at the first pass),
+ * while on unlike shapes the first pass gave 0.07 to 0.86 and all 25 passes ended below
+ * FIT_MIN_SHARE anyway, the fit discarded after costing 1.6 s of horse -> camel's 3.3 s bind */
+#define FIT_START_SHARE 0.9
 
 sat_status sat_gradient_fit_scale(const double *base, const double *dir, const int32_t *triangles,
                                   size_t triangle_count, const double *query, size_t query_count, double spacing,
@@ -1389,6 +1395,7 @@ sat_status sat_gradient_fit_scale(const double *base, const double *dir, const i
     sat_kdtree_free(tree);
     share = sw / (double)query_count;
     if (!(sw > 0.0)) break;
+    if (it == 0 && share < FIT_START_SHARE) break;
     const double den = scc - sat_v3_dot(scd, scd) / sw, num = scr - sat_v3_dot(scd, sr) / sw;
     if (!(den > 0.0)) break;
     const double next = num / den;

@@ -95,6 +95,15 @@ def read_stroke(scene, pair, which):
     return points
 
 
+# Options added to the schema after bakes existed whose default keeps the behaviour from before them:
+# at that default they stay out of the options' digest, so that adding one does not call every earlier
+# bind and bake stale ("The global options changed since the bake." on a file that did not change).
+# An option whose default changes what a transfer gives does not belong here (a new default goes with a
+# job format and a settings version: docs/architecture.md).
+LATER_NEUTRAL_DEFAULTS = {"gradient_anchor": "mvc"}
+_ABSENT = object()
+
+
 def _options(settings):
     """Every option of the core's schema, from the settings (properties.options_from_settings)."""
     return properties.options_from_settings(settings)
@@ -152,7 +161,8 @@ def cheap_signature(scene):
         sig["source " + src.name] = _digest(me.name, _co(me.vertices, len(me.vertices)), len(me.polygons),
                                             [(m.name, m.type, m.show_viewport) for m in src.modifiers])
     sig["rest frame"] = settings.rest_frame
-    sig["options"] = _digest(sorted(_options(settings).items()))
+    sig["options"] = _digest(sorted((k, v) for k, v in _options(settings).items()
+                                    if LATER_NEUTRAL_DEFAULTS.get(k, _ABSENT) != v))
     sig["pair count"] = len(used_pairs(settings))
     for k, pair in enumerate(used_pairs(settings)):
         src = pair.source

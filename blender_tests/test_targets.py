@@ -51,7 +51,10 @@ def second_target(scene, src):
                    placement="AS_IS")
     pair.auto_source_radius = pair.auto_target_radius = False
     pair.source_radius, pair.target_radius = 0.5, 0.6
-    s.hole = "KEEP_CENTROID"  # its own options
+    # its own options: under the default gradient transfer the hole rule only reaches the low-weight
+    # placement term (2.9e-5 on this tube), so B also runs the MVC path, where it decides the shape
+    s.hole = "KEEP_CENTROID"
+    s.transfer = "MVC"
     return ob, s, pair
 
 
@@ -96,8 +99,9 @@ class SeveralTargetsTest(unittest.TestCase):
         self.assertEqual(st_keys(b), ["ST_%04d" % i for i in range(support.TUBE_FRAMES)])
         self.assertEqual(all_keys(self.tgt), a_baked)  # B's bake left A's keys alone
         self.assertEqual(bridge.cached(self.scene).target_name, "Tube B")
-        # B's bake is what the engine gives for B alone (its own hole rule)
-        expected, _ = support.expected_tube_results(self.scene, self.src, b, pb, options={"hole": "keep-centroid"},
+        # B's bake is what the engine gives for B alone (its own transfer and hole rule)
+        expected, _ = support.expected_tube_results(self.scene, self.src, b, pb,
+                                                    options={"hole": "keep-centroid", "transfer": "mvc"},
                                                     frames=[6])
         other, _ = support.expected_tube_results(self.scene, self.src, b, pb, frames=[6])  # A's options
         got = support.key_co(b.data.shape_keys.key_blocks["ST_0006"])

@@ -747,8 +747,16 @@ sat_status sat_fill_apply(sat_fill *f, const double *base, double *vnew, sat_err
       for (int c = 0; c < 3; c++) vnew[3 * v + c] = base[3 * v + c] + f->sol[(size_t)c * m + i];
     }
   }
+  sat_fill_apply_rigid(f, base, vnew);
+  return SAT_OK;
+}
+
+/* The rigid part alone: each unreached component takes the motion its anchors make from base to
+ * vnew. The gradient transfer calls it on its solved positions (its own placement of the anchors),
+ * so a loose piece no stroke reaches follows the nearest covered one as under MVC (#14). */
+void sat_fill_apply_rigid(const sat_fill *f, const double *base, double *vnew) {
   for (size_t i = 0; i < f->group_count; i++) {
-    rigid_group *gr = &f->groups[i];
+    const rigid_group *gr = &f->groups[i];
     if (!gr->anchor_count) continue;
     /* Kabsch: the rotation and translation that best take the anchors from base to vnew */
     double cb[3] = {0, 0, 0}, cn[3] = {0, 0, 0}, M[9] = {0}, R[9];
@@ -781,5 +789,4 @@ sat_status sat_fill_apply(sat_fill *f, const double *base, double *vnew, sat_err
       for (int r = 0; r < 3; r++) vnew[3 * v + r] = cn[r] + R[3 * r] * d[0] + R[3 * r + 1] * d[1] + R[3 * r + 2] * d[2];
     }
   }
-  return SAT_OK;
 }

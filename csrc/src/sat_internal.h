@@ -314,6 +314,8 @@ const sat_fill_stats *sat_fill_get_stats(const sat_fill *fill);
 int32_t sat_fill_follows(const sat_fill *fill, size_t component);
 /* vnew of the uncovered vertices from the displacements vnew - base of the covered ones. */
 sat_status sat_fill_apply(sat_fill *fill, const double *base, double *vnew, sat_error *err);
+/* Only the rigid part: the unreached components' vertices of vnew from their anchors' motion base -> vnew. */
+void sat_fill_apply_rigid(const sat_fill *fill, const double *base, double *vnew);
 
 /* ------------------------------------------------------------------------------------------------
  * mapping.c (SPEC §2.5)

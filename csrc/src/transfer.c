@@ -1607,14 +1607,11 @@ static sat_status bind_setup(sat_transfer *t, bind_scratch *b, sat_error *err) {
   if (st != SAT_OK) return st;
   t->info.seconds[SAT_STAGE_SETUP] = sat_now() - ta;
   ta = sat_now();
-  if (t->surface_anchor) {
-    /* the gradient transfer carries a vertex no region covers on the nearest pairs' surfaces itself
-     * (the fill only feeds the MVC anchor) */
-    t->info.component_count = t->graph.n ? t->graph.component_count : 0;
-  } else {
-    st = build_fill(t, b->tree, err);
-    if (st != SAT_OK) return st;
-  }
+  /* the gradient transfer carries a vertex no region covers on the nearest pairs' surfaces itself;
+   * of the fill it uses the MVC anchor's positions and the rigid follow of a component no region
+   * reaches (applied to its solved positions, finish_frame / gradient_frame) */
+  st = build_fill(t, b->tree, err);
+  if (st != SAT_OK) return st;
   t->info.seconds[SAT_STAGE_REGIONS] += sat_now() - ta;
   return SAT_OK;
 }
@@ -1754,6 +1751,9 @@ static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *e
   if (t->gradient) {
     sat_status st = sat_gradient_solve(t->gradient, t->frame_sources, t->vnew, t->result, err);
     if (st != SAT_OK) return st;
+    /* a component no region reaches: its triangles took the nearest pair's gradients, which turn it
+     * with that pair; it follows its anchors' solved motion rigidly instead, as under MVC (#14) */
+    if (t->fill) sat_fill_apply_rigid(t->fill, t->X, t->result);
   } else if (t->smoother) {
     sat_status st = sat_smoother_solve(t->smoother, t->vnew, t->result, err);
     if (st != SAT_OK) return st;
@@ -1777,6 +1777,7 @@ static sat_status gradient_frame(sat_transfer *t, const double *const *source_po
   sat_status st = sat_gradient_solve(t->gradient, source_positions, NULL, t->result, err);
   t->info.seconds[SAT_STAGE_SMOOTH] += sat_now() - t0;
   if (st != SAT_OK) return st;
+  if (t->fill) sat_fill_apply_rigid(t->fill, t->X, t->result); /* as in finish_frame */
   for (size_t i = 0; i < 3 * t->n; i++)
     if (!isfinite(t->result[i]))
       return sat_fail(err, SAT_ERROR_NUMERIC, "transfer", (long)(i / 3), "target vertex %zu came out as NaN or Inf",

@@ -293,6 +293,108 @@ static void test_transfer(void) {
   free(t.T);
 }
 
+/* The same two-tube target under the gradient transfer (both anchors, #14): the report names the
+ * unreached component; under a bend of the source (not rigid, so the nearest pair's gradients differ
+ * along the tube) the unreached tube keeps its edge lengths to 1e-9 relative, and its positions are
+ * the fill's rigid follow (regions.c, the MVC path's rule: anchors' motion rest -> result) of the
+ * gradient result, as the MVC path's are of its own (smoothing off there, so its result is the fill's
+ * output); a translation moves everything by exactly t. On main before the fix the gradient transfer
+ * turned the loose tube with the nearest pair (edges off by far more than 1e-9, no follow named under
+ * the surface anchor). */
+static void test_gradient_follows(const tube *t, const tube *one, const sat_pair *pair) {
+  const sat_mesh target = {t->X, t->n, t->T, t->nt};
+  const sat_source src = {one->X, one->n, one->T, one->nt};
+  double *P = malloc(3 * one->n * sizeof(double)), *Y = malloc(3 * t->n * sizeof(double));
+  double *F = malloc(3 * t->n * sizeof(double));
+  uint8_t *mask = malloc(t->n);
+  sat_kdtree *tree = NULL;
+  sat_graph g;
+  memset(&g, 0, sizeof g);
+  CHECK(sat_kdtree_create(t->X, t->n, &tree, NULL) == SAT_OK);
+  CHECK(sat_graph_build(&target, tree, &g, NULL) == SAT_OK);
+  for (int variant = 0; variant < 3; variant++) {
+    sat_options o;
+    sat_options_defaults(&o);
+    o.eq52 = SAT_EQ52_OFF;
+    if (variant == 0) {
+      o.transfer = SAT_TRANSFER_MVC;
+      o.solver = SAT_SOLVER_NONE; /* its result is then the fill's output */
+    }
+    else o.transfer = SAT_TRANSFER_GRADIENT;
+    if (variant == 2) o.gradient_anchor = SAT_ANCHOR_SURFACE;
+    sat_transfer *x = NULL;
+    sat_error err;
+    CHECK(sat_transfer_create(&target, &src, 1, pair, 1, &o, &x, &err) == SAT_OK);
+    if (!x) {
+      fprintf(stderr, "bind (variant %d): %s\n", variant, err.message);
+      continue;
+    }
+    sat_transfer_info info;
+    sat_component_info ci;
+    sat_transfer_get_info(x, &info);
+    CHECK(info.component_count == 2 && info.rigid_component_count == 1 && info.rigid_vertex_count == one->n);
+    CHECK(sat_transfer_get_component(x, 1, &ci) == SAT_OK && ci.follows == 0 && ci.covered_count == 0);
+    /* the fill as the transfer builds it, over the transfer's cover (its one pair's target region) */
+    CHECK(sat_transfer_get_roi(x, 0, 1, mask) == SAT_OK);
+    size_t covered = 0;
+    for (size_t v = 0; v < t->n; v++) covered += mask[v] != 0;
+    CHECK(covered == info.covered_vertex_count);
+    sat_fill *fill = NULL;
+    CHECK(sat_fill_create(&g, t->X, mask, &fill, NULL) == SAT_OK);
+    /* a bend: the arms' tips move sideways by 0.15 y^2 / 3 */
+    for (size_t i = 0; i < one->n; i++) {
+      const double *q = one->X + 3 * i;
+      P[3 * i] = q[0] + 0.05 * q[1] * q[1];
+      P[3 * i + 1] = q[1];
+      P[3 * i + 2] = q[2] + 0.02 * q[1];
+    }
+    const double *frames[1] = {P};
+    CHECK(sat_transfer_frame(x, frames, Y, &err) == SAT_OK);
+    memcpy(F, Y, 3 * t->n * sizeof(double));
+    if (fill) sat_fill_apply_rigid(fill, t->X, F);
+    double worst_follow = 0.0, worst_edge = 0.0, moved = 0.0;
+    for (size_t v = one->n; v < t->n; v++) {
+      for (int c = 0; c < 3; c++) {
+        worst_follow = fmax(worst_follow, fabs(F[3 * v + c] - Y[3 * v + c]));
+        moved = fmax(moved, fabs(Y[3 * v + c] - t->X[3 * v + c]));
+      }
+    }
+    for (size_t j = 0; j < t->nt; j++) {
+      const int32_t *f = t->T + 3 * j;
+      if ((size_t)f[0] < one->n) continue;
+      for (int e = 0; e < 3; e++) {
+        const size_t a = (size_t)f[e], b = (size_t)f[(e + 1) % 3];
+        double l0 = 0.0, l1 = 0.0;
+        for (int c = 0; c < 3; c++) {
+          l0 += (t->X[3 * a + c] - t->X[3 * b + c]) * (t->X[3 * a + c] - t->X[3 * b + c]);
+          l1 += (Y[3 * a + c] - Y[3 * b + c]) * (Y[3 * a + c] - Y[3 * b + c]);
+        }
+        worst_edge = fmax(worst_edge, fabs(sqrt(l1) / sqrt(l0) - 1.0));
+      }
+    }
+    if (!(worst_follow < 1e-9 && worst_edge < 1e-9))
+      fprintf(stderr, "variant %d: follow %.3g, edge %.3g, moved %.3g\n", variant, worst_follow, worst_edge, moved);
+    CHECK(worst_follow < 1e-9);
+    CHECK(worst_edge < 1e-9);
+    CHECK(moved > 1e-3); /* the bend moves the anchors, so the follow is not the rest pose */
+    /* a translation: everything by exactly t */
+    const double tr[3] = {-0.2, 0.4, 0.1};
+    for (size_t i = 0; i < 3 * one->n; i++) P[i] = one->X[i] + tr[i % 3];
+    CHECK(sat_transfer_frame(x, frames, Y, &err) == SAT_OK);
+    double worst = 0.0;
+    for (size_t i = 0; i < 3 * t->n; i++) worst = fmax(worst, fabs(Y[i] - t->X[i] - tr[i % 3]));
+    CHECK(worst < 1e-8);
+    sat_fill_free(fill);
+    sat_transfer_free(x);
+  }
+  sat_graph_free(&g);
+  sat_kdtree_free(tree);
+  free(P);
+  free(Y);
+  free(F);
+  free(mask);
+}
+
 /* A target of two loose tubes, one stroke on the first: the bind succeeds, the pair's region stays on
  * its component (pair info names it), the other component is reached by no stroke and follows the
  * first rigidly (sat_transfer_get_component names it); a translation moves both by exactly t. */
@@ -312,8 +414,8 @@ static void test_transfer_components(void) {
   sat_options o;
   sat_options_defaults(&o);
   CHECK(o.regions == SAT_REGIONS_SPLIT); /* the default */
-  /* fill "follow" moves the unreached component rigidly: the MVC path's fill (the gradient
-   * transfer places an uncovered component through its data term instead) */
+  /* fill "follow" moves the unreached component rigidly: the MVC path's fill (the gradient transfer
+   * below, test_gradient_follows) */
   o.transfer = SAT_TRANSFER_MVC;
   o.eq52 = SAT_EQ52_OFF;
   sat_transfer *x = NULL;
@@ -345,6 +447,7 @@ static void test_transfer_components(void) {
     free(Y);
     sat_transfer_free(x);
   }
+  test_gradient_follows(&t, &one, &pair);
   free(t.X);
   free(t.T);
   free(one.X);

@@ -58,14 +58,12 @@ class CreatureExample(unittest.TestCase):
         # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest). On the
         # MVC path exactly (to rounding) everywhere.
         self.assertLess(support.max_distance(mvc_frames[0], rest), 1e-6 * diag)
-        # The gradient transfer (the default): every vertex a region covers to rounding. The components no
-        # region reaches (the cart's wheels and axles, c["rigid_vertices"]) are held in place only by the
-        # gradient system's 1e-10 data weight (gradient.c UNCOVERED_DATA), so their rest is as exact as
-        # that conditioning allows: measured 9.6e-6 of the diagonal. The bound for them is looser for
-        # that reason; the MVC check above keeps the 1e-6 bound.
-        errors = sorted(math.dist(frames[0][i:i + 3], rest[i:i + 3]) for i in range(0, len(rest), 3))
-        self.assertLess(errors[c["covered_vertices"] - 1], 1e-9 * diag)
-        self.assertLess(errors[-1], 2e-5 * diag)
+        # The gradient transfer (the default): every vertex to rounding, also the components no region
+        # reaches (the cart's wheels and axles, c["rigid_vertices"]): they take the MVC path's rigid follow
+        # of their nearest covered vertices after the solve (#14; held only by the 1e-10 data weight
+        # before, 9.6e-6 of the diagonal; 2.0e-14 measured with the follow).
+        self.assertGreater(c["rigid_vertices"], 0)
+        self.assertLess(support.max_distance(frames[0], rest), 1e-9 * diag)
         # and it walks: its legs move by a visible fraction of its size during the cycle
         for name, fr in (("gradient", frames), ("mvc", mvc_frames)):
             moved = max(support.max_distance(f, rest) for f in fr[1:])

@@ -1030,11 +1030,11 @@ def _plane_empty(name, location, normal, collection):
 # Regions "Radius" (the paper's): the cart's box, shafts and axle are loose pieces that no stroke
 # reaches and that must stand still; with the default "Split" a piece no stroke reaches follows the
 # nearest covered one rigidly, here a turning wheel (1.45 m off, measured by test_demo).
-# Transfer "MVC (Paper)" (not the default Gradient): under the gradient transfer a triangle that no
-# region covers takes the deformation of its nearest pair, so the cart's box, which no stroke reaches,
-# turns with the nearest wheel (1.26 m off within the 12 frames of the small scene test_demo bakes,
-# its cart-box check; measured again on e80ecb2) instead of standing still as the MVC path's
-# uncovered vertices do (SPEC §3.7). The walker, tail, wheels and
+# Transfer "MVC (Paper)" (not the default Gradient): the gradient transfer carries an uncovered vertex of a
+# component some region reaches with the gradients instead of leaving it at rest; the cart box (its own
+# component) stays under either transfer, but 8 vertices of the shafts beside it (whose far ends a leg's
+# region reaches) move 1.00 m within the 12 frames of the small scene test_demo bakes (its cart-box check;
+# measured on the loose branch after #14's rest fix, 1.26 m before). The walker, tail, wheels and
 # point cloud pass test_demo's other checks under either transfer.
 DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS", "transfer": "MVC"}
 

@@ -99,6 +99,8 @@ struct sat_transfer {
   size_t *slot;           /* per pair: its stroke index in its source's split */
   double *blend;          /* scratch: n, a target region's blend weights by vertex */
   sat_fill *fill;
+  int32_t *still;         /* gradient transfer, fill "rest": the vertices of components no region reaches */
+  size_t still_count;
   /* rebind (sat_transfer_rebind, rebind.c) */
   sat_transfer *previous; /* during a rebind only: the transfer whose stages are borrowed */
   uint8_t *taken;         /* during a rebind only: per previous pair, borrowed already */
@@ -170,6 +172,7 @@ void sat_transfer_free(sat_transfer *t) {
   sat_free(t->vnew);
   sat_free(t->result);
   sat_fill_free(t->fill);
+  sat_free(t->still);
   if (!t->splits_borrowed) {
     sat_graph_free(&t->graph);
     sat_split_free(&t->tsplit);
@@ -1281,12 +1284,35 @@ static sat_status build_splits(sat_transfer *t, const sat_source *sources, const
 static sat_status build_fill(sat_transfer *t, const sat_kdtree *tree, sat_error *err) {
   const sat_fill_rule rule = t->options.fill != SAT_FILL_AUTO ? t->options.fill
                              : t->options.regions == SAT_REGIONS_SPLIT ? SAT_FILL_FOLLOW : SAT_FILL_REST;
-  if (rule != SAT_FILL_FOLLOW) return SAT_OK;
+  const int gradient_rest = rule == SAT_FILL_REST && t->options.transfer == SAT_TRANSFER_GRADIENT && t->tri_count;
+  if (rule != SAT_FILL_FOLLOW && !gradient_rest) return SAT_OK;
   sat_status st = SAT_OK;
   if (t->graph.n == 0) {
     const sat_mesh tm = {t->X, t->n, t->tri_count ? t->tris : NULL, t->tri_count};
     st = sat_graph_build(&tm, tree, &t->graph, err);
     if (st != SAT_OK) return st;
+  }
+  if (gradient_rest) {
+    /* the MVC path leaves an uncovered vertex at rest; the gradient transfer carries one inside a
+     * covered component itself, but a component no region reaches would take its nearest pair's
+     * gradients and turn with it (the demo's cart box): those vertices are put back at rest after
+     * the solve, as on the MVC path (#14) */
+    size_t *count = sat_calloc(t->graph.component_count + 1, sizeof *count);
+    if (!count) return sat_fail_oom(err, "regions");
+    for (size_t v = 0; v < t->n; v++) count[t->graph.component[v]] += t->cover.ptr[v + 1] > t->cover.ptr[v];
+    for (size_t v = 0; v < t->n; v++) t->still_count += count[t->graph.component[v]] == 0;
+    if (t->still_count) {
+      t->still = sat_malloc(t->still_count * sizeof *t->still);
+      if (!t->still) {
+        sat_free(count);
+        return sat_fail_oom(err, "regions");
+      }
+      size_t m = 0;
+      for (size_t v = 0; v < t->n; v++)
+        if (count[t->graph.component[v]] == 0) t->still[m++] = (int32_t)v;
+    }
+    sat_free(count);
+    return SAT_OK;
   }
   t->info.component_count = t->graph.component_count;
   if (t->covered == t->n) return SAT_OK;
@@ -1754,6 +1780,8 @@ static sat_status finish_frame(sat_transfer *t, const double *base, sat_error *e
     /* a component no region reaches: its triangles took the nearest pair's gradients, which turn it
      * with that pair; it follows its anchors' solved motion rigidly instead, as under MVC (#14) */
     if (t->fill) sat_fill_apply_rigid(t->fill, t->X, t->result);
+    for (size_t i = 0; i < t->still_count; i++)
+      memcpy(t->result + 3 * (size_t)t->still[i], t->X + 3 * (size_t)t->still[i], 3 * sizeof(double));
   } else if (t->smoother) {
     sat_status st = sat_smoother_solve(t->smoother, t->vnew, t->result, err);
     if (st != SAT_OK) return st;
@@ -1778,6 +1806,8 @@ static sat_status gradient_frame(sat_transfer *t, const double *const *source_po
   t->info.seconds[SAT_STAGE_SMOOTH] += sat_now() - t0;
   if (st != SAT_OK) return st;
   if (t->fill) sat_fill_apply_rigid(t->fill, t->X, t->result); /* as in finish_frame */
+  for (size_t i = 0; i < t->still_count; i++)
+    memcpy(t->result + 3 * (size_t)t->still[i], t->X + 3 * (size_t)t->still[i], 3 * sizeof(double));
   for (size_t i = 0; i < 3 * t->n; i++)
     if (!isfinite(t->result[i]))
       return sat_fail(err, SAT_ERROR_NUMERIC, "transfer", (long)(i / 3), "target vertex %zu came out as NaN or Inf",

@@ -395,6 +395,42 @@ static void test_gradient_follows(const tube *t, const tube *one, const sat_pair
   free(mask);
 }
 
+/* fill "rest" under the gradient transfer: a component no region reaches stays exactly at rest, as
+ * on the MVC path (before, it took the nearest pair's gradients and moved with the bend). */
+static void test_gradient_rest(const tube *t, const tube *one, const sat_pair *pair) {
+  const sat_mesh target = {t->X, t->n, t->T, t->nt};
+  const sat_source src = {one->X, one->n, one->T, one->nt};
+  double *P = malloc(3 * one->n * sizeof(double)), *Y = malloc(3 * t->n * sizeof(double));
+  for (size_t i = 0; i < one->n; i++) {
+    const double *q = one->X + 3 * i;
+    P[3 * i] = q[0] + 0.05 * q[1] * q[1];
+    P[3 * i + 1] = q[1];
+    P[3 * i + 2] = q[2] + 0.02 * q[1];
+  }
+  for (int anchor = 0; anchor < 2; anchor++) {
+    sat_options o;
+    sat_options_defaults(&o);
+    o.transfer = SAT_TRANSFER_GRADIENT;
+    o.fill = SAT_FILL_REST;
+    o.gradient_anchor = anchor ? SAT_ANCHOR_SURFACE : SAT_ANCHOR_MVC;
+    sat_transfer *x = NULL;
+    sat_error err;
+    CHECK(sat_transfer_create(&target, &src, 1, pair, 1, &o, &x, &err) == SAT_OK);
+    if (!x) continue;
+    const double *frames[1] = {P};
+    CHECK(sat_transfer_frame(x, frames, Y, &err) == SAT_OK);
+    double worst = 0.0, moved = 0.0;
+    for (size_t i = 3 * one->n; i < 3 * t->n; i++) worst = fmax(worst, fabs(Y[i] - t->X[i]));
+    for (size_t i = 0; i < 3 * one->n; i++) moved = fmax(moved, fabs(Y[i] - t->X[i]));
+    if (worst != 0.0) fprintf(stderr, "rest (anchor %d): loose tube moved %.3g\n", anchor, worst);
+    CHECK(worst == 0.0);
+    CHECK(moved > 1e-2);
+    sat_transfer_free(x);
+  }
+  free(P);
+  free(Y);
+}
+
 /* A target of two loose tubes, one stroke on the first: the bind succeeds, the pair's region stays on
  * its component (pair info names it), the other component is reached by no stroke and follows the
  * first rigidly (sat_transfer_get_component names it); a translation moves both by exactly t. */
@@ -448,6 +484,7 @@ static void test_transfer_components(void) {
     sat_transfer_free(x);
   }
   test_gradient_follows(&t, &one, &pair);
+  test_gradient_rest(&t, &one, &pair);
   free(t.X);
   free(t.T);
   free(one.X);

@@ -20,17 +20,57 @@ int sat_thread_count(int requested) {
   return (int)n;
 }
 
+/* One thread's share of a loop: the contiguous range [begin, end) when block is 0
+ * (sat_parallel_for), else the blocks first, first + stride, ... of `block` items each
+ * (sat_parallel_for_interleaved). */
 typedef struct parallel_job {
   sat_parallel_fn fn;
   void *user;
   size_t begin, end;
+  size_t count, block, first, stride;
   int thread;
 } parallel_job;
 
-static void *parallel_entry(void *arg) {
-  parallel_job *job = arg;
-  job->fn(job->user, job->begin, job->end, job->thread);
+static void run_job(const parallel_job *job) {
+  if (job->block == 0) {
+    job->fn(job->user, job->begin, job->end, job->thread);
+    return;
+  }
+  for (size_t b = job->first; b * job->block < job->count; b += job->stride) {
+    const size_t begin = b * job->block;
+    const size_t end = job->count - begin < job->block ? job->count : begin + job->block;
+    job->fn(job->user, begin, end, job->thread);
+  }
+}
+
+static void *job_entry(void *arg) {
+  run_job(arg);
   return NULL;
+}
+
+/* Runs jobs[1 .. threads - 1] on their own pthreads and jobs[0] on the calling thread, then joins
+ * them; a job whose thread cannot be started runs on the calling thread after the others. Returns 1
+ * when a thread could not be started, else 0. */
+static int run_jobs(const parallel_job *jobs, int threads) {
+  pthread_t tid[64];
+  int started[64] = {0};
+  int failed = 0;
+  for (int t = 1; t < threads; t++) {
+    if (pthread_create(&tid[t], NULL, job_entry, (void *)&jobs[t]) == 0) {
+      started[t] = 1;
+    } else {
+      failed = 1;
+    }
+  }
+  run_job(&jobs[0]);
+  for (int t = 1; t < threads; t++) {
+    if (started[t]) {
+      pthread_join(tid[t], NULL);
+    } else {
+      run_job(&jobs[t]);
+    }
+  }
+  return failed;
 }
 
 int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user) {
@@ -40,10 +80,7 @@ int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user) 
     fn(user, 0, count, 0);
     return 0;
   }
-  parallel_job jobs[64];
-  pthread_t tid[64];
-  int started[64] = {0};
-  int failed = 0;
+  parallel_job jobs[64] = {{0}};
   for (int t = 0; t < threads; t++) {
     jobs[t].fn = fn;
     jobs[t].user = user;
@@ -51,43 +88,7 @@ int sat_parallel_for(size_t count, int threads, sat_parallel_fn fn, void *user) 
     jobs[t].end = count * (size_t)(t + 1) / (size_t)threads;
     jobs[t].thread = t;
   }
-  for (int t = 1; t < threads; t++) {
-    if (pthread_create(&tid[t], NULL, parallel_entry, &jobs[t]) == 0) {
-      started[t] = 1;
-    } else {
-      failed = 1;
-    }
-  }
-  fn(user, jobs[0].begin, jobs[0].end, 0);
-  for (int t = 1; t < threads; t++) {
-    if (started[t]) {
-      pthread_join(tid[t], NULL);
-    } else {
-      fn(user, jobs[t].begin, jobs[t].end, t);
-    }
-  }
-  return failed;
-}
-
-/* One thread's share of an interleaved loop: blocks first, first + stride, ... */
-typedef struct interleaved_job {
-  sat_parallel_fn fn;
-  void *user;
-  size_t count, block, first, stride;
-  int thread;
-} interleaved_job;
-
-static void run_interleaved(const interleaved_job *job) {
-  for (size_t b = job->first; b * job->block < job->count; b += job->stride) {
-    const size_t begin = b * job->block;
-    const size_t end = job->count - begin < job->block ? job->count : begin + job->block;
-    job->fn(job->user, begin, end, job->thread);
-  }
-}
-
-static void *interleaved_entry(void *arg) {
-  run_interleaved(arg);
-  return NULL;
+  return run_jobs(jobs, threads);
 }
 
 int sat_parallel_for_interleaved(size_t count, size_t block, int threads, sat_parallel_fn fn, void *user) {
@@ -99,10 +100,7 @@ int sat_parallel_for_interleaved(size_t count, size_t block, int threads, sat_pa
     fn(user, 0, count, 0);
     return 0;
   }
-  interleaved_job jobs[64];
-  pthread_t tid[64];
-  int started[64] = {0};
-  int failed = 0;
+  parallel_job jobs[64] = {{0}};
   for (int t = 0; t < threads; t++) {
     jobs[t].fn = fn;
     jobs[t].user = user;
@@ -112,20 +110,5 @@ int sat_parallel_for_interleaved(size_t count, size_t block, int threads, sat_pa
     jobs[t].stride = (size_t)threads;
     jobs[t].thread = t;
   }
-  for (int t = 1; t < threads; t++) {
-    if (pthread_create(&tid[t], NULL, interleaved_entry, &jobs[t]) == 0) {
-      started[t] = 1;
-    } else {
-      failed = 1;
-    }
-  }
-  run_interleaved(&jobs[0]);
-  for (int t = 1; t < threads; t++) {
-    if (started[t]) {
-      pthread_join(tid[t], NULL);
-    } else {
-      run_interleaved(&jobs[t]);
-    }
-  }
-  return failed;
+  return run_jobs(jobs, threads);
 }

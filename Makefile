@@ -1,6 +1,8 @@
 # Sketch Transfer — the commands a user and CI run. See README.md.
 #   make          build the C core, the C tests and the Python module (addon/sketch_transfer/_sat.abi3.so)
 #   make test     every test suite: C tests (CTest), Python/CLI tests, Blender headless tests
+#   make test-c, test-python, test-blender, test-farm: one suite; each builds first (incremental, a few
+#                 seconds when nothing changed), so it works on a fresh clone and tests the current sources
 #   make demo     the main job on the embedded default
 BUILD ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
@@ -23,17 +25,19 @@ test: build
 	@scripts/ensure-deps.sh test
 	@$(MAKE) --no-print-directory test-c test-python test-blender test-farm
 
-test-c:
+# Each suite depends on build: the C tests live in $(BUILD), the others load the module that build writes
+# (addon/sketch_transfer/_sat.abi3.so). scripts/sanitize.sh and valgrind.sh build and run their own copies.
+test-c: build
 	@cd $(BUILD) && ctest --output-on-failure
 
-test-python:
+test-python: build
 	@PYTHONPATH=addon $(PYTHON) -m unittest discover -s addon/sketch_transfer/tests -t addon -v
 
 # The farm: Slurm on a loopback cluster (root; installs Debian's Slurm and munge), the Flamenco job type under Node.
-test-farm:
+test-farm: build
 	@PYTHONPATH=addon $(PYTHON) -m unittest discover -s farm/tests -t . -v
 
-test-blender:
+test-blender: build
 	@BLENDER=$(BLENDER) $(PYTHON) blender_tests/run.py
 
 demo: build

@@ -10,7 +10,11 @@ beast's rest shape as beast.obj, and the walker's stroke pairs (legs, neck and h
 the add-on hands them to the engine at bind time (bridge.prepare_bind) into job.json. The demo's
 other sources (the snake, the 2D wheel) are left out: the command-line example shows one 3D source.
 The files are the project's own, generated, and small enough to commit; rerunning this script
-rewrites them (the same Blender gives the same files).
+rewrites them. The committed ones were made with Blender 3.4.1, which gives the same bytes again;
+blender_tests/test_creature_example.py runs this script and checks that (in 4.3 and 5.2: the same
+job to 1e-4, the rig evaluating slightly differently). The job's options are the add-on's as the demo
+binds them (demo/build_scene.py DEMO_OPTIONS): after a change to the demo or to the add-on's options,
+rerun this script.
 """
 
 import json

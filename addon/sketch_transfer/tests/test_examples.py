@@ -24,8 +24,10 @@ class CreatureExample(unittest.TestCase):
         self.assertNotIn("shared", json.dumps(job))
         code, _, err = support.run_cli("check", JOB)
         self.assertEqual(code, 0, err)
-        self.assertIn("valid (5 pairs, 12 key frames, 12 output frames; transfer 'gradient': the default of job "
-                      "format 2)", err)
+        # the demo's own options as the add-on binds them (make_job.py), so transfer "mvc" as in the demo;
+        # blender_tests/test_creature_example.py checks that make_job.py writes exactly this job
+        self.assertIn("valid (5 pairs, 12 key frames, 12 output frames; transfer 'mvc': set in the job's options)",
+                      err)
 
     def run_job(self, job, tmp, name):
         out = os.path.join(tmp, name)
@@ -41,28 +43,24 @@ class CreatureExample(unittest.TestCase):
         rest = objio.read_obj(os.path.join(support.REPO, "examples", "creature", "beast.obj")).positions
         diag = support.diagonal(rest)
         with tempfile.TemporaryDirectory() as tmp:
-            report, frames = self.run_job(JOB, tmp, "creature")
+            mvc_report, mvc_frames = self.run_job(JOB, tmp, "creature-mvc")
             with open(JOB) as f:
                 job = json.load(f)
-            job["options"]["transfer"] = "mvc"
-            mvc_job = os.path.join(tmp, "job-mvc.json")
+            job["options"]["transfer"] = "gradient"
+            gradient_job = os.path.join(tmp, "job-gradient.json")
             # the copy's paths are relative to the example folder
             job["target"]["mesh"] = os.path.join(os.path.dirname(JOB), job["target"]["mesh"])
             job["sources"][0]["frames"] = os.path.join(os.path.dirname(JOB), job["sources"][0]["frames"])
-            with open(mvc_job, "w") as f:
+            with open(gradient_job, "w") as f:
                 json.dump(job, f)
-            mvc_report, mvc_frames = self.run_job(mvc_job, tmp, "creature-mvc")
+            report, frames = self.run_job(gradient_job, tmp, "creature")
         c = report["counts"]
         self.assertEqual(c["target_vertices"], 3926)
         self.assertEqual((report["transfer"], mvc_report["transfer"]), ("gradient", "mvc"))
-        # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest). On the
-        # MVC path exactly (to rounding) everywhere.
+        # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest), on the MVC
+        # path (the job as written) to rounding; under the gradient transfer too (measured 8.6e-14 of the
+        # diagonal; the job's regions "radius" and fill "rest" keep a component no region reaches at rest)
         self.assertLess(support.max_distance(mvc_frames[0], rest), 1e-6 * diag)
-        # The gradient transfer (the default): every vertex to rounding, also the components no region
-        # reaches (the cart's wheels and axles, c["rigid_vertices"]): they take the MVC path's rigid follow
-        # of their nearest covered vertices after the solve (#14; held only by the 1e-10 data weight
-        # before, 9.6e-6 of the diagonal; 2.0e-14 measured with the follow).
-        self.assertGreater(c["rigid_vertices"], 0)
         self.assertLess(support.max_distance(frames[0], rest), 1e-9 * diag)
         # and it walks: its legs move by a visible fraction of its size during the cycle
         for name, fr in (("gradient", frames), ("mvc", mvc_frames)):

@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Getting animation in and out: File > Import > Mesh Sequence as Source (OBJ/PLY), also in the
-panel, and the Alembic export of the baked target (where this Blender has Alembic).
+"""Getting animation in and out: File > Import > Mesh Sequence as Source (OBJ/PLY) and the 2D sources
+(PNG masks, an SVG sequence, a Movie Clip's Mask), also in the panel, and the Alembic export of the
+baked target (where this Blender has Alembic).
 
 The reading and writing is the bridge's (sequence.py, export_blender.py); this module holds the
 operators and the menu entry.
@@ -125,7 +126,54 @@ class SKETCH_TRANSFER_OT_import_sequence(Operator):
         return {"FINISHED"}
 
 
-class SKETCH_TRANSFER_OT_import_masks(Operator):
+_MARKERS = (("top", "Top", "Each contour starts at its highest point (the correspondence's marker)"),
+            ("bottom", "Bottom", "Each contour starts at its lowest point"),
+            ("left", "Left", "Each contour starts at its leftmost point"),
+            ("right", "Right", "Each contour starts at its rightmost point"))
+
+
+class _Import2D:
+    """The settings every 2D source import shares (the job format's 2D source keys) and its ending:
+    the result made the active pair's source when asked, one report line."""
+
+    marker: EnumProperty(name="Start", default="top", items=_MARKERS)
+    points: IntProperty(name="Points", default=200, min=3, max=100000, description="Points per contour")
+    scale: FloatProperty(name="Scale", default=0.01, min=1e-6, soft_max=1.0, precision=4,
+                         description="Blender units per pixel; the image stands in the front (XZ) plane at the "
+                                     "3D cursor")
+    apex_height: FloatProperty(name="Apex Height", default=0.0, min=0.0, soft_max=10.0,
+                               description="Height of the bipyramid's two apexes (0: automatic)")
+    store: EnumProperty(
+        name="Store As", default="SHAPE_KEYS",
+        items=(("SHAPE_KEYS", "Shape Keys", "One shape key per frame, keyed on for its frames"),
+               ("CACHE", "Point Cache", "A PC2 file and a Mesh Cache modifier")))
+    cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="")
+    name: StringProperty(name="Name", default="", description="Object name (empty: the folder's or the Mask's name)")
+    set_pair_source: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+
+    def _draw_common(self, layout):
+        for prop in ("marker", "points", "scale", "apex_height", "store"):
+            layout.prop(self, prop)
+        if self.store == "CACHE":
+            layout.prop(self, "cache_path")
+        layout.prop(self, "name")
+
+    def _spec(self, context):
+        return {"marker": self.marker, "points": self.points, "apex_height": self.apex_height or None,
+                "scale": self.scale, "origin": tuple(context.scene.cursor.location), "mode": self.store,
+                "name": self.name or None, "cache_path": self.cache_path}
+
+    def _finish(self, context, ob, what):
+        if self.set_pair_source:
+            settings = bridge.settings_of(context.scene)
+            i = settings.active_pair_index
+            if 0 <= i < len(settings.pairs):
+                settings.pairs[i].source = ob
+        self.report({"INFO"}, "Imported '%s': %s, %d vertices a frame." % (ob.name, what, len(ob.data.vertices)))
+        return {"FINISHED"}
+
+
+class SKETCH_TRANSFER_OT_import_masks(_Import2D, Operator):
     """Import a folder of PNG masks (one silhouette a frame) as a 2D source: traced, matched, closed into bipyramids"""
 
     bl_idname = "sketch_transfer.import_masks"
@@ -144,25 +192,6 @@ class SKETCH_TRANSFER_OT_import_masks(Operator):
     channel: EnumProperty(name="Channel", default="luminance",
                           items=[(c, c.capitalize(), "Read the mask from this channel") for c in
                                  ("luminance", "red", "green", "blue", "alpha", "index")])
-    marker: EnumProperty(
-        name="Start", default="top",
-        items=(("top", "Top", "Each contour starts at its highest point (the correspondence's marker)"),
-               ("bottom", "Bottom", "Each contour starts at its lowest point"),
-               ("left", "Left", "Each contour starts at its leftmost point"),
-               ("right", "Right", "Each contour starts at its rightmost point")))
-    points: IntProperty(name="Points", default=200, min=3, max=100000, description="Points per contour")
-    scale: FloatProperty(name="Scale", default=0.01, min=1e-6, soft_max=1.0, precision=4,
-                         description="Blender units per pixel; the image stands in the front (XZ) plane at the "
-                                     "3D cursor")
-    apex_height: FloatProperty(name="Apex Height", default=0.0, min=0.0, soft_max=10.0,
-                               description="Height of the bipyramid's two apexes (0: automatic)")
-    store: EnumProperty(
-        name="Store As", default="SHAPE_KEYS",
-        items=(("SHAPE_KEYS", "Shape Keys", "One shape key per mask, keyed on for its frames"),
-               ("CACHE", "Point Cache", "A PC2 file and a Mesh Cache modifier")))
-    cache_path: StringProperty(name="Cache File", subtype="FILE_PATH", default="")
-    name: StringProperty(name="Name", default="", description="Object name (empty: the folder's name)")
-    set_pair_source: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -172,12 +201,9 @@ class SKETCH_TRANSFER_OT_import_masks(Operator):
         layout = self.layout
         layout.use_property_split = True
         layout.use_property_decorate = False
-        for prop in ("pattern", "offset", "step", "threshold", "channel", "marker", "points", "scale", "apex_height",
-                     "store"):
+        for prop in ("pattern", "offset", "step", "threshold", "channel"):
             layout.prop(self, prop)
-        if self.store == "CACHE":
-            layout.prop(self, "cache_path")
-        layout.prop(self, "name")
+        self._draw_common(layout)
 
     def execute(self, context):
         if not self.directory:
@@ -186,24 +212,127 @@ class SKETCH_TRANSFER_OT_import_masks(Operator):
         folder = bpy.path.abspath(self.directory)
         try:
             ob = sequence.import_masks(context, self.pattern or "*.png", folder, offset=self.offset, step=self.step,
-                                       marker=self.marker, threshold=self.threshold, channel=self.channel,
-                                       points=self.points, apex_height=self.apex_height or None, scale=self.scale,
-                                       origin=tuple(context.scene.cursor.location), mode=self.store,
-                                       name=self.name or None, cache_path=self.cache_path)
-        except BridgeError as e:
+                                       threshold=self.threshold, channel=self.channel, **self._spec(context))
+        except (BridgeError, engine.CoreUnavailableError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        except engine.CoreUnavailableError as e:
+        return self._finish(context, ob, "%d masks" % len(ob[sequence.SEQUENCE_RECORD]["files"]))
+
+
+class SKETCH_TRANSFER_OT_import_svg(_Import2D, Operator):
+    """Import an SVG sequence (one file a frame, its first closed shape the outline) as a 2D source: matched, closed into bipyramids"""
+
+    bl_idname = "sketch_transfer.import_svg"
+    bl_label = "Import SVG Sequence"
+    bl_options = {"REGISTER", "UNDO"}
+
+    directory: StringProperty(subtype="DIR_PATH", options={"SKIP_SAVE"})
+    filter_glob: StringProperty(default="*.svg", options={"HIDDEN"})
+    pattern: StringProperty(name="Pattern", default="*.svg",
+                            description="Glob pattern of the SVG files in the folder (natural order: 2 before 10)")
+    offset: FloatProperty(name="Offset", default=0.0, soft_min=-1000.0, soft_max=1000.0,
+                          description="Frames after the scene's start at which the first file is shown")
+    step: FloatProperty(name="Step", default=1.0, min=0.001, max=10000.0, description="Timeline frames per file")
+    tolerance: FloatProperty(name="Tolerance", default=0.25, min=1e-6, soft_max=10.0,
+                             description="Largest distance, in SVG units, between a curve and the polyline it is "
+                                         "flattened to")
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        for prop in ("pattern", "offset", "step", "tolerance"):
+            layout.prop(self, prop)
+        self._draw_common(layout)
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "Choose the folder of the SVG files.")
+            return {"CANCELLED"}
+        folder = bpy.path.abspath(self.directory)
+        try:
+            ob = sequence.import_svg(context, self.pattern or "*.svg", folder, offset=self.offset, step=self.step,
+                                     tolerance=self.tolerance, **self._spec(context))
+        except (BridgeError, engine.CoreUnavailableError) as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        if self.set_pair_source:
-            settings = bridge.settings_of(context.scene)
-            i = settings.active_pair_index
-            if 0 <= i < len(settings.pairs):
-                settings.pairs[i].source = ob
-        count = len(ob[sequence.SEQUENCE_RECORD]["files"])
-        self.report({"INFO"}, "Imported '%s': %d masks, %d vertices a frame." % (ob.name, count, len(ob.data.vertices)))
-        return {"FINISHED"}
+        return self._finish(context, ob, "%d SVG files" % len(ob[sequence.SEQUENCE_RECORD]["files"]))
+
+
+class SKETCH_TRANSFER_OT_import_clip_mask(_Import2D, Operator):
+    """Import a Movie Clip's Mask as a 2D source: one spline's outline at every frame of the clip, matched, closed into bipyramids"""
+
+    bl_idname = "sketch_transfer.import_clip_mask"
+    bl_label = "Import Movie Clip Mask"
+    bl_options = {"REGISTER", "UNDO"}
+
+    clip: StringProperty(name="Movie Clip", description="The clip the Mask was drawn on (its size gives the pixels)")
+    mask: StringProperty(name="Mask", description="The Mask whose spline is the outline")
+    layer: StringProperty(name="Layer", description="The Mask's layer (empty: its active layer)")
+    spline: IntProperty(name="Spline", default=1, min=1, description="Which spline of the layer (counted from 1)")
+    use_clip_range: BoolProperty(name="Clip Frames", default=True,
+                                 description="Sample every frame the clip covers; otherwise Start to End")
+    frame_start: IntProperty(name="Start", default=1, description="First scene frame to sample")
+    frame_end: IntProperty(name="End", default=250, description="Last scene frame to sample")
+    frame_step: IntProperty(name="Frame Step", default=1, min=1, max=10000,
+                            description="Sample every n-th frame (each outline is then held n frames)")
+
+    def invoke(self, context, event):
+        space = context.space_data
+        if not self.clip:
+            clip = getattr(space, "clip", None) if space is not None and space.type == "CLIP_EDITOR" else None
+            if clip is None and len(bpy.data.movieclips) == 1:
+                clip = bpy.data.movieclips[0]
+            self.clip = clip.name if clip is not None else ""
+        if not self.mask:
+            mask = getattr(space, "mask", None) if space is not None and space.type == "CLIP_EDITOR" else None
+            if mask is None and len(bpy.data.masks) == 1:
+                mask = bpy.data.masks[0]
+            self.mask = mask.name if mask is not None else ""
+        return context.window_manager.invoke_props_dialog(self, width=360)
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        layout.prop_search(self, "clip", bpy.data, "movieclips")
+        layout.prop_search(self, "mask", bpy.data, "masks")
+        mask = bpy.data.masks.get(self.mask)
+        if mask is not None:
+            layout.prop_search(self, "layer", mask, "layers")
+        layout.prop(self, "spline")
+        layout.prop(self, "use_clip_range")
+        col = layout.column(align=True)
+        col.active = not self.use_clip_range
+        col.prop(self, "frame_start")
+        col.prop(self, "frame_end")
+        layout.prop(self, "frame_step")
+        self._draw_common(layout)
+
+    def execute(self, context):
+        clip = bpy.data.movieclips.get(self.clip) if self.clip else None
+        mask = bpy.data.masks.get(self.mask) if self.mask else None
+        if clip is None:
+            self.report({"ERROR"}, "No Movie Clip '%s': choose the clip the Mask was drawn on." % self.clip
+                        if self.clip else "Choose the Movie Clip the Mask was drawn on.")
+            return {"CANCELLED"}
+        if mask is None:
+            self.report({"ERROR"}, "No Mask '%s': choose the Mask to import." % self.mask
+                        if self.mask else "Choose the Mask to import.")
+            return {"CANCELLED"}
+        frames = {} if self.use_clip_range else {"frame_start": self.frame_start, "frame_end": self.frame_end}
+        try:
+            ob = sequence.import_clip_mask(context, clip, mask, layer=self.layer, spline=self.spline,
+                                           frame_step=self.frame_step, **frames, **self._spec(context))
+        except (BridgeError, engine.CoreUnavailableError) as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        return self._finish(context, ob, "%d frames of Mask '%s'" % (len(ob[sequence.SEQUENCE_RECORD]["frames"]),
+                                                                     mask.name))
 
 
 class SKETCH_TRANSFER_OT_export_alembic(Operator):
@@ -253,10 +382,12 @@ class SKETCH_TRANSFER_OT_export_alembic(Operator):
 def menu_import(self, context):
     self.layout.operator(SKETCH_TRANSFER_OT_import_sequence.bl_idname, text="Mesh Sequence as Source (.obj/.ply)")
     self.layout.operator(SKETCH_TRANSFER_OT_import_masks.bl_idname, text="PNG Masks as 2D Source (.png)")
+    self.layout.operator(SKETCH_TRANSFER_OT_import_svg.bl_idname, text="SVG Sequence as 2D Source (.svg)")
+    self.layout.operator(SKETCH_TRANSFER_OT_import_clip_mask.bl_idname, text="Movie Clip Mask as 2D Source")
 
 
-classes = (SKETCH_TRANSFER_OT_import_sequence, SKETCH_TRANSFER_OT_import_masks,
-           SKETCH_TRANSFER_OT_export_alembic)
+classes = (SKETCH_TRANSFER_OT_import_sequence, SKETCH_TRANSFER_OT_import_masks, SKETCH_TRANSFER_OT_import_svg,
+           SKETCH_TRANSFER_OT_import_clip_mask, SKETCH_TRANSFER_OT_export_alembic)
 
 
 def register_menus():

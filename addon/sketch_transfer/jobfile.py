@@ -490,7 +490,17 @@ def masks_source(masks, base_dir, *, offset=0.0, step=1.0, name="masks", **spec)
     """A 2D 'masks' Source (a folder or glob of PNG masks) with the 2D keys of a job's source
     (marker, plane, apex_height, points, threshold, channel), validated as in a job file: the
     add-on's mask import. Raises JobError whose ``field`` starts with 'source'."""
-    src = {"name": name, "masks": masks, "offset": offset, "step": step}
+    return source_2d("masks", masks, base_dir, offset=offset, step=step, name=name, **spec)
+
+
+def source_2d(kind, value, base_dir, *, offset=0.0, step=1.0, name=None, **spec):
+    """A 2D Source of ``kind`` 'contours' (a contour JSON file), 'masks' or 'svg' (a folder or glob),
+    with the 2D keys of a job's source for that kind, validated as in a job file: the add-on's 2D
+    imports (PNG masks, SVG sequences, a Movie Clip's Mask written as contours). Raises JobError
+    whose ``field`` starts with 'source'."""
+    if kind not in SOURCE_2D_EXTRA:
+        raise ValueError(f"not a 2D source kind: {kind!r}")
+    src = {"name": name or kind, kind: value, "offset": offset, "step": step}
     src.update(spec)
     return _parse_source(src, "source", base_dir, {})
 

@@ -204,6 +204,9 @@ class SKETCH_TRANSFER_PT_pair(_SidebarPanel, Panel):
         row = layout.row(align=True)  # the pair's source from files (full width: the labels fit at 229 pixels)
         row.operator("sketch_transfer.import_sequence", text="Sequence", icon="IMPORT").set_pair_source = True
         row.operator("sketch_transfer.import_masks", text="Masks", icon="IMAGE_DATA").set_pair_source = True
+        row = layout.row(align=True)  # the other 2D sources
+        row.operator("sketch_transfer.import_svg", text="SVG", icon="FILE_IMAGE").set_pair_source = True
+        row.operator("sketch_transfer.import_clip_mask", text="Clip Mask", icon="MOD_MASK").set_pair_source = True
         layout.prop(pair, "show_overlay", text="Overlay")
         _draw_stroke(layout, context, pair, "source")
         _draw_stroke(layout, context, pair, "target")

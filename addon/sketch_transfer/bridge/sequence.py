@@ -1,6 +1,6 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
-"""Importing a mesh sequence (OBJ or PLY files, or a set of pose files), or a folder of PNG masks
-(a 2D source), as one animated source.
+"""Importing a mesh sequence (OBJ or PLY files, or a set of pose files), or a 2D source (a folder of
+PNG masks, an SVG sequence, or a Movie Clip's Mask sampled per frame), as one animated source.
 
 The files are found and placed on the timeline by the job format's own reader
 (:func:`jobfile.sequence_source`: a glob pattern sorted by name, or a list of files, with ``offset``
@@ -17,11 +17,12 @@ point cache with one sample per frame, read by a Mesh Cache modifier.
 
 import math
 import os
+import tempfile
 from array import array
 
 import bpy
 
-from .. import blender_versions, jobfile, objio, plyio
+from .. import blender_versions, jobfile, objio, plyio, sources2d
 from .errors import BridgeError
 from .pc2 import write_pc2
 
@@ -147,9 +148,10 @@ def import_sequence(context, files, base_dir, *, offset=0.0, step=1.0, rest=0, m
                           y_up, cache_path, [_key_name(p) for p in source.frames])
 
 
-def write_animated(context, name, source, rest_mesh, frames, rest, mode, y_up, cache_path, key_names):
+def write_animated(context, name, source, rest_mesh, frames, rest, mode, y_up, cache_path, key_names, record=None):
     """The animated object: ``rest_mesh`` (its faces and frames[rest]) playing ``frames`` as
     ``source`` (a jobfile.Source) places them, as shape keys named ``key_names`` or a point cache.
+    ``record`` (a dict) replaces or adds entries of the object's SEQUENCE_RECORD.
     Anything that can fail before the object exists (the cache file) is done first; a failure after
     removes the object again."""
     scene = context.scene
@@ -189,8 +191,10 @@ def write_animated(context, name, source, rest_mesh, frames, rest, mode, y_up, c
                 kb.value = 0.0
                 names[i] = kb.name
             _key_curves(ob, names, times, "%s sequence" % name)
-        ob[SEQUENCE_RECORD] = {"files": list(source.frames), "offset": source.offset, "step": source.step,
-                               "rest": rest, "mode": mode, "start": start, "kind": source.kind}
+        rec = {"files": list(source.frames), "offset": source.offset, "step": source.step,
+               "rest": rest, "mode": mode, "start": start, "kind": source.kind}
+        rec.update(record or {})
+        ob[SEQUENCE_RECORD] = rec
     except BaseException:
         remove_imported(ob)
         raise
@@ -202,34 +206,227 @@ def write_animated(context, name, source, rest_mesh, frames, rest, mode, y_up, c
     return ob
 
 
-# the 2D source's job-format fields -> the import operator's labels
-_LABELS_2D = {"source.masks": "Files", "source.offset": "Offset", "source.step": "Step", "source.marker": "Start",
-              "source.threshold": "Threshold", "source.channel": "Channel", "source.points": "Points",
-              "source.apex_height": "Apex Height", "source.plane": "Scale", "source": "Masks"}
+# the 2D source's job-format fields -> the import operators' labels
+_LABELS_2D = {"source.masks": "Files", "source.svg": "Files", "source.contours": "Mask", "source.offset": "Offset",
+              "source.step": "Step", "source.marker": "Start", "source.threshold": "Threshold",
+              "source.channel": "Channel", "source.tolerance": "Tolerance", "source.points": "Points",
+              "source.apex_height": "Apex Height", "source.plane": "Scale", "source": "Source"}
+
+
+def _front_plane(origin, scale):
+    """The image upright in Blender's front (XZ) plane: pixel (x, y), y down, at origin + scale * (x, 0, -y)."""
+    return {"origin": list(origin), "x_axis": [1.0, 0.0, 0.0], "y_axis": [0.0, 0.0, -1.0], "scale": scale}
+
+
+def load_2d(kind, files, base_dir, *, offset=0.0, step=1.0, marker="top", points=200, apex_height=None,
+            scale=0.01, origin=(0.0, 0.0, 0.0), name=None, **extra):
+    """(jobfile.Source, [ObjMesh per frame]) of a 2D source read by the job reader exactly as a job's
+    source of ``kind`` ('masks', 'svg' or 'contours') with these keys (``extra``: threshold and
+    channel, or tolerance): contours read, put into correspondence from ``marker``, closed into
+    bipyramids on the front plane through ``origin``, ``scale`` units per pixel. Errors are
+    BridgeErrors that use the import operators' labels."""
+    spec = {"marker": marker, "points": points, "plane": _front_plane(origin, scale)}
+    spec.update(extra)
+    if apex_height:
+        spec["apex_height"] = apex_height
+    try:
+        source = jobfile.source_2d(kind, files, base_dir, offset=offset, step=step, name=name, **spec)
+        _built, meshes = jobfile.load_2d_source(source, base_dir)
+    except jobfile.JobError as e:
+        label = _LABELS_2D.get(e.field, e.field or "Source")
+        text = str(e)[len(e.field) + 2:] if e.field and str(e).startswith(e.field + ": ") else str(e)
+        raise BridgeError("%s: %s." % (label, text.rstrip("."))) from None
+    return source, [meshes[i] for i in range(len(source.frames))]
+
+
+def import_2d(context, kind, files, base_dir, *, mode="SHAPE_KEYS", name=None, cache_path=None, **spec):
+    """A 2D source (SPEC §7) from a folder or glob of PNG masks (``kind`` 'masks') or SVG files
+    ('svg') as one animated mesh, keyed like a sequence; ``spec`` as :func:`load_2d`."""
+    source, meshes = load_2d(kind, files, base_dir, **spec)
+    frames = [array("f", m.positions) for m in meshes]
+    return write_animated(context, name or _default_name(source.frames), source, meshes[0], frames, 0, mode, False,
+                          cache_path, [_key_name(p) for p in source.frames])
 
 
 def import_masks(context, pattern, base_dir, *, offset=0.0, step=1.0, marker="top", threshold=128,
                  channel="luminance", points=200, apex_height=None, scale=0.01, origin=(0.0, 0.0, 0.0),
                  mode="SHAPE_KEYS", name=None, cache_path=None):
-    """A folder of PNG masks (one silhouette a frame) as a 2D source (SPEC §7): the job format's
-    'masks' source, read and built by the job reader (jobfile.masks_source / load_2d_source: traced
-    contours, brought into correspondence from ``marker``, closed into bipyramids on the plane
-    through ``origin`` facing the front view, ``scale`` units per pixel) and keyed like a sequence."""
-    spec = {"marker": marker, "threshold": threshold, "channel": channel, "points": points,
-            "plane": {"origin": list(origin), "x_axis": [1.0, 0.0, 0.0], "y_axis": [0.0, 0.0, -1.0],
-                      "scale": scale}}
-    if apex_height:
-        spec["apex_height"] = apex_height
+    """A folder of PNG masks (one silhouette a frame) as a 2D source: the job format's 'masks'
+    source (jobfile.source_2d / load_2d_source: traced contours, brought into correspondence from
+    ``marker``, closed into bipyramids on the plane through ``origin`` facing the front view,
+    ``scale`` units per pixel), keyed like a sequence."""
+    return import_2d(context, "masks", pattern, base_dir, offset=offset, step=step, marker=marker,
+                     threshold=threshold, channel=channel, points=points, apex_height=apex_height, scale=scale,
+                     origin=origin, mode=mode, name=name, cache_path=cache_path)
+
+
+def import_svg(context, pattern, base_dir, *, offset=0.0, step=1.0, marker="top", tolerance=0.25, points=200,
+               apex_height=None, scale=0.01, origin=(0.0, 0.0, 0.0), mode="SHAPE_KEYS", name=None, cache_path=None):
+    """An SVG sequence (one file a frame, the first closed shape of each: docs/2d-sources.md) as a 2D
+    source: the job format's 'svg' source, otherwise as :func:`import_masks`."""
+    return import_2d(context, "svg", pattern, base_dir, offset=offset, step=step, marker=marker,
+                     tolerance=tolerance, points=points, apex_height=apex_height, scale=scale, origin=origin,
+                     mode=mode, name=name, cache_path=cache_path)
+
+
+# ------------------------------------------------------------------------------------------------
+# A Movie Clip's Mask: one spline sampled at every frame into a contour in the clip's pixels
+# ------------------------------------------------------------------------------------------------
+
+def clip_frames(clip):
+    """The scene frames a Movie Clip covers: (first, last)."""
+    return clip.frame_start, clip.frame_start + max(1, clip.frame_duration) - 1
+
+
+def mask_to_pixels(clip):
+    """The map from Mask coordinates to the clip's pixels (x right, y down, pixel (i, j)'s centre at
+    (i, j) as for traced PNG masks: docs/2d-sources.md). A Mask stores points in the normalized frame
+    (0..1) with the longer side's aspect taken out (Blender's BKE_mask_coord_from_frame); the frame is
+    the clip's size times its display aspect."""
+    w, h = clip.size[0], clip.size[1]
+    ax, ay = tuple(clip.display_aspect) if hasattr(clip, "display_aspect") else (1.0, 1.0)
+    fw, fh = w * ax, h * ay
+
+    def convert(x, y):
+        if fw < fh:
+            x = (x - 0.5) * (fh / fw) + 0.5
+        elif fw > fh:
+            y = (y - 0.5) * (fw / fh) + 0.5
+        return x * fw - 0.5, (1.0 - y) * fh - 0.5
+
+    return convert
+
+
+def _bezier_points(p0, p1, p2, p3):
+    """Points of the cubic Bezier p0..p3 (pixels) without its end point: straight segments give p0
+    alone, curved ones one point every ~2 pixels of their control polygon (at most 64)."""
+    cx, cy = p3[0] - p0[0], p3[1] - p0[1]
+    chord = math.hypot(cx, cy)
+
+    def off_line(p):
+        if chord < 1e-12:
+            return math.hypot(p[0] - p0[0], p[1] - p0[1])
+        return abs((p[0] - p0[0]) * cy - (p[1] - p0[1]) * cx) / chord
+
+    if off_line(p1) < 1e-3 and off_line(p2) < 1e-3:
+        return [p0]
+    length = math.dist(p0, p1) + math.dist(p1, p2) + math.dist(p2, p3)
+    n = max(2, min(64, int(math.ceil(length / 2.0))))
+    out = []
+    for k in range(n):
+        t = k / n
+        u = 1.0 - t
+        a, b, c, d = u * u * u, 3.0 * u * u * t, 3.0 * u * t * t, t * t * t
+        out.append((a * p0[0] + b * p1[0] + c * p2[0] + d * p3[0], a * p0[1] + b * p1[1] + c * p2[1] + d * p3[1]))
+    return out
+
+
+def spline_contour(spline, convert):
+    """The closed outline of a cyclic Mask spline as pixel points (its Bezier segments sampled)."""
+    pts = [(convert(*p.handle_left), convert(*p.co), convert(*p.handle_right)) for p in spline.points]
+    out = []
+    n = len(pts)
+    for i in range(n):
+        _hl0, c0, hr0 = pts[i]
+        hl1, c1, _hr1 = pts[(i + 1) % n]
+        out.extend(_bezier_points(c0, hr0, hl1, c1))
+    return out
+
+
+def _mask_spline(mask, layer_name, spline_number):
+    """(layer, 1-based spline number) of the Mask, checked; errors name what exists."""
+    if mask is None:
+        raise BridgeError("Choose the Mask to import.")
+    if len(mask.layers) == 0:
+        raise BridgeError("Mask '%s' has no layers: draw the outline in the Movie Clip Editor's Mask mode first."
+                          % mask.name)
+    if layer_name:
+        if layer_name not in mask.layers:
+            raise BridgeError("Mask '%s' has no layer '%s' (its layers: %s)."
+                              % (mask.name, layer_name, ", ".join("'%s'" % l.name for l in mask.layers)))
+        layer = mask.layers[layer_name]
+    else:
+        i = mask.active_layer_index
+        layer = mask.layers[i if 0 <= i < len(mask.layers) else 0]
+    n = len(layer.splines)
+    if n == 0:
+        raise BridgeError("Layer '%s' of Mask '%s' has no spline." % (layer.name, mask.name))
+    if not 1 <= spline_number <= n:
+        raise BridgeError("Spline %d does not exist: layer '%s' of Mask '%s' has %d spline%s (1 to %d)."
+                          % (spline_number, layer.name, mask.name, n, "" if n == 1 else "s", n))
+    spline = layer.splines[spline_number - 1]
+    if not spline.use_cyclic:
+        raise BridgeError("Spline %d of layer '%s' is open: a 2D source needs a closed outline (turn on Cyclic)."
+                          % (spline_number, layer.name))
+    if len(spline.points) < 3:
+        raise BridgeError("Spline %d of layer '%s' has %d point%s: an outline needs at least 3."
+                          % (spline_number, layer.name, len(spline.points), "" if len(spline.points) == 1 else "s"))
+    return layer, spline_number
+
+
+def _shoelace(c):
+    return 0.5 * sum(c[i][0] * c[i - 1][1] - c[i - 1][0] * c[i][1] for i in range(len(c)))
+
+
+def mask_contours(context, clip, mask, layer_name="", spline_number=1, frames=None):
+    """The outline of one spline of ``mask`` at each scene frame of ``frames`` (default: every frame
+    of the clip) in the clip's pixels: (layer name, [(frame, [(x, y), ...])]). The Mask is read as evaluated at each
+    frame (its shape keys and parenting to tracks applied); the current frame is put back."""
+    if clip is None:
+        raise BridgeError("Choose the Movie Clip the Mask was drawn on.")
+    if clip.size[0] <= 0 or clip.size[1] <= 0:
+        raise BridgeError("Movie Clip '%s' has no picture (size %d x %d): is its file '%s' there?"
+                          % (clip.name, clip.size[0], clip.size[1], clip.filepath))
+    layer, number = _mask_spline(mask, layer_name, spline_number)
+    layer_name = layer.name
+    frames = list(frames if frames is not None else range(clip_frames(clip)[0], clip_frames(clip)[1] + 1))
+    if not frames:
+        raise BridgeError("No frames to sample.")
+    convert = mask_to_pixels(clip)
+    scene = context.scene
+    current, subframe = scene.frame_current, scene.frame_subframe
+    out = []
     try:
-        source = jobfile.masks_source(pattern, base_dir, offset=offset, step=step, **spec)
-        built, meshes = jobfile.load_2d_source(source, base_dir)
-    except jobfile.JobError as e:
-        label = _LABELS_2D.get(e.field, e.field or "Masks")
-        text = str(e)[len(e.field) + 2:] if e.field and str(e).startswith(e.field + ": ") else str(e)
-        raise BridgeError("%s: %s." % (label, text.rstrip("."))) from None
-    frames = [array("f", meshes[i].positions) for i in range(len(source.frames))]
-    return write_animated(context, name or _default_name(source.frames), source, meshes[0], frames, 0, mode, False,
-                          cache_path, [_key_name(p) for p in source.frames])
+        for f in frames:
+            scene.frame_set(f)
+            ev = mask.evaluated_get(context.evaluated_depsgraph_get())
+            contour = spline_contour(ev.layers[layer_name].splines[number - 1], convert)
+            if len({(round(x, 6), round(y, 6)) for x, y in contour}) < 3 or abs(_shoelace(contour)) < 1e-9:
+                raise BridgeError("Frame %d: spline %d of layer '%s' encloses no area (its points coincide or lie "
+                                  "on one line)." % (f, number, layer_name))
+            out.append((f, contour))
+    finally:
+        scene.frame_set(current, subframe=subframe)
+    return layer_name, out
+
+
+def import_clip_mask(context, clip, mask, *, layer="", spline=1, frame_start=None, frame_end=None, frame_step=1,
+                     marker="top", points=200, apex_height=None, scale=0.01, origin=(0.0, 0.0, 0.0),
+                     mode="SHAPE_KEYS", name=None, cache_path=None):
+    """A Movie Clip's Mask as a 2D source: one spline of a layer sampled at every ``frame_step``-th
+    scene frame from ``frame_start`` to ``frame_end`` (default the clip's frames) into outlines in the
+    clip's pixels, then read by the job reader as a 'contours' source (written to a temporary
+    contour file) and keyed so that each outline shows from the frame it was sampled at."""
+    if frame_step < 1:
+        raise BridgeError("Frame Step is %d: it must be 1 or more." % frame_step)
+    first, last = clip_frames(clip) if clip is not None else (1, 1)
+    first = first if frame_start is None else frame_start
+    last = last if frame_end is None else frame_end
+    if first > last:
+        raise BridgeError("Start %d is after End %d." % (first, last))
+    layer, sampled = mask_contours(context, clip, mask, layer, spline, range(first, last + 1, frame_step))
+    scene = context.scene
+    with tempfile.TemporaryDirectory(prefix="sketch-transfer-mask-") as tmp:
+        path = os.path.join(tmp, "contours.json")
+        sources2d.save_contours_json(path, [c for _f, c in sampled], tuple(clip.size))
+        source, meshes = load_2d("contours", path, tmp, offset=first - scene.frame_start, step=frame_step,
+                                 marker=marker, points=points, apex_height=apex_height, scale=scale, origin=origin,
+                                 name=mask.name)
+    frames = [array("f", m.positions) for m in meshes]
+    record = {"files": [], "clip": clip.name, "mask": mask.name, "layer": layer, "spline": spline,
+              "frames": [f for f, _c in sampled]}
+    return write_animated(context, (name or mask.name)[:60], source, meshes[0], frames, 0, mode, False, cache_path,
+                          ["frame %04d" % f for f, _c in sampled], record)
 
 
 def remove_imported(ob):

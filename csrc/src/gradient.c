@@ -882,8 +882,7 @@ static size_t patch_of(const patch_job *jb, size_t k, size_t j, int32_t r_tri[PA
   const double r = PATCH_REACH * jb->cdist[at];
   int32_t idx[PATCH_MAX];
   double d2[PATCH_MAX];
-  size_t got = sat_kdtree_radius(ps->own, cp, r, idx, d2, PATCH_MAX);
-  if (got > PATCH_MAX) got = PATCH_MAX;
+  const size_t got = sat_kdtree_knn_within(ps->own, cp, PATCH_MAX, r, idx, d2);
   size_t m = 0;
   double wsum = 0.0;
   r_tri[m] = f;

@@ -131,6 +131,10 @@ void sat_kdtree_free(sat_kdtree *tree);
 /* k nearest points to q (excluding none), sorted by ascending distance, ties by index. Writes
  * min(k, count) entries; r_dist2 may be NULL. Returns the number written. */
 size_t sat_kdtree_knn(const sat_kdtree *tree, const double q[3], size_t k, int32_t *r_index, double *r_dist2);
+/* The k nearest points to q with |p - q| < radius (the first k of sat_kdtree_radius's list, without
+ * counting the rest: cheaper for a large radius). Returns the number written. */
+size_t sat_kdtree_knn_within(const sat_kdtree *tree, const double q[3], size_t k, double radius, int32_t *r_index,
+                             double *r_dist2);
 /* Points with |p - q| < radius, sorted by ascending distance, ties by index. Writes at most
  * max_results; returns the total number found (which may exceed max_results). */
 size_t sat_kdtree_radius(const sat_kdtree *tree, const double q[3], double radius, int32_t *r_index,

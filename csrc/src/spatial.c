@@ -20,7 +20,10 @@
 #include <math.h>
 #include <string.h>
 
-#define KD_LEAF 12
+/* points per leaf: measured on the gradient transfer's correspondence searches (24 nearest, and 16
+ * nearest within a radius; 429k queries of horse -> camel with 30 pairs replayed): 12 -> 24 took
+ * 0.89x the time; 32 no better */
+#define KD_LEAF 24
 #define BVH_LEAF 4
 #define STACK_DEPTH 128
 /* Raw hits (triangles) and splat points kept per query: the smallest depths are kept when a line
@@ -329,20 +332,76 @@ static void kd_finish(kd_query *s, int32_t *r_index, double *r_dist2) {
   }
 }
 
+/* The largest squared distance from q to a point of the node's box, summed as point_dist2 sums a
+ * point's: every term is monotone in floating point (a difference in its first operand, a square in
+ * its magnitude, a sum in each addend), so no point inside the box has a larger computed distance.
+ * A node whose bound is below a radius lies wholly inside it: its points count without a visit. */
+static inline double box_far2(const kd_node *nd, const double q[3]) {
+  double m[3];
+  for (int a = 0; a < 3; a++) m[a] = fmax(fabs(nd->lo[a] - q[a]), fabs(nd->hi[a] - q[a]));
+  return m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+}
+
 /* A small k (the common case: 1 to 24 here) keeps its best entries in a sorted array with their
  * distances and indices instead of the heap, which recomputes the distances on every comparison
  * (measured: the correspondence searches of the gradient transfer, 24 candidates a query, spent 40 %
  * of their time in heap_sift_down). The visit and its pruning are those of kd_visit with the same
- * worst entry, so the result (the k smallest under (distance, index)) and its order are the same. */
+ * worst entry, so the result (the k smallest under (distance, index)) and its order are the same.
+ * A radius query with a small cap (the gradient transfer's correspondence patches: 16 of a mean 170
+ * points found) goes the same way: a node that cannot improve a full array is only counted, and one
+ * wholly inside the radius is counted without its points (box_far2). */
 #define KD_SORTED_MAX 32
 
 typedef struct kd_sorted {
   const sat_kdtree *tree;
   const double *q;
   size_t cap, size;
-  double d2[KD_SORTED_MAX];
-  int32_t index[KD_SORTED_MAX]; /* original indices, ascending by (d2, index) */
+  double radius2;               /* strict bound; knn: +inf */
+  size_t found;                 /* radius queries: points inside, whether kept or not */
+  int count;                    /* whether found must count them all (sat_kdtree_radius) */
+  uint64_t key[KD_SORTED_MAX];  /* the distances' bits (see dist_key) */
+  int32_t index[KD_SORTED_MAX]; /* original indices, ascending by (distance, index) */
 } kd_sorted;
+
+/* A squared distance as an integer of the same order: the bits of a double >= +0 (a sum of squares
+ * is never -0) order as unsigned integers, so comparisons need no unordered case */
+static inline uint64_t dist_key(double d2) {
+  uint64_t k;
+  memcpy(&k, &d2, sizeof k);
+  return k;
+}
+
+static inline double key_dist(uint64_t k) {
+  double d2;
+  memcpy(&d2, &k, sizeof d2);
+  return d2;
+}
+
+/* Whether a node of lower bound lb and smallest index mi may hold a point better than the worst
+ * entry of a full array (always, while the array is not full). */
+static inline int sorted_may_improve(const kd_sorted *s, double lb, int32_t mi) {
+  if (s->size < s->cap) return 1;
+  if (s->cap == 0) return 0;
+  const double wd = key_dist(s->key[s->cap - 1]);
+  return wd > lb || (wd == lb && s->index[s->cap - 1] > mi);
+}
+
+/* Counts the points of a node inside the radius (none of them can enter the array). */
+static void kd_count(kd_sorted *s, int32_t node) {
+  const sat_kdtree *t = s->tree;
+  const kd_node *nd = &t->nodes[node];
+  if (box_far2(nd, s->q) < s->radius2) {
+    s->found += nd->end - nd->begin;
+    return;
+  }
+  if (nd->left < 0) {
+    for (uint32_t i = nd->begin; i < nd->end; i++)
+      if (point_dist2(t->pts + 3 * (size_t)i, s->q) < s->radius2) s->found++;
+    return;
+  }
+  if (box_dist2(&t->nodes[nd->left], s->q) < s->radius2) kd_count(s, nd->left);
+  if (box_dist2(&t->nodes[nd->right], s->q) < s->radius2) kd_count(s, nd->right);
+}
 
 static void kd_visit_sorted(kd_sorted *s, int32_t node) {
   const sat_kdtree *t = s->tree;
@@ -350,21 +409,23 @@ static void kd_visit_sorted(kd_sorted *s, int32_t node) {
   if (nd->left < 0) {
     for (uint32_t i = nd->begin; i < nd->end; i++) {
       const double d2 = point_dist2(t->pts + 3 * (size_t)i, s->q);
-      if (!(d2 < INFINITY)) continue; /* as kd_visit: a non-finite distance is never a neighbour */
+      if (!(d2 < s->radius2)) continue; /* as kd_visit: a non-finite distance is never a neighbour */
+      s->found++;
       const int32_t id = t->idx[i];
+      const uint64_t key = dist_key(d2);
       size_t at = s->size;
       if (at == s->cap) {
-        if (!(d2 < s->d2[at - 1] || (d2 == s->d2[at - 1] && id < s->index[at - 1]))) continue;
+        if (at == 0 || !(key < s->key[at - 1] || (key == s->key[at - 1] && id < s->index[at - 1]))) continue;
         at--; /* the worst entry drops out */
       } else {
         s->size++;
       }
-      while (at > 0 && (d2 < s->d2[at - 1] || (d2 == s->d2[at - 1] && id < s->index[at - 1]))) {
-        s->d2[at] = s->d2[at - 1];
+      while (at > 0 && (key < s->key[at - 1] || (key == s->key[at - 1] && id < s->index[at - 1]))) {
+        s->key[at] = s->key[at - 1];
         s->index[at] = s->index[at - 1];
         at--;
       }
-      s->d2[at] = d2;
+      s->key[at] = key;
       s->index[at] = id;
     }
     return;
@@ -380,30 +441,52 @@ static void kd_visit_sorted(kd_sorted *s, int32_t node) {
     lb[1] = tl;
   }
   for (int k = 0; k < 2; k++) {
-    if (!(lb[k] < INFINITY)) continue;
-    if (s->size == s->cap) {
-      const double wd = s->d2[s->cap - 1];
-      const int32_t wi = s->index[s->cap - 1];
-      if (!(wd > lb[k] || (wd == lb[k] && wi > t->nodes[c[k]].min_index))) continue;
-    }
-    kd_visit_sorted(s, c[k]);
+    if (!(lb[k] < s->radius2)) continue;
+    if (sorted_may_improve(s, lb[k], t->nodes[c[k]].min_index))
+      kd_visit_sorted(s, c[k]);
+    else if (s->count)
+      kd_count(s, c[k]); /* a radius query counts what it does not keep */
   }
+}
+
+/* The sorted query: the cap best under (distance, index) with distance^2 < radius2 into r_index /
+ * r_dist2; returns their number, or with count the number of all points inside the radius. */
+static size_t kd_sorted_query(const sat_kdtree *tree, const double q[3], size_t cap, double radius2, int count,
+                              int32_t *r_index, double *r_dist2) {
+  kd_sorted s;
+  s.tree = tree;
+  s.q = q;
+  s.cap = cap < tree->count ? cap : tree->count;
+  s.size = 0;
+  s.radius2 = radius2;
+  s.found = 0;
+  s.count = count;
+  kd_visit_sorted(&s, 0);
+  if (s.size) {
+    memcpy(r_index, s.index, s.size * sizeof *r_index);
+    if (r_dist2)
+      for (size_t i = 0; i < s.size; i++) r_dist2[i] = key_dist(s.key[i]);
+  }
+  return count ? s.found : s.size;
 }
 
 size_t sat_kdtree_knn(const sat_kdtree *tree, const double q[3], size_t k, int32_t *r_index, double *r_dist2) {
   if (!tree || !q || !r_index || k == 0 || tree->count == 0) return 0;
-  if (k <= KD_SORTED_MAX) {
-    kd_sorted s;
-    s.tree = tree;
-    s.q = q;
-    s.cap = k < tree->count ? k : tree->count;
-    s.size = 0;
-    kd_visit_sorted(&s, 0);
-    memcpy(r_index, s.index, s.size * sizeof *r_index);
-    if (r_dist2) memcpy(r_dist2, s.d2, s.size * sizeof *r_dist2);
-    return s.size;
-  }
+  if (k <= KD_SORTED_MAX) return kd_sorted_query(tree, q, k, INFINITY, 0, r_index, r_dist2);
   kd_query s = {tree, q, r_index, k < tree->count ? k : tree->count, 0, 0.0, 0, INFINITY, 0};
+  kd_visit(&s, 0);
+  kd_finish(&s, r_index, r_dist2);
+  return s.size;
+}
+
+size_t sat_kdtree_knn_within(const sat_kdtree *tree, const double q[3], size_t k, double radius, int32_t *r_index,
+                             double *r_dist2) {
+  if (!tree || !q || !r_index || k == 0 || tree->count == 0 || !(radius > 0.0)) return 0;
+  const double r2 = radius * radius;
+  if (!(box_dist2(&tree->nodes[0], q) < r2)) return 0;
+  if (k <= KD_SORTED_MAX) return kd_sorted_query(tree, q, k, r2, 0, r_index, r_dist2);
+  /* a large k: the radius query's list, cut */
+  kd_query s = {tree, q, r_index, k < tree->count ? k : tree->count, 0, 0.0, 0, r2, 0};
   kd_visit(&s, 0);
   kd_finish(&s, r_index, r_dist2);
   return s.size;
@@ -413,10 +496,12 @@ size_t sat_kdtree_radius(const sat_kdtree *tree, const double q[3], double radiu
                          double *r_dist2, size_t max_results) {
   if (!tree || !q || tree->count == 0 || !(radius > 0.0)) return 0;
   if (!r_index) max_results = 0;
-  kd_query s = {tree, q, r_index, max_results, 0, 0.0, 0, radius * radius, 0};
-  if (!(box_dist2(&tree->nodes[0], q) < s.radius2)) return 0;
+  const double r2 = radius * radius;
+  if (!(box_dist2(&tree->nodes[0], q) < r2)) return 0;
+  if (max_results <= KD_SORTED_MAX) return kd_sorted_query(tree, q, max_results, r2, 1, r_index, r_dist2);
+  kd_query s = {tree, q, r_index, max_results, 0, 0.0, 0, r2, 0};
   kd_visit(&s, 0);
-  if (s.cap > 0) kd_finish(&s, r_index, r_dist2);
+  kd_finish(&s, r_index, r_dist2);
   return s.found;
 }
 

@@ -176,6 +176,26 @@ static int kd_compare(const double *pts, size_t n, const double *queries, size_t
         break;
       }
     if (sat_kdtree_radius(tree, q, radius, NULL, NULL, 0) != count) bad++;
+    /* the small caps of the sorted-array path (a node that cannot improve the list only counted), and
+     * the k nearest within the radius: the first min(k, count) of the list, with their distances */
+    const size_t caps[] = {1, 16, 32, 33};
+    for (size_t cc = 0; cc < sizeof caps / sizeof caps[0]; cc++) {
+      const size_t c = caps[cc], want = c < count ? c : count;
+      got = sat_kdtree_radius(tree, q, radius, idx, d2, c);
+      if (got != count) bad++;
+      for (size_t j = 0; j < want; j++)
+        if (idx[j] != ref[j].i || d2[j] != ref[j].d2) {
+          bad++;
+          break;
+        }
+      got = sat_kdtree_knn_within(tree, q, c, radius, idx, d2);
+      if (got != want) bad++;
+      for (size_t j = 0; j < want && j < got; j++)
+        if (idx[j] != ref[j].i || d2[j] != ref[j].d2) {
+          bad++;
+          break;
+        }
+    }
   }
   sat_kdtree_free(tree);
   free(ref);

@@ -77,6 +77,21 @@ class ImportPlaysLikeTheJobTest(unittest.TestCase):
         self.check_plays(ob, files, 0, 1, [1, 2, 3, 4, 5, 6, 9])
         self.assertAlmostEqual(ob.rotation_euler[0], 0.0)
 
+    def test_selected_files_in_a_folder_relative_to_the_blend_file(self):
+        folder = support.require_data(self, "cat-poses")
+        names = sorted(n for n in os.listdir(folder) if n.endswith(".obj"))[:3]
+        with tempfile.TemporaryDirectory() as tmp:
+            os.mkdir(os.path.join(tmp, "poses"))
+            for n in names:
+                rounded(os.path.join(folder, n), os.path.join(tmp, "poses", n))
+            bpy.ops.wm.save_as_mainfile(filepath=os.path.join(tmp, "scene.blend"))
+            self.assertEqual(bpy.ops.sketch_transfer.import_sequence(directory="//poses/", use="SELECTED",
+                                                                     files=[{"name": n} for n in names],
+                                                                     y_up=False, name="Cat"), {"FINISHED"})
+            ob = bpy.data.objects["Cat"]
+            self.assertEqual(len(ob.data.shape_keys.key_blocks), 3)
+            self.check_plays(ob, [os.path.join(tmp, "poses", n) for n in names], 0, 1, [1, 2, 3])
+
     def test_point_cache(self):
         with tempfile.TemporaryDirectory() as tmp:
             cache = os.path.join(tmp, "gallop.pc2")
@@ -144,6 +159,12 @@ class ImportErrorsTest(unittest.TestCase):
         with self.assertRaises(RuntimeError) as cm:
             bpy.ops.sketch_transfer.import_sequence(directory=self.tmp.name)
         self.assertIn("Cannot read 'c.obj'", str(cm.exception))
+        # a selected file that is gone by the time of the import: the panel's label, not the job file's field
+        with self.assertRaises(RuntimeError) as cm:
+            bpy.ops.sketch_transfer.import_sequence(directory=self.tmp.name, use="SELECTED",
+                                                    files=[{"name": "a.obj"}, {"name": "gone.obj"}])
+        self.assertIn("Files: file not found: %s" % os.path.join(self.tmp.name, "gone.obj"), str(cm.exception))
+        self.assertNotIn("source.frames", str(cm.exception))
         self.assertEqual(data_counts(), before)
 
     def test_ply_ascii_and_binary_read_as_obj(self):

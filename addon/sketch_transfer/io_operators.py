@@ -78,7 +78,9 @@ class SKETCH_TRANSFER_OT_import_sequence(Operator):
         layout.prop(self, "name")
 
     def _files(self):
-        directory = self.directory or os.path.dirname(self.filepath)
+        # a folder relative to the .blend file ('//poses/') made absolute before the names are joined to it:
+        # the job reader takes '//poses/a.obj' for an absolute path
+        directory = bpy.path.abspath(self.directory or os.path.dirname(self.filepath))
         if self.use == "SELECTED":
             names = sorted(f.name for f in self.files if f.name)
             if not names and self.filepath and os.path.isfile(self.filepath):

@@ -17,6 +17,7 @@ point cache with one sample per frame, read by a Mesh Cache modifier.
 
 import math
 import os
+import re
 import tempfile
 from array import array
 
@@ -39,7 +40,8 @@ def find_files(files, base_dir, offset=0.0, step=1.0):
     try:
         source = jobfile.sequence_source(files, base_dir, offset=offset, step=step)
     except jobfile.JobError as e:
-        label = _LABELS.get(e.field, e.field or "Files")
+        # 'source.frames[3]' (one file of a list) is the Files setting too
+        label = _LABELS.get(re.sub(r"\[\d+\]$", "", e.field or ""), e.field or "Files")
         text = str(e)[len(e.field) + 2:] if e.field and str(e).startswith(e.field + ": ") else str(e)
         raise BridgeError("%s: %s." % (label, text.rstrip("."))) from None
     for path in source.frames:

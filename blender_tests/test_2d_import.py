@@ -29,6 +29,24 @@ SCALE = 0.004
 ORIGIN = (0.5, 0.0, 2.0)
 
 
+def printed(call):
+    """(call's result, what Blender printed meanwhile): operator reports go to stdout in background mode."""
+    sys.stdout.flush()
+    with tempfile.TemporaryFile(mode="w+") as out:
+        saved = os.dup(1)
+        os.dup2(out.fileno(), 1)
+        try:
+            result = call()
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+        out.seek(0)
+        text = out.read()
+    sys.stdout.write(text)
+    return result, text
+
+
 def data_counts():
     return (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.shape_keys), len(bpy.data.actions))
 
@@ -315,11 +333,14 @@ class ClipMaskImportTest(unittest.TestCase):
         other = support.mesh_object("Other", [(0, 0, 0), (1, 0, 0), (0, 0, 1)], [(0, 1, 2)])
         api.add_pair(other, name="body")
         before = data_counts()
+        clip_name, mask_name = self.clip.name, self.mask.name
         bpy.ops.ed.undo_push(message="before")
-        self.assertEqual(bpy.ops.sketch_transfer.import_clip_mask(clip=self.clip.name, mask=self.mask.name,
-                                                                  use_clip_range=False, frame_start=1,
-                                                                  frame_end=KEYED, set_pair_source=True),
-                         {"FINISHED"})
+        result, text = printed(lambda: bpy.ops.sketch_transfer.import_clip_mask(
+            clip=self.clip.name, mask=self.mask.name, use_clip_range=False, frame_start=1, frame_end=KEYED,
+            set_pair_source=True))
+        self.assertEqual(result, {"FINISHED"})
+        # a new target runs the Gradient transfer, which does not follow a 2D source's outline: said at once
+        self.assertIn("set Options > Transfer to MVC (Paper) for a 2D source", text)
         bpy.ops.ed.undo_push(message="import")
         self.assertEqual(scene.sketch_transfer.pairs[0].source.name, "Camel")
         self.assertEqual(len(bpy.data.objects["Camel"].data.shape_keys.key_blocks), KEYED)
@@ -327,6 +348,12 @@ class ClipMaskImportTest(unittest.TestCase):
         self.assertNotIn("Camel", bpy.data.objects)
         self.assertEqual(bpy.context.scene.sketch_transfer.pairs[0].source.name, "Other")
         self.assertEqual(data_counts()[:2], before[:2])
+        bpy.context.scene.sketch_transfer.transfer = "MVC"
+        result, text = printed(lambda: bpy.ops.sketch_transfer.import_clip_mask(  # (undo made new datablocks)
+            clip=clip_name, mask=mask_name, use_clip_range=False, frame_start=1, frame_end=3,
+            set_pair_source=True))
+        self.assertIn("Imported 'Camel': 3 frames of Mask 'Camel'", text)
+        self.assertNotIn("Gradient", text)
 
 
 def write_svgs(folder, contours, w, h):

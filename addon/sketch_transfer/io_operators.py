@@ -166,12 +166,19 @@ class _Import2D:
                 "name": self.name or None, "cache_path": self.cache_path}
 
     def _finish(self, context, ob, what):
+        text = "Imported '%s': %s, %d vertices a frame." % (ob.name, what, len(ob.data.vertices))
         if self.set_pair_source:
             settings = bridge.settings_of(context.scene)
             i = settings.active_pair_index
             if 0 <= i < len(settings.pairs):
                 settings.pairs[i].source = ob
-        self.report({"INFO"}, "Imported '%s': %s, %d vertices a frame." % (ob.name, what, len(ob.data.vertices)))
+                if settings.transfer != "MVC":
+                    # docs/2d-sources.md: a bipyramid's slanted faces carry the outline's motion across the image
+                    # plane under the gradient transfer (the horse's hoof measure 0.50 against 0.042 with MVC)
+                    self.report({"WARNING"}, text + " The target uses the Gradient transfer: set Options > "
+                                "Transfer to MVC (Paper) for a 2D source, which follows the outline exactly.")
+                    return {"FINISHED"}
+        self.report({"INFO"}, text)
         return {"FINISHED"}
 
 

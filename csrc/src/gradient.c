@@ -849,11 +849,20 @@ typedef struct patch_job {
   const int32_t *corr;
   const double *cdist;
   const double *coincide;
-  size_t *count;        /* pass 1: per (pair, triangle) the members (0: no patch) */
-  const size_t *ptr;    /* pass 2: where they go */
+  size_t *count;        /* per (pair, triangle) the members (0: no patch) */
+  struct patch_share *share; /* per thread: the members it found, in (pair, triangle) order */
+} patch_job;
+
+/* One thread's patches: the members of its triangles [begin, end), pair by pair (seg[k] .. seg[k + 1]
+ * in tri / w), kept until they are copied into place, so that each patch is searched once. */
+typedef struct patch_share {
+  size_t begin;
+  size_t *seg;          /* K + 1 */
   int32_t *tri;
   double *w;
-} patch_job;
+  size_t size, cap;
+  int ran, failed;
+} patch_share;
 
 /* The patch of (pair k, target triangle j): members into r_tri / r_w (normalized); returns their
  * count, 0 where the triangle keeps its one correspondence. */
@@ -902,41 +911,82 @@ static size_t patch_of(const patch_job *jb, size_t k, size_t j, int32_t r_tri[PA
 }
 
 static void patch_range(void *user, size_t begin, size_t end, int thread) {
-  (void)thread;
   const patch_job *jb = user;
   const size_t K = jb->in->pair_count;
+  patch_share *sh = &jb->share[thread];
+  sh->begin = begin;
+  sh->ran = 1;
   int32_t tri[PATCH_MAX];
   double w[PATCH_MAX];
-  for (size_t j = begin; j < end; j++)
-    for (size_t k = 0; k < K; k++) {
-      const size_t m = patch_of(jb, k, j, tri, w), at = k * jb->F + j;
-      if (!jb->ptr) {
-        jb->count[at] = m;
-        continue;
+  for (size_t k = 0; k < K; k++) {
+    sh->seg[k] = sh->size;
+    for (size_t j = begin; j < end; j++) {
+      const size_t m = patch_of(jb, k, j, tri, w);
+      jb->count[k * jb->F + j] = m;
+      if (m == 0 || sh->failed) continue;
+      if (sh->size + m > sh->cap) {
+        const size_t cap = 2 * sh->cap + 4 * PATCH_MAX;
+        int32_t *nt = sat_realloc(sh->tri, cap * sizeof(int32_t));
+        if (nt) sh->tri = nt;
+        double *nw = nt ? sat_realloc(sh->w, cap * sizeof(double)) : NULL;
+        if (nw) sh->w = nw;
+        if (!nt || !nw) {
+          sh->failed = 1;
+          continue;
+        }
+        sh->cap = cap;
       }
-      memcpy(jb->tri + jb->ptr[at], tri, m * sizeof(int32_t));
-      memcpy(jb->w + jb->ptr[at], w, m * sizeof(double));
+      memcpy(sh->tri + sh->size, tri, m * sizeof(int32_t));
+      memcpy(sh->w + sh->size, w, m * sizeof(double));
+      sh->size += m;
     }
+  }
+  sh->seg[K] = sh->size;
 }
 
+/* Every (pair, triangle)'s patch, searched once on all threads (each thread keeps what it found),
+ * then laid out pair by pair, triangle by triangle (pat_ptr, pat_tri, pat_w). */
 static sat_status build_patches(build *b, sat_error *err) {
-  const size_t KF = b->K * b->F;
+  const size_t KF = b->K * b->F, K = b->K;
+  const int threads = b->g->threads > 0 ? b->g->threads : 1;
   b->pat_ptr = sat_calloc(KF + 1, sizeof(size_t));
-  if (!b->pat_ptr) return sat_fail_oom(err, STAGE);
-  patch_job jb = {b->in, b->search, b->in->rest->triangles, b->X, b->F, b->corr, b->cdist, b->coincide,
-                  b->pat_ptr + 1, NULL, NULL, NULL};
-  sat_parallel_for(b->F, b->g->threads, patch_range, &jb);
-  for (size_t i = 0; i < KF; i++) b->pat_ptr[i + 1] += b->pat_ptr[i];
-  const size_t P = b->pat_ptr[KF];
-  b->pat_tri = sat_malloc((P ? P : 1) * sizeof(int32_t));
-  b->pat_w = sat_malloc((P ? P : 1) * sizeof(double));
-  if (!b->pat_tri || !b->pat_w) return sat_fail_oom(err, STAGE);
-  jb.count = NULL;
-  jb.ptr = b->pat_ptr;
-  jb.tri = b->pat_tri;
-  jb.w = b->pat_w;
-  sat_parallel_for(b->F, b->g->threads, patch_range, &jb);
-  return SAT_OK;
+  patch_share *share = sat_calloc((size_t)threads, sizeof(patch_share));
+  size_t *seg = sat_calloc((size_t)threads * (K + 1), sizeof(size_t));
+  sat_status st = b->pat_ptr && share && seg ? SAT_OK : sat_fail_oom(err, STAGE);
+  if (st == SAT_OK) {
+    for (int t = 0; t < threads; t++) share[t].seg = seg + (size_t)t * (K + 1);
+    patch_job jb = {b->in, b->search, b->in->rest->triangles, b->X, b->F, b->corr, b->cdist, b->coincide,
+                    b->pat_ptr + 1, share};
+    sat_parallel_for(b->F, threads, patch_range, &jb);
+    for (int t = 0; t < threads && st == SAT_OK; t++)
+      if (share[t].failed) st = sat_fail_oom(err, STAGE);
+  }
+  if (st == SAT_OK) {
+    for (size_t i = 0; i < KF; i++) b->pat_ptr[i + 1] += b->pat_ptr[i];
+    const size_t P = b->pat_ptr[KF];
+    b->pat_tri = sat_malloc((P ? P : 1) * sizeof(int32_t));
+    b->pat_w = sat_malloc((P ? P : 1) * sizeof(double));
+    if (!b->pat_tri || !b->pat_w) st = sat_fail_oom(err, STAGE);
+  }
+  /* a thread's triangles are contiguous, so its members of one pair go to one contiguous place */
+  for (int t = 0; t < threads && st == SAT_OK; t++) {
+    const patch_share *sh = &share[t];
+    if (!sh->ran) continue;
+    for (size_t k = 0; k < K; k++) {
+      const size_t m = sh->seg[k + 1] - sh->seg[k], at = b->pat_ptr[k * b->F + sh->begin];
+      if (m == 0) continue;
+      memcpy(b->pat_tri + at, sh->tri + sh->seg[k], m * sizeof(int32_t));
+      memcpy(b->pat_w + at, sh->w + sh->seg[k], m * sizeof(double));
+    }
+  }
+  if (share)
+    for (int t = 0; t < threads; t++) {
+      sat_free(share[t].tri);
+      sat_free(share[t].w);
+    }
+  sat_free(share);
+  sat_free(seg);
+  return st;
 }
 
 /* Each entry of a target triangle whose (pair, triangle) has a patch takes the patch's members. */

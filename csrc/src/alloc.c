@@ -13,13 +13,14 @@
 #include <sys/mman.h>
 #endif
 
-/* Large blocks (the weights, their arenas, the factors: tens to hundreds of megabytes at 350k
- * vertices) are first touched page by page, and on a virtual machine each 4 KiB page fault is
- * dear. Where Linux's transparent huge pages are on request only ("madvise"), the whole 2 MiB pages
- * inside such a block are asked for as huge pages: one fault per 2 MiB. Only a hint; a kernel without
- * them ignores it. */
+/* Large blocks (the weights, their arenas, the factors, the gradient stage's per (pair, triangle)
+ * arrays: megabytes at 22k vertices, tens to hundreds at 350k) are first touched page by page, and
+ * on a virtual machine each 4 KiB page fault is dear. Where Linux's transparent huge pages are on
+ * request only ("madvise"), the whole 2 MiB pages inside such a block are asked for as huge pages:
+ * one fault per 2 MiB. Only a hint; a kernel without them ignores it. From 2 MiB on (was 8 MiB:
+ * the gradient stage's 5 MB arrays of 30 pairs were left out; measured in docs/benchmarks.md). */
 #define HUGE_PAGE ((size_t)2 << 20)
-#define HUGE_HINT_MIN ((size_t)8 << 20)
+#define HUGE_HINT_MIN ((size_t)2 << 20)
 
 static void *huge_hint(void *p, size_t size) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
@@ -59,6 +60,9 @@ void *sat_malloc(size_t size) {
 void *sat_calloc(size_t count, size_t size) {
   size_t total;
   if (sat_mul_size(count, size, &total) != 0) return NULL;
+  if (total == 0) total = 1;
+  /* the C library's calloc knows when fresh pages are zero already: no pass over them */
+  if (g_allocator.malloc_fn == default_malloc) return huge_hint(calloc(1, total), total);
   void *p = sat_malloc(total);
   if (p) memset(p, 0, total);
   return p;

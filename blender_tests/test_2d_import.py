@@ -402,6 +402,17 @@ class SvgImportTest(unittest.TestCase):
             worst = max(distance_to_outline(p, self.contours[k]) for p in rim_pixels(support.evaluated_co(ob)))
             self.assertLess(worst, 2e-3, "SVG file %d" % (k + 1))
 
+    def test_one_undo_step(self):
+        before = data_counts()
+        bpy.ops.ed.undo_push(message="before")
+        self.assertEqual(bpy.ops.sketch_transfer.import_svg(directory=self.folder, pattern="camel_[1-4].svg"),
+                         {"FINISHED"})
+        bpy.ops.ed.undo_push(message="import")
+        self.assertEqual(len(bpy.data.objects["svg"].data.shape_keys.key_blocks), 4)
+        bpy.ops.ed.undo()
+        self.assertNotIn("svg", bpy.data.objects)
+        self.assertEqual(data_counts()[:2], before[:2])
+
     def test_bad_svgs_name_the_file_and_change_nothing(self):
         before = data_counts()
         with open(os.path.join(self.folder, "camel_12.svg"), "w") as fh:

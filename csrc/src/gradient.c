@@ -1475,6 +1475,238 @@ sat_status sat_gradient_fit_scale(const double *base, const double *dir, const i
 }
 
 /* ------------------------------------------------------------------------------------------------
+ * The local correction of the map where the target lies on its mapped source
+ * --------------------------------------------------------------------------------------------- */
+
+/* Knots of the offset field: one every OFFSET_STEP target mean edge lengths along the stroke (at
+ * least 2, at most OFFSET_KNOTS_MAX) */
+#define OFFSET_STEP 2.0
+#define OFFSET_KNOTS_MAX 256
+/* closest-point distances within this many spacings of the nearest count as a tie */
+#define OFFSET_TIE 1e-8
+/* Gauss-Newton passes (each one closest-point pass, and one more for the share at the end; a fixed
+ * count, so that a similar copy takes the same passes: the remeshed horse's pairs settle in 3) */
+#define OFFSET_ITERATIONS 8
+/* a target vertex farther than this (in spacings) from the mapped surface does not pull the field */
+#define OFFSET_CUTOFF 0.5
+/* smoothness (second differences of neighbouring knots) and the pull toward the stroke-given map
+ * (0), both relative to the mean data weight of a knot */
+#define OFFSET_SMOOTH 1.0
+#define OFFSET_TIKHONOV 1e-3
+/* weight of the tangential residual against the normal one (point-to-plane plus a little
+ * point-to-point: same fixed points, and a definite step where the surface is flat) */
+#define OFFSET_TANGENTIAL 0.01
+
+/* Dense symmetric positive definite solve A x = b (A overwritten by its Cholesky factor); returns 0,
+ * or -1 when A is not positive definite. */
+static int cholesky_solve(double *A, size_t N, double *b) {
+  for (size_t j = 0; j < N; j++) {
+    double d = A[j * N + j];
+    for (size_t k = 0; k < j; k++) d -= A[j * N + k] * A[j * N + k];
+    if (!(d > 0.0)) return -1;
+    d = sqrt(d);
+    A[j * N + j] = d;
+    for (size_t i = j + 1; i < N; i++) {
+      double s = A[i * N + j];
+      for (size_t k = 0; k < j; k++) s -= A[i * N + k] * A[j * N + k];
+      A[i * N + j] = s / d;
+    }
+  }
+  for (size_t i = 0; i < N; i++) {
+    double s = b[i];
+    for (size_t k = 0; k < i; k++) s -= A[i * N + k] * b[k];
+    b[i] = s / A[i * N + i];
+  }
+  for (size_t i = N; i-- > 0;) {
+    double s = b[i];
+    for (size_t k = i + 1; k < N; k++) s -= A[k * N + i] * b[k];
+    b[i] = s / A[i * N + i];
+  }
+  return 0;
+}
+
+/* the two knots of a normalized arc length and the second's weight */
+static void knot_of(double l, size_t M, size_t *r_i, double *r_f) {
+  const double x = fmin(1.0, fmax(0.0, isfinite(l) ? l : 0.0)) * (double)(M - 1);
+  size_t i = (size_t)floor(x);
+  if (i > M - 2) i = M - 2;
+  *r_i = i;
+  *r_f = x - (double)i;
+}
+
+sat_status sat_gradient_fit_offsets(const double *base, const double *dir, const double *source_l,
+                                    const int32_t *triangles, size_t triangle_count, const double *query,
+                                    size_t query_count, double spacing, double line_length, double *r_scale,
+                                    const double shift[3], double *r_offset, sat_error *err) {
+  const size_t T = triangle_count;
+  if (T == 0 || query_count == 0 || !(*r_scale > 0.0) || !(spacing > 0.0) || !(line_length > 0.0)) return SAT_OK;
+  double mknots = floor(line_length / (OFFSET_STEP * spacing) + 0.5) + 1.0;
+  const size_t M = mknots < 2.0 ? 2 : mknots > OFFSET_KNOTS_MAX ? OFFSET_KNOTS_MAX : (size_t)mknots;
+  const size_t N = 3 * M + 1; /* the knots' offsets, then the scale */
+  double *mapped = sat_malloc(9 * T * sizeof(double));
+  double *cent = sat_malloc(3 * T * sizeof(double));
+  double *o = sat_calloc(3 * M, sizeof(double));
+  double *A = sat_malloc(N * N * sizeof(double));
+  double *rhs = sat_malloc(N * sizeof(double));
+  if (!mapped || !cent || !o || !A || !rhs) {
+    sat_free(mapped);
+    sat_free(cent);
+    sat_free(o);
+    sat_free(A);
+    sat_free(rhs);
+    return sat_fail_oom(err, STAGE);
+  }
+  double s = *r_scale, share = 0.0;
+  const double cut = OFFSET_CUTOFF * spacing, max_offset = FIT_SHIFT * spacing;
+  sat_status st = SAT_OK;
+  int solved = 0;
+  for (int it = 0; it <= OFFSET_ITERATIONS; it++) {
+    for (size_t f = 0; f < T; f++)
+      for (int c = 0; c < 3; c++) {
+        const size_t v = (size_t)triangles[3 * f + c];
+        size_t ki;
+        double kf;
+        knot_of(source_l[v], M, &ki, &kf);
+        for (int i = 0; i < 3; i++)
+          mapped[9 * f + 3 * c + i] = base[3 * v + i] + s * dir[3 * v + i] + shift[i] + (1.0 - kf) * o[3 * ki + i] +
+                                      kf * o[3 * (ki + 1) + i];
+      }
+    for (size_t f = 0; f < T; f++)
+      for (int i = 0; i < 3; i++)
+        cent[3 * f + i] = (mapped[9 * f + i] + mapped[9 * f + 3 + i] + mapped[9 * f + 6 + i]) / 3.0;
+    sat_kdtree *tree = NULL;
+    st = sat_kdtree_create(cent, T, &tree, err);
+    if (st != SAT_OK) break;
+    memset(A, 0, N * N * sizeof(double));
+    memset(rhs, 0, N * sizeof(double));
+    double sw = 0.0, sk = 0.0;
+    for (size_t q = 0; q < query_count; q++) {
+      const double *x = query + 3 * q;
+      int32_t idx[CANDIDATES];
+      double d2[CANDIDATES];
+      const size_t got = sat_kdtree_knn(tree, x, CANDIDATES, idx, d2);
+      double best = INFINITY, bb[3] = {0, 0, 0}, dd[CANDIDATES], bc[3 * CANDIDATES];
+      int32_t bf = -1;
+      for (size_t e = 0; e < got; e++) {
+        const double *m = mapped + 9 * (size_t)idx[e];
+        dd[e] = closest_on_triangle(x, m, m + 3, m + 6, bc + 3 * e);
+        best = fmin(best, dd[e]);
+      }
+      /* the lowest index among the (near-)ties: two triangles meeting at the closest point give it
+       * at distances equal up to rounding, and their normals differ, so that the step would depend
+       * on the rounding (a similar copy took the other triangle: 2e-7 apart on the remeshed horse) */
+      const double tie = best * (1.0 + TIE_RELATIVE) + (OFFSET_TIE * spacing) * (OFFSET_TIE * spacing);
+      for (size_t e = 0; e < got; e++)
+        if (dd[e] <= tie && (bf < 0 || idx[e] < bf)) {
+          bf = idx[e];
+          memcpy(bb, bc + 3 * e, sizeof bb);
+        }
+      if (bf < 0) continue;
+      best = dd[0];
+      for (size_t e = 0; e < got; e++)
+        if (idx[e] == bf) best = dd[e];
+      /* the share as sat_gradient_fit_scale counts it, the pull by the tighter cut-off */
+      const double uk = sqrt(best) / (FIT_CUTOFF * spacing);
+      if (uk < 1.0) sk += (1.0 - uk * uk) * (1.0 - uk * uk);
+      const double u = sqrt(best) / cut;
+      if (!(u < 1.0)) continue;
+      const double w = (1.0 - u * u) * (1.0 - u * u);
+      const double *m = mapped + 9 * (size_t)bf;
+      /* the triangle's own normal: at a crease (an armpit) the blend of vertex normals is that of two
+       * sides and measured the misfit worse (the remeshed horse's worst vertex 0.097 % against
+       * 0.083 %) */
+      double nrm[3], r[3], cd[3] = {0, 0, 0}, lq = 0.0;
+      unit_normal(m, m + 3, m + 6, nrm);
+      for (int i = 0; i < 3; i++) r[i] = x[i] - (bb[0] * m[i] + bb[1] * m[3 + i] + bb[2] * m[6 + i]);
+      for (int c = 0; c < 3; c++) {
+        const size_t v = (size_t)triangles[3 * (size_t)bf + c];
+        lq += bb[c] * source_l[v];
+        for (int i = 0; i < 3; i++) cd[i] += bb[c] * dir[3 * v + i];
+      }
+      size_t ki;
+      double kf;
+      knot_of(lq, M, &ki, &kf);
+      /* P = n n^T + tau I; the residual's Jacobian: d/d o_ki = (1 - kf) I, d/d o_ki+1 = kf I, d/ds = cd */
+      double P[9];
+      for (int a = 0; a < 3; a++)
+        for (int c = 0; c < 3; c++) P[3 * a + c] = w * (nrm[a] * nrm[c] + (a == c ? OFFSET_TANGENTIAL : 0.0));
+      const size_t col[2] = {3 * ki, 3 * (ki + 1)};
+      const double cw[2] = {1.0 - kf, kf};
+      double Pr[3], Pcd[3];
+      for (int a = 0; a < 3; a++) {
+        Pr[a] = P[3 * a] * r[0] + P[3 * a + 1] * r[1] + P[3 * a + 2] * r[2];
+        Pcd[a] = P[3 * a] * cd[0] + P[3 * a + 1] * cd[1] + P[3 * a + 2] * cd[2];
+      }
+      for (int p1 = 0; p1 < 2; p1++) {
+        for (int a = 0; a < 3; a++) {
+          rhs[col[p1] + a] += cw[p1] * Pr[a];
+          for (int p2 = 0; p2 < 2; p2++)
+            for (int c = 0; c < 3; c++) A[(col[p1] + a) * N + col[p2] + c] += cw[p1] * cw[p2] * P[3 * a + c];
+          A[(col[p1] + a) * N + N - 1] += cw[p1] * Pcd[a];
+          A[(N - 1) * N + col[p1] + a] += cw[p1] * Pcd[a];
+        }
+      }
+      A[(N - 1) * N + N - 1] += sat_v3_dot(cd, Pcd);
+      rhs[N - 1] += sat_v3_dot(cd, Pr);
+      sw += w;
+    }
+    sat_kdtree_free(tree);
+    share = sk / (double)query_count;
+    if (it == OFFSET_ITERATIONS || !(sw > 0.0) || share < FIT_MIN_SHARE) break;
+    /* the regularization, on the field o + delta: smooth second differences, a weak pull to 0 */
+    const double knot_mass = sw / (double)M;
+    for (size_t k = 0; k < M; k++)
+      for (int a = 0; a < 3; a++) {
+        A[(3 * k + a) * N + 3 * k + a] += OFFSET_TIKHONOV * knot_mass;
+        rhs[3 * k + a] -= OFFSET_TIKHONOV * knot_mass * o[3 * k + a];
+      }
+    for (size_t k = 1; k + 1 < M; k++) {
+      const size_t js[3] = {k - 1, k, k + 1};
+      const double cs[3] = {1.0, -2.0, 1.0};
+      for (int a = 0; a < 3; a++) {
+        double dd = 0.0;
+        for (int p1 = 0; p1 < 3; p1++) dd += cs[p1] * o[3 * js[p1] + a];
+        for (int p1 = 0; p1 < 3; p1++) {
+          rhs[3 * js[p1] + a] -= OFFSET_SMOOTH * knot_mass * cs[p1] * dd;
+          for (int p2 = 0; p2 < 3; p2++)
+            A[(3 * js[p1] + a) * N + 3 * js[p2] + a] += OFFSET_SMOOTH * knot_mass * cs[p1] * cs[p2];
+        }
+      }
+    }
+    A[(N - 1) * N + N - 1] *= 1.0 + 1e-12;
+    if (cholesky_solve(A, N, rhs) != 0) break;
+    /* a fit that would blow the map up or shrink it keeps the state it has */
+    const double ns = s + rhs[N - 1];
+    if (!(ns > 0.5 * *r_scale) || !(ns < 2.0 * *r_scale)) break;
+    s = ns;
+    for (size_t k = 0; k < M; k++) {
+      for (int a = 0; a < 3; a++) o[3 * k + a] += rhs[3 * k + a];
+      const double ol = sat_v3_length(o + 3 * k);
+      if (ol > max_offset)
+        for (int a = 0; a < 3; a++) o[3 * k + a] *= max_offset / ol;
+    }
+    solved = 1;
+  }
+  if (st == SAT_OK && solved && share >= FIT_MIN_SHARE) {
+    *r_scale = s;
+    for (size_t f = 0; f < T; f++)
+      for (int c = 0; c < 3; c++) {
+        const size_t v = (size_t)triangles[3 * f + c];
+        size_t ki;
+        double kf;
+        knot_of(source_l[v], M, &ki, &kf);
+        for (int i = 0; i < 3; i++) r_offset[3 * v + i] = (1.0 - kf) * o[3 * ki + i] + kf * o[3 * (ki + 1) + i];
+      }
+  }
+  sat_free(mapped);
+  sat_free(cent);
+  sat_free(o);
+  sat_free(A);
+  sat_free(rhs);
+  return st;
+}
+
+/* ------------------------------------------------------------------------------------------------
  * Per frame
  * --------------------------------------------------------------------------------------------- */
 

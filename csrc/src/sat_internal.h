@@ -713,6 +713,16 @@ sat_status sat_gradient_solve(sat_gradient *gradient, const double *const *sourc
 sat_status sat_gradient_fit_scale(const double *base, const double *dir, const int32_t *triangles,
                                   size_t triangle_count, const double *query, size_t query_count, double spacing,
                                   double *r_scale, double r_shift[3], sat_error *err);
+/* The local correction of a pair's map where its target lies on the mapped source (after
+ * sat_gradient_fit_scale kept its fit): an offset field o(l) along the stroke (piecewise linear in
+ * the source's normalized arc length source_l, knots every 2 spacings of line_length) and the scale,
+ * refitted jointly so that the target ROI's vertices lie on base + s dir + shift + o(l) (point to
+ * plane, |o| <= spacing). Writes the offsets, 3 per source vertex at the triangles' corners, into
+ * r_offset (left as it is when the fit is not kept) and the scale into *r_scale. */
+sat_status sat_gradient_fit_offsets(const double *base, const double *dir, const double *source_l,
+                                    const int32_t *triangles, size_t triangle_count, const double *query,
+                                    size_t query_count, double spacing, double line_length, double *r_scale,
+                                    const double shift[3], double *r_offset, sat_error *err);
 size_t sat_gradient_matrix_nonzeros(const sat_gradient *gradient);
 size_t sat_gradient_incompatible(const sat_gradient *gradient); /* correspondences without a compatible normal */
 size_t sat_gradient_uncovered(const sat_gradient *gradient);    /* target triangles with gradient I */

@@ -795,7 +795,9 @@ cleanup:
  * starts from it and takes the scale, and a shift of at most one target edge length (the two
  * meshes' processed strokes differ by up to a third of one on the remeshed horse), whose mapped
  * region lies nearest the target ROI (sat_gradient_fit_scale). The map is affine in s0 for both
- * rules (P^ = A^t(l) + s0 F (P - foot)), so two maps give it at every scale.
+ * rules (P^ = A^t(l) + s0 F (P - foot)), so two maps give it at every scale. Where that fit is kept,
+ * an offset field o(l) along the stroke is fitted with the scale (P^ + o(l)), so that the remaining
+ * local misfit of the two processed strokes is taken up too.
  *
  * Writes p->roi_tris / roi_tri_count, p->s0, and mapped (and p->rot_vertex for rmf) for the region. */
 static sat_status gradient_region(pair_bind *b, sat_error *err) {
@@ -806,7 +808,7 @@ static sat_status gradient_region(pair_bind *b, sat_error *err) {
   sat_status st = SAT_OK;
   uint8_t *mask = sat_malloc(sn), *next = sat_malloc(sn);
   int32_t *all = NULL;
-  double *m1 = NULL, *m2 = NULL, *rot = NULL, *base = NULL, *dir = NULL;
+  double *m1 = NULL, *m2 = NULL, *rot = NULL, *base = NULL, *dir = NULL, *offset = NULL;
   if (!mask || !next) {
     st = sat_fail_oom(err, "transfer");
     goto cleanup;
@@ -878,16 +880,31 @@ static sat_status gradient_region(pair_bind *b, sat_error *err) {
         base[3 * v + i] = m1[3 * r + i] - dir[3 * v + i];
       }
     }
+    const double pca_scale = p->s0;
     st = sat_gradient_fit_scale(base, dir, p->roi_tris, p->roi_tri_count, b->query, p->troi_count, b->spacing,
                                 &p->s0, shift, err);
     if (st != SAT_OK) goto cleanup;
+    /* where the fit was kept (the target lies on the fitted surface), the map's local correction: an
+     * offset field along the stroke and the scale, refitted (sat_gradient_fit_offsets). The two
+     * meshes' processed strokes differ by up to 1.9 mm on the remeshed horse (rays hit the remesh's
+     * chords, not the horse's triangles), which no one scale and shift takes up */
+    offset = sat_calloc(3 * sn, sizeof(double));
+    if (!offset) {
+      st = sat_fail_oom(err, "transfer");
+      goto cleanup;
+    }
+    if (p->s0 != pca_scale || shift[0] != 0.0 || shift[1] != 0.0 || shift[2] != 0.0) {
+      st = sat_gradient_fit_offsets(base, dir, b->source_l, p->roi_tris, p->roi_tri_count, b->query, p->troi_count,
+                                    b->spacing, tl.length, &p->s0, shift, offset, err);
+      if (st != SAT_OK) goto cleanup;
+    }
   }
   st = sat_map_vertices(src->rest_positions, all, count, b->source_l, b->source_foot, &sl, &tl, p->s0, p->rotation,
                         rule, m1, rot, err);
   if (st != SAT_OK) goto cleanup;
   for (size_t r = 0; r < count; r++) {
     const size_t v = (size_t)all[r];
-    for (int i = 0; i < 3; i++) b->mapped[3 * v + i] = m1[3 * r + i] + shift[i];
+    for (int i = 0; i < 3; i++) b->mapped[3 * v + i] = m1[3 * r + i] + shift[i] + (offset ? offset[3 * v + i] : 0.0);
     if (rot) memcpy(p->rot_vertex + 9 * v, rot + 9 * r, 9 * sizeof(double));
   }
 cleanup:
@@ -899,6 +916,7 @@ cleanup:
   sat_free(rot);
   sat_free(base);
   sat_free(dir);
+  sat_free(offset);
   return st;
 }
 

@@ -690,12 +690,29 @@ static sat_status build_surface(build *b, sat_error *err) {
   const size_t n = b->n, K = b->K;
   const double h = b->h;
   double *coincide = b->coincide;
+  /* which pairs reach a vertex: those covering it, and those covering a corner of one of its
+   * triangles (the ring beyond a pair's cover), whose entries weigh nothing in the vertex's own
+   * carried position but let every triangle the pair covers be carried on its surface (build_carried:
+   * a border triangle of two regions took the nearest source triangle's constant gradient instead,
+   * wrong where the source stretches eight-fold, measured 0.35 % of the diagonal on the remeshed
+   * horse's chest) */
+  uint8_t *reach = sat_calloc((K ? K : 1) * (n ? n : 1), 1);
+  if (!reach) return sat_fail_oom(err, STAGE);
+  for (size_t j = 0; j < b->F; j++) {
+    const int32_t *tr = in->rest->triangles + 3 * j;
+    for (size_t k = 0; k < K; k++)
+      if (omega_of(in, k, n, (size_t)tr[0]) > 0.0 || omega_of(in, k, n, (size_t)tr[1]) > 0.0 ||
+          omega_of(in, k, n, (size_t)tr[2]) > 0.0)
+        for (int i = 0; i < 3; i++) reach[k * n + (size_t)tr[i]] = 1;
+  }
   /* a vertex no pair covers gets an entry of every pair (the nearest surface wins in pass 3) */
   for (size_t v = 0; v < n; v++) {
-    size_t c = 0;
-    for (size_t k = 0; k < K; k++)
+    size_t c = 0, r = 0;
+    for (size_t k = 0; k < K; k++) {
       if (omega_of(in, k, n, v) > 0.0) c++;
-    g->sent_ptr[v + 1] = g->sent_ptr[v] + (c ? c : K);
+      if (reach[k * n + v]) r++;
+    }
+    g->sent_ptr[v + 1] = g->sent_ptr[v] + (c ? r : K);
   }
   const size_t S = g->sent_ptr[n] ? g->sent_ptr[n] : 1;
   g->sent_pair = sat_malloc(S * sizeof(int32_t));
@@ -712,8 +729,10 @@ static sat_status build_surface(build *b, sat_error *err) {
   b->sdist = sat_malloc(S * sizeof(double));
   b->sent_f = sat_malloc(S * sizeof(int32_t));
   if (!b->sdist || !b->sent_f || !g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot ||
-      !g->sent_q || !g->sent_u || !g->sent_c || !g->sent_o)
+      !g->sent_q || !g->sent_u || !g->sent_c || !g->sent_o) {
+    sat_free(reach);
     return sat_fail_oom(err, STAGE);
+  }
   /* per vertex its triangles (CSR), for the normal agreement below */
   const sat_mesh *m = in->rest;
   const size_t F = b->F;
@@ -722,6 +741,7 @@ static sat_status build_surface(build *b, sat_error *err) {
   if (!fptr || !fidx) {
     sat_free(fptr);
     sat_free(fidx);
+    sat_free(reach);
     return sat_fail_oom(err, STAGE);
   }
   for (size_t j = 0; j < 3 * F; j++) fptr[m->triangles[j] + 1]++;
@@ -731,6 +751,7 @@ static sat_status build_surface(build *b, sat_error *err) {
     if (!fill) {
       sat_free(fptr);
       sat_free(fidx);
+      sat_free(reach);
       return sat_fail_oom(err, STAGE);
     }
     memcpy(fill, fptr, n * sizeof(size_t));
@@ -744,8 +765,8 @@ static sat_status build_surface(build *b, sat_error *err) {
     const int uncovered = g->sent_ptr[v + 1] - e == K && !covered_by_any(in, n, v);
     for (size_t k = 0; k < K; k++) {
       b->vent[k * n + v] = -1;
-      if (!(omega_of(in, k, n, v) > 0.0) && !uncovered) continue;
-      surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, uncovered);
+      if (!reach[k * n + v] && !uncovered) continue;
+      surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, !(omega_of(in, k, n, v) > 0.0));
       b->vent[k * n + v] = (int32_t)e;
       e++;
     }
@@ -756,6 +777,7 @@ static sat_status build_surface(build *b, sat_error *err) {
   if (!facing) {
     sat_free(fptr);
     sat_free(fidx);
+    sat_free(reach);
     return sat_fail_oom(err, STAGE);
   }
   for (size_t v = 0; v < n; v++)
@@ -780,7 +802,7 @@ static sat_status build_surface(build *b, sat_error *err) {
       if (c < NORMAL_AGREE_LO) {
         const double fn[3] = {facing[k] * b->vnormal[3 * v], facing[k] * b->vnormal[3 * v + 1],
                               facing[k] * b->vnormal[3 * v + 2]};
-        surface_entry(b, v, k, e, NORMAL_AGREE_LO, fn, !covered_by_any(in, n, v));
+        surface_entry(b, v, k, e, NORMAL_AGREE_LO, fn, !(om > 0.0));
         c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
       }
       const double u = in->sigma > 0.0 ? b->sdist[e] / (in->sigma * h) : INFINITY;
@@ -793,6 +815,7 @@ static sat_status build_surface(build *b, sat_error *err) {
   sat_free(facing);
   sat_free(fptr);
   sat_free(fidx);
+  sat_free(reach);
   /* per pair: does its target coincide with its mapped source (a copy, the answer known)? The
    * omega- and area-weighted mean nearness over its target ROI, ramped from COINCIDE_LO to
    * COINCIDE_HI; a target that merely resembles the source in places keeps to the gradients */
@@ -810,9 +833,15 @@ static sat_status build_surface(build *b, sat_error *err) {
     double nsum = 0.0, psum = 0.0, near = 0.0, dmin = INFINITY;
     const size_t e0 = g->sent_ptr[v], e1 = g->sent_ptr[v + 1];
     const int uncovered = !covered_by_any(in, n, v);
-    for (size_t q = e0; q < e1; q++) dmin = fmin(dmin, b->sdist[q]);
+    /* an entry of a pair reaching the vertex but not covering it counts for nothing here */
+    for (size_t q = e0; q < e1; q++)
+      if (uncovered || omega_of(in, (size_t)g->sent_pair[q], n, v) > 0.0) dmin = fmin(dmin, b->sdist[q]);
     for (size_t q = e0; q < e1; q++) {
       const size_t k = (size_t)g->sent_pair[q];
+      if (!uncovered && !(omega_of(in, k, n, v) > 0.0)) {
+        b->sdist[q] = g->sent_w[q] = 0.0;
+        continue;
+      }
       const double nu = g->sent_w[q] * coincide[2 * k];
       const double place = (uncovered ? 1.0 : omega_of(in, k, n, v)) * relative_nearness(b->sdist[q], dmin, h);
       b->sdist[q] = place;           /* sdist now holds the placement weight, sent_w the near one */

@@ -49,11 +49,12 @@ class RemeshedSelfTransfer(unittest.TestCase):
         return self.results[key]
 
     def check_truth(self, r):
-        # goal 13.1: mean <= 0.01 % of the diagonal (met: 0.0051 % / 0.0065 % measured on all 24 frames);
-        # worst <= 0.1 % is NOT met: 0.37 % / 0.34 % on all 24 frames (docs/quality.md says what is missing),
-        # so the worst is held to what is reached
-        self.assertLessEqual(r["truth"]["mean"], 1e-4)
-        self.assertLess(r["truth"]["max"], 4.5e-3)
+        # goal 13.1: worst <= 0.1 %, mean <= 0.01 % of the diagonal. Met: on all 24 frames 0.083 % / 0.0028 %
+        # (remesh) and 0.075 % / 0.0030 % (strokes only); on these 4 frames 0.083 / 0.0023 and 0.071 / 0.0025,
+        # both anchors (docs/quality.md). Held to that plus a margin, so that a regression fails: the code before
+        # the map's offset fit gave 0.33 % / 0.0039 % and 0.34 % / 0.0051 % here
+        self.assertLess(r["truth"]["max"], 9e-4)
+        self.assertLess(r["truth"]["mean"], 3e-5)
         self.assertEqual(r["truth"]["over_1pct"], 0.0)
 
     def test_goal1_remesh(self):

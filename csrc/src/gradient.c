@@ -682,6 +682,31 @@ static double normal_agreement(const build *b, const size_t *fptr, const int32_t
   return c;
 }
 
+typedef struct surface_job {
+  build *b;
+  const uint8_t *reach;
+} surface_job;
+
+/* build_surface's pass 1 for the vertices [begin, end). */
+static void surface_pass_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  const surface_job *jb = user;
+  build *b = jb->b;
+  const sat_gradient_input *in = b->in;
+  const size_t n = b->n, K = b->K;
+  for (size_t v = begin; v < end; v++) {
+    size_t e = b->g->sent_ptr[v];
+    const int uncovered = b->g->sent_ptr[v + 1] - e == K && !covered_by_any(in, n, v);
+    for (size_t k = 0; k < K; k++) {
+      b->vent[k * n + v] = -1;
+      if (!jb->reach[k * n + v] && !uncovered) continue;
+      surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, !(omega_of(in, k, n, v) > 0.0));
+      b->vent[k * n + v] = (int32_t)e;
+      e++;
+    }
+  }
+}
+
 /* Surface entries: every covered (vertex, pair) gets its closest point on the pair's mapped surface,
  * its nearness, the pair's coincidence and the normalized weights of the carried positions. */
 static sat_status build_surface(build *b, sat_error *err) {
@@ -759,17 +784,11 @@ static sat_status build_surface(build *b, sat_error *err) {
       for (int c = 0; c < 3; c++) fidx[fill[m->triangles[3 * j + c]]++] = (int32_t)j;
     sat_free(fill);
   }
-  /* pass 1: every entry's closest point on the pair's mapped surface, of any normal */
-  for (size_t v = 0; v < n; v++) {
-    size_t e = g->sent_ptr[v];
-    const int uncovered = g->sent_ptr[v + 1] - e == K && !covered_by_any(in, n, v);
-    for (size_t k = 0; k < K; k++) {
-      b->vent[k * n + v] = -1;
-      if (!reach[k * n + v] && !uncovered) continue;
-      surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, !(omega_of(in, k, n, v) > 0.0));
-      b->vent[k * n + v] = (int32_t)e;
-      e++;
-    }
+  /* pass 1: every entry's closest point on the pair's mapped surface, of any normal (on all threads:
+   * a vertex writes its own entries only) */
+  {
+    surface_job sj = {b, reach};
+    sat_parallel_for(n, g->threads, surface_pass_range, &sj);
   }
   /* each pair's facing, from these entries (as build_carried has it), so that the normals below
    * compare the right way round on a target wound the other way */

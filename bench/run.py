@@ -727,8 +727,9 @@ def main(argv=None):
     ap.add_argument("--binds", type=int, help="binds per case (default 3 / 2 / 1 by level)")
     ap.add_argument("--frames", type=int, help="counted key frames per case (default 9 / 5 / 3 by level)")
     ap.add_argument("--threads", type=int, help="options.threads (default: the core's, one per core)")
-    ap.add_argument("--default-mode", choices=("auto", "cholmod", "gradient"), default="auto",
-                    help="the mode the goals are judged on (auto: the core's default transfer)")
+    ap.add_argument("--default-mode", choices=("auto",) + SOLVERS, default="auto",
+                    help="the mode the goals are judged on (auto: the core's default transfer; with --report: "
+                         "judge a saved result on another mode, e.g. gradient-surface)")
     ap.add_argument("--only", help="run only the cases whose name matches this regular expression")
     ap.add_argument("--skip-blender", action="store_true")
     ap.add_argument("--blender", default=os.environ.get("BLENDER", "blender"))
@@ -748,7 +749,7 @@ def main(argv=None):
     if args.report:
         with open(args.report) as f:
             doc = json.load(f)
-        DEFAULT_SOLVER = doc.get("default_mode", "cholmod")
+        DEFAULT_SOLVER = doc.get("default_mode", "cholmod") if args.default_mode == "auto" else args.default_mode
         print_tables(doc["results"], doc.get("date", "?"))
         if args.rewrite:
             gs = goals(doc["results"])

@@ -209,6 +209,45 @@ static void test_rigid_other_tessellation(void) {
   free_tube(&coarse);
 }
 
+/* A copy whose stroke is drawn a little differently: the target is a coarser tessellation of the
+ * source tube (its vertices are source vertices) and its stroke wavers off the source's straight one
+ * by up to 0.005 (a tenth of an edge), so that the map is off by an offset that varies along the
+ * stroke, which no one scale and shift takes up. The map's offset fit (sat_gradient_fit_offsets)
+ * makes the copy lie on its mapped source again, and a bend of the source is carried to 4e-4 of the
+ * diagonal (measured 3.2e-4; without the offset fit 1.7e-3; what is left is the fit's smoothness,
+ * which the remeshed horse needs) */
+static void test_copy_with_another_stroke(void) {
+  tube fine = make_tube(47, 32, 0.2, 1.0), coarse = make_tube(24, 16, 0.2, 1.0);
+  double *frame = malloc(3 * fine.nv * sizeof(double)), *expect = malloc(3 * coarse.nv * sizeof(double));
+  double *out = malloc(3 * coarse.nv * sizeof(double));
+  bend(fine.pos, fine.nv, 0.8, frame);
+  bend(coarse.pos, coarse.nv, 0.8, expect);
+  const double wobbly[] = {0.0, -0.1, 0.0, 0.003, 0.2, -0.002, 0.005, 0.5, 0.001, 0.002, 0.8, -0.003, 0.0, 1.1, 0.0};
+  sat_pair pair = axis_pair();
+  pair.target_sketch.points = wobbly;
+  pair.target_sketch.point_count = 5;
+  pair.source_radius = pair.target_radius = 0.0;
+  sat_options opt = gradient_options();
+  sat_mesh tm = {coarse.pos, coarse.nv, coarse.tri, coarse.nt};
+  sat_source src = {fine.pos, fine.nv, fine.tri, fine.nt};
+  sat_transfer *tr = NULL;
+  sat_error err;
+  CHECK(sat_transfer_create(&tm, &src, 1, &pair, 1, &opt, &tr, &err) == SAT_OK);
+  if (tr) {
+    const double *srcs[1] = {frame};
+    CHECK(sat_transfer_frame(tr, srcs, out, &err) == SAT_OK);
+    const double e = max_diff(out, expect, coarse.nv) / sat_bbox_diagonal(coarse.pos, coarse.nv);
+    CHECK(e <= 4e-4);
+    if (!(e <= 4e-4)) fprintf(stderr, "copy with another stroke: error %g of the diagonal\n", e);
+    sat_transfer_free(tr);
+  }
+  free(frame);
+  free(expect);
+  free(out);
+  free_tube(&fine);
+  free_tube(&coarse);
+}
+
 /* Frobenius norm of a source triangle's deformation gradient S = V~ V^-1 (4th vertex of Sumner &
  * Popović), written out here independently of gradient.c. */
 static double source_gradient_norm(const double *rest, const double *frame, const int32_t *tr) {
@@ -485,6 +524,7 @@ int main(void) {
   test_static_rigid_affine_self();
   test_surface_anchor();
   test_rigid_other_tessellation();
+  test_copy_with_another_stroke();
   test_bounded_and_stateless();
   test_similarity();
   test_point_cloud_and_options();

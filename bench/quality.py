@@ -20,6 +20,9 @@ bounding-box diagonal unless said otherwise):
   worst%@f       the worst frame's mean distortion and that key frame
   stick          vertices whose displacement is off its 1-ring's mean displacement by > 3 % in some frame
   lag            vertices moving less than half their 1-ring's mean displacement (where that mean is > 1 %)
+                 (for both, the goals' lines and the JSON also count the flagged vertices that stay within 1 % of
+                 their 1-ring's rigid motion in every frame they are flagged: a sharp rest feature turned by more
+                 than about 90 degrees, a vertex near the axis of its ring's turn; the shape did not change there)
   >3x            edges longer than 3 times their rest length in some frame
   rej fb         weight rows rejected by the extrapolation guard / on the keep-centroid-Shepard fallback
   covered        target vertices in some target ROI
@@ -69,6 +72,7 @@ OPTION_SETS = {
 ERROR_THRESHOLD = 0.01     # of the diagonal: a vertex is "off" when its error exceeds this in some frame
 STICK_THRESHOLD = 0.03     # of the diagonal: "sticking out" of the 1-ring's mean displacement
 LAG_FLOOR = 0.01           # of the diagonal: a vertex lags only where its ring moves more than this on average
+RIGID_TOLERANCE = 0.01     # of the diagonal: a flagged vertex this close to its 1-ring's rigid motion is "rigid"
 
 
 class LoadedCase:
@@ -205,6 +209,26 @@ def run_case(lc, options, reference_frames=None):
     stick, stick_per_frame, stick_vertices = qm.sticking_out(rest, frames, lc.edges, STICK_THRESHOLD * d)
     lag, lag_vertices = qm.lagging(rest, frames, lc.edges, LAG_FLOOR * d)
     stretch, long_edges = qm.edge_stretch(rest, frames, lc.edges, 3.0)
+    # of the flagged vertices, those that turn and move with their 1-ring (qm.ring_rigid_residual): the flag is
+    # then the measure's, not the shape's (a sharp rest feature turned by more than about 90 degrees; a vertex
+    # near the axis of its ring's turn)
+
+    def _disp(f, i):
+        return [f[3 * i + c] - rest[3 * i + c] for c in range(3)]
+
+    def _stuck(f, i, nb):
+        if not nb[i]:
+            return False
+        m = [sum(_disp(f, j)[c] for j in nb[i]) / len(nb[i]) for c in range(3)]
+        return math.dist(_disp(f, i), m) > STICK_THRESHOLD * d
+
+    def _lags(f, i, nb):
+        if not nb[i]:
+            return False
+        m = sum(math.hypot(*_disp(f, j)) for j in nb[i]) / len(nb[i])
+        return m > LAG_FLOOR * d and math.hypot(*_disp(f, i)) < 0.5 * m
+    stick_rigid = qm.rigid_flags(rest, frames, lc.edges, stick_vertices, _stuck, RIGID_TOLERANCE * d)
+    lag_rigid = qm.rigid_flags(rest, frames, lc.edges, lag_vertices, _lags, RIGID_TOLERANCE * d)
     result = {
         "options": merged,
         "bind_seconds": bind_seconds,
@@ -222,8 +246,10 @@ def run_case(lc, options, reference_frames=None):
                        "worst_frame": job.keyframes[worst_frame], "per_frame": per_frame,
                        "frames_averaged": len(moving), "graph": lc.graph},
         "source_distortion": [{k: v for k, v in s.items()} for s in lc.source_distortion],
-        "sticking_out": {"count": stick, "per_frame": stick_per_frame, "vertices": stick_vertices[:200]},
-        "lagging": {"count": lag, "vertices": lag_vertices[:200]},
+        "sticking_out": {"count": stick, "per_frame": stick_per_frame, "vertices": stick_vertices[:200],
+                         "rigid": len(stick_rigid), "rigid_vertices": stick_rigid[:200]},
+        "lagging": {"count": lag, "vertices": lag_vertices[:200], "rigid": len(lag_rigid),
+                    "rigid_vertices": lag_rigid[:200]},
         "stretch": {"max": stretch, "edges_over_3x": long_edges},
         "tips": tips,
     }
@@ -357,8 +383,10 @@ def goals(cases):
             dist["mean"] <= src)
         add("#13.3", f"{name}: no frame above 1.5 x source's own", f"{100 * dist['worst']:.1f} % vs "
             f"{150 * src:.1f} %", dist["worst"] <= 1.5 * src)
-        add("#13.3", f"{name}: no vertex sticking out", str(r["sticking_out"]["count"]),
-            r["sticking_out"]["count"] == 0)
+        so = r["sticking_out"]
+        add("#13.3", f"{name}: no vertex sticking out", f"{so['count']}" +
+            (f" ({so['rigid']} of them with their 1-ring's rigid motion)" if so.get("rigid") else ""),
+            so["count"] == 0)
         add("#13.3", f"{name}: no rejected or fallback row", f"{r['rejected_rows']} / {r['fallback_rows']}",
             r["rejected_rows"] == 0 and r["fallback_rows"] == 0)
         for part in ("tail", "neck"):
@@ -372,8 +400,10 @@ def goals(cases):
                 r["covered"] == r["target_vertices"])
     r = get("cat-lion")
     if r:
-        add("#14", "cat-lion: no vertex lags, no edge > 3x its rest", f"{r['lagging']['count']} lag, "
-            f"{r['stretch']['edges_over_3x']} long (max {r['stretch']['max']:.1f}x)",
+        lg = r["lagging"]
+        add("#14", "cat-lion: no vertex lags, no edge > 3x its rest", f"{lg['count']} lag" +
+            (f" ({lg['rigid']} of them with their 1-ring's rigid motion)" if lg.get("rigid") else "") +
+            f", {r['stretch']['edges_over_3x']} long (max {r['stretch']['max']:.1f}x)",
             r["lagging"]["count"] == 0 and r["stretch"]["edges_over_3x"] == 0)
     a, b = get("horse-camel-auto"), get("horse-camel")
     if a and b:

@@ -236,3 +236,74 @@ def barycentric_carry(frame, triangles, source_triangle, barycentric):
         for k in range(3):
             out[3 * i + k] = wa * frame[a + k] + wb * frame[b + k] + wc * frame[c + k]
     return out
+
+
+def _polar_rotation(m):
+    """The rotation of the polar decomposition of a 3x3 matrix (row lists), by Higham's iteration X <- (X + X^-T)
+    / 2 from X = m (m with a negative determinant: the rotation nearest to -m's reflection, i.e. of m with its
+    determinant's sign taken out, so that a ring turned inside out still reports a rotation)."""
+    def det(a):
+        return (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+                + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
+    x = [row[:] for row in m]
+    if det(x) < 0.0:
+        x = [[-v for v in row] for row in x]
+    for _ in range(60):
+        d = det(x)
+        if not abs(d) > 1e-300:
+            return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        # inverse transpose = cofactor matrix / det
+        cof = [[(x[(i + 1) % 3][(j + 1) % 3] * x[(i + 2) % 3][(j + 2) % 3] -
+                 x[(i + 1) % 3][(j + 2) % 3] * x[(i + 2) % 3][(j + 1) % 3]) / d for j in range(3)] for i in range(3)]
+        nxt = [[0.5 * (x[i][j] + cof[i][j]) for j in range(3)] for i in range(3)]
+        delta = max(abs(nxt[i][j] - x[i][j]) for i in range(3) for j in range(3))
+        x = nxt
+        if delta < 1e-13:
+            break
+    return x
+
+
+def ring_rigid_residual(rest, frame, neighbours, i):
+    """How far vertex i is from where its 1-ring's rigid motion takes it: |Y_i - (c_Y + R (X_i - c_X))|, c the
+    ring's centroids and R the rotation that best carries the ring's rest offsets onto its frame offsets (Kabsch,
+    via the polar decomposition). 0 for a vertex that turns and moves with its ring, however far; this is what
+    sticking_out's and lagging's flags leave out: a sharp rest feature (a large 1-ring offset L = X_i - c_X) turned
+    by theta is off its ring's mean displacement by 2 sin(theta / 2) |L| without any change of shape, and a vertex
+    near the axis of its ring's turn moves less than its ring."""
+    ring = neighbours[i]
+    if not ring:
+        return 0.0
+    cx = [sum(rest[3 * j + c] for j in ring) / len(ring) for c in range(3)]
+    cy = [sum(frame[3 * j + c] for j in ring) / len(ring) for c in range(3)]
+    h = [[0.0] * 3 for _ in range(3)]
+    for j in ring:
+        a = [rest[3 * j + c] - cx[c] for c in range(3)]
+        b = [frame[3 * j + c] - cy[c] for c in range(3)]
+        for r in range(3):
+            for c in range(3):
+                h[r][c] += b[r] * a[c]
+    rot = _polar_rotation(h)
+    off = [rest[3 * i + c] - cx[c] for c in range(3)]
+    pred = [cy[r] + sum(rot[r][c] * off[c] for c in range(3)) for r in range(3)]
+    return math.dist(pred, frame[3 * i:3 * i + 3])
+
+
+def neighbours_of(n, edges):
+    """Each vertex's graph neighbours (lists), from edges as edges_of returns them."""
+    out = [[] for _ in range(n)]
+    for u, v in zip(*edges):
+        out[u].append(v)
+        out[v].append(u)
+    return out
+
+
+def rigid_flags(rest, frames, edges, vertices, flagged_in, tolerance):
+    """Of the flagged vertices, those that in every frame where they are flagged (flagged_in(frame, i)) stay within
+    tolerance of their 1-ring's rigid motion (ring_rigid_residual): a flag the shape does not explain."""
+    nb = neighbours_of(len(rest) // 3, edges)
+    rigid = []
+    for i in vertices:
+        worst = max((ring_rigid_residual(rest, f, nb, i) for f in frames if flagged_in(f, i, nb)), default=0.0)
+        if worst <= tolerance:
+            rigid.append(i)
+    return rigid

@@ -55,6 +55,12 @@
  * distortion fell on all four unlike cases up to 3; docs/quality.md) */
 #define PATCH_MAX 16
 #define PATCH_REACH 3.0
+/* passes of the low-pass over the target's gradient field where its pairs only resemble their mapped
+ * sources (smooth_gradients): each replaces a triangle's gradient by the area-weighted mean of its own
+ * and its edge neighbours'. Measured 0 / 2 / 4 passes, mean distortion and edges over 3x (cat-lion,
+ * horse-camel, two-source): 11.5 (4) / 11.2 (0) / 11.1 (0); 6.2 (9) / 6.0 (0) / 6.0 (0); 11.0 (5) /
+ * 10.9 (0) / 10.8 (0) (docs/quality.md) */
+#define SMOOTH_PASSES 2
 /* weight of a pair whose mapped surface is far from a target triangle, against 1 for one through it */
 #define NEAR_FLOOR 1e-3
 /* MVC anchor: data weight (times a / h^2) toward the MVC position of a vertex that no pair covers
@@ -120,6 +126,17 @@ struct sat_gradient {
   int32_t *epat_ref;        /* used triangle */
   double *epat_w;           /* normalized weight */
   double *target_grad;      /* 9 per target triangle: this frame's blended T_j */
+  /* the low-pass of the gradient field (smooth_gradients): the triangles it applies to, each with
+   * itself and its edge neighbours among them and their normalized area weights */
+  size_t smooth_count;
+  int32_t *smo_tri;         /* smooth_count */
+  size_t *smo_ptr;          /* smooth_count + 1 */
+  int32_t *smo_nb;          /* target triangles */
+  double *smo_w;
+  double *smo_tmp;          /* 9 per target triangle (read and written at the smoothed ones only): a
+                               pass's result, the next pass reading it back into target_grad */
+  const double *smo_from;   /* this pass: read from, write to (target_grad or smo_tmp) */
+  double *smo_to;
   double *rhs;              /* 3 n */
   double *x;                /* 3 n */
   sat_factor *factor;
@@ -287,7 +304,7 @@ void sat_gradient_free(sat_gradient *g) {
                     g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u, g->sent_c, g->sent_o,
                     g->car_sent, g->car_qinv,
                     g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->epat_ptr, g->epat_ref, g->epat_w,
-                    g->target_grad, g->rhs, g->x};
+                    g->target_grad, g->smo_tri, g->smo_ptr, g->smo_nb, g->smo_w, g->smo_tmp, g->rhs, g->x};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   sat_factor_free(g->factor);
   sat_free(g);
@@ -1318,6 +1335,98 @@ static sat_status build_entries(build *b, sat_error *err) {
   return SAT_OK;
 }
 
+/* The low-pass of the gradient field (smooth_gradients): which target triangles it applies to and
+ * their neighbourhoods. It applies where every entry of a triangle is a source triangle (or a patch)
+ * of a pair that only resembles its mapped source: there neighbouring target triangles take their
+ * gradients at closest points that may lie apart on the source, whose field can change abruptly (the
+ * cat's belly in pose 4: adjacent triangles turned by 30 and by 100 degrees, stretched 1x and 5x),
+ * and the mismatch integrates into creases. A triangle carried on a coinciding pair's surface, or
+ * taking a coinciding pair's triangle, keeps its gradient exactly (the remesh's answer is known).
+ * Neighbours are the edge-adjacent triangles that are themselves smoothed. */
+static sat_status build_smoothing(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const size_t n = b->n, F = b->F, K = b->K;
+  const int32_t *tris = b->in->rest->triangles;
+  uint8_t *flag = sat_calloc(F ? F : 1, 1);
+  size_t *vptr = sat_calloc(n + 1, sizeof(size_t));
+  int32_t *vtri = sat_malloc(3 * (F ? F : 1) * sizeof(int32_t));
+  size_t *fill = sat_malloc((n ? n : 1) * sizeof(size_t));
+  sat_status st = SAT_OK;
+  if (!flag || !vptr || !vtri || !fill) st = sat_fail_oom(err, STAGE);
+  size_t count = 0;
+  for (size_t j = 0; j < F && st == SAT_OK; j++) {
+    int ok = g->ent_ptr[j + 1] > g->ent_ptr[j] && g->area[j] > 0.0;
+    for (size_t k = 0; k < K && ok; k++) {
+      const int32_t c = b->corr[k * F + j];
+      if (c == INT32_MIN) continue;
+      if (c < 0 || b->coincide[2 * k] >= 0.5) ok = 0;
+    }
+    flag[j] = (uint8_t)ok;
+    count += (size_t)ok;
+  }
+  if (st == SAT_OK && count > 0) {
+    /* per vertex its triangles (CSR), for the edge neighbours */
+    for (size_t q = 0; q < 3 * F; q++) vptr[tris[q] + 1]++;
+    for (size_t v = 0; v < n; v++) vptr[v + 1] += vptr[v];
+    memcpy(fill, vptr, n * sizeof(size_t));
+    for (size_t j = 0; j < F; j++)
+      for (int c = 0; c < 3; c++) vtri[fill[tris[3 * j + c]]++] = (int32_t)j;
+    g->smo_tri = sat_malloc(count * sizeof(int32_t));
+    g->smo_ptr = sat_calloc(count + 1, sizeof(size_t));
+    g->smo_tmp = sat_malloc(9 * F * sizeof(double));
+    if (!g->smo_tri || !g->smo_ptr || !g->smo_tmp) st = sat_fail_oom(err, STAGE);
+    /* self first, then each smoothed triangle sharing an edge with it (three on a manifold; counted
+     * in the first pass, so that a non-manifold edge's several neighbours all fit) */
+    for (int pass = 0; pass < 2 && st == SAT_OK; pass++) {
+      size_t i = 0;
+      for (size_t j = 0; j < F; j++) {
+        if (!flag[j]) continue;
+        const int32_t *tr = tris + 3 * j;
+        const size_t o = pass ? g->smo_ptr[i] : 0;
+        size_t m = 1;
+        double wsum = g->area[j];
+        if (pass) {
+          g->smo_nb[o] = (int32_t)j;
+          g->smo_w[o] = g->area[j];
+        }
+        /* the triangles t != j through corner tr[c] that also hold the edge's other end */
+        for (int c = 0; c < 3; c++) {
+          const int32_t a = tr[c], e = tr[(c + 1) % 3];
+          for (size_t q = vptr[a]; q < vptr[a + 1]; q++) {
+            const size_t t = (size_t)vtri[q];
+            const int32_t *u = tris + 3 * t;
+            if (t == j || !flag[t] || (u[0] != e && u[1] != e && u[2] != e)) continue;
+            if (pass) {
+              g->smo_nb[o + m] = (int32_t)t;
+              g->smo_w[o + m] = g->area[t];
+              wsum += g->area[t];
+            }
+            m++;
+          }
+        }
+        if (pass) {
+          for (size_t q = o; q < o + m; q++) g->smo_w[q] /= wsum;
+        } else {
+          g->smo_tri[i] = (int32_t)j;
+          g->smo_ptr[i + 1] = g->smo_ptr[i] + m;
+        }
+        i++;
+      }
+      if (!pass) {
+        g->smo_nb = sat_malloc(g->smo_ptr[count] * sizeof(int32_t));
+        g->smo_w = sat_malloc(g->smo_ptr[count] * sizeof(double));
+        if (!g->smo_nb || !g->smo_w) st = sat_fail_oom(err, STAGE);
+      }
+    }
+    if (st == SAT_OK) g->smooth_count = count;
+  }
+  sat_free(flag);
+  sat_free(vptr);
+  sat_free(vtri);
+  sat_free(fill);
+  return st;
+}
+
 /* The normal matrix sum_j a_j G_j^T G_j + D (both triangles stored), factored once. */
 static sat_status build_factor(build *b, sat_error *err) {
   sat_gradient *g = b->g;
@@ -1382,6 +1491,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   if (st == SAT_OK) st = build_used(&b, err);
   if (st == SAT_OK) st = build_entries(&b, err);
   if (st == SAT_OK) st = attach_patches(&b, err);
+  if (st == SAT_OK) st = build_smoothing(&b, err);
   if (st == SAT_OK) st = build_factor(&b, err);
   /* the one cleanup path: the scratch always, the handle unless it is returned */
   if (st == SAT_OK)
@@ -1924,6 +2034,39 @@ static void blend_range(void *user, size_t begin, size_t end, int thread) {
 /* Items per block of the interleaved loops: small enough to even out, large enough to stream */
 #define FRAME_BLOCK 512
 
+/* One pass of the low-pass over the smoothed triangles [begin, end): each one's gradient the weighted
+ * mean of its own and its neighbours', from smo_from into smo_to. Linear, so
+ * that a field that is one rotation throughout stays that rotation, and a similar copy of the input
+ * (R T R^T everywhere, areas scaled alike) gets the similar field. */
+static void smooth_range(void *user, size_t begin, size_t end, int thread) {
+  (void)thread;
+  sat_gradient *g = user;
+  for (size_t i = begin; i < end; i++) {
+    double o[9] = {0};
+    for (size_t q = g->smo_ptr[i]; q < g->smo_ptr[i + 1]; q++) {
+      const double w = g->smo_w[q], *T = g->smo_from + 9 * (size_t)g->smo_nb[q];
+      for (int c = 0; c < 9; c++) o[c] += w * T[c];
+    }
+    memcpy(g->smo_to + 9 * (size_t)g->smo_tri[i], o, sizeof o);
+  }
+}
+
+/* SMOOTH_PASSES passes of the low-pass (build_smoothing) over this frame's blended gradients. */
+static void smooth_gradients(sat_gradient *g) {
+  const size_t S = g->smooth_count;
+  if (S == 0) return;
+  /* the passes alternate between the two buffers; an odd count copies the last result back */
+  for (int pass = 0; pass < SMOOTH_PASSES; pass++) {
+    g->smo_from = pass % 2 ? g->smo_tmp : g->target_grad;
+    g->smo_to = pass % 2 ? g->target_grad : g->smo_tmp;
+    sat_parallel_for(S, S >= GRADIENT_MIN_WORK ? g->threads : 1, smooth_range, g);
+  }
+  if (SMOOTH_PASSES % 2)
+    for (size_t i = 0; i < S; i++)
+      memcpy(g->target_grad + 9 * (size_t)g->smo_tri[i], g->smo_tmp + 9 * (size_t)g->smo_tri[i], 9 * sizeof(double));
+}
+
+
 /* The first frame's one-time set-up: which used triangles a blend of several entries reads with
  * the motion unscaled (those are factored once in source_range), and room for their factors.
  * Returns 0, or -1 when out of memory. */
@@ -1962,6 +2105,7 @@ sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_posit
   sat_parallel_for(S, S >= GRADIENT_MIN_WORK ? g->threads : 1, surface_range, g);
   sat_parallel_for_interleaved(g->tri_count, FRAME_BLOCK, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1,
                                blend_range, g);
+  smooth_gradients(g);
   /* right-hand side sum_j a_j G_j^T t_j + D y, coordinate c in rhs[c n ..] */
   for (size_t v = 0; v < n; v++) {
     /* y = sum_e w_e (q_e + kappa_e u_e + o_e): the vertex carried along with its closest points, its

@@ -74,6 +74,32 @@ class TestStickingOut(unittest.TestCase):
         count, _per_frame, _ = qm.sticking_out(pos, [moved], qm.edges_of(tris), 0.03 * qm.diagonal(pos))
         self.assertEqual(count, 0)
 
+    def test_a_turned_sharp_feature_is_flagged_but_rigid(self):
+        # a tube with one vertex pulled out by 4 % of the diagonal (a sharp rest feature), then the whole mesh
+        # turned by 120 degrees: the feature is off its ring's mean displacement by 2 sin(60) 4 % = 6.9 % (flagged)
+        # and exactly where its ring's rigid motion takes it; a spike added after the turn is not
+        pos, tris = _tube()
+        d = qm.diagonal(pos)
+        edges = qm.edges_of(tris)
+        rest = array("d", pos)
+        rest[3 * 170] += 0.04 * d
+        turned = qm.similar(rest, 1.0, _rotation((0, 0, 1), 120.0), (0.1, 0.0, 0.0))
+        count, _per_frame, vertices = qm.sticking_out(rest, [turned], edges, 0.03 * d)
+        self.assertIn(170, vertices)
+        nb = qm.neighbours_of(len(rest) // 3, edges)
+        self.assertLess(qm.ring_rigid_residual(rest, turned, nb, 170), 1e-12 * d)
+
+        def stuck(f, i, nb):
+            m = [sum(f[3 * j + c] - rest[3 * j + c] for j in nb[i]) / len(nb[i]) for c in range(3)]
+            return math.dist([f[3 * i + c] - rest[3 * i + c] for c in range(3)], m) > 0.03 * d
+        self.assertEqual(qm.rigid_flags(rest, [turned], edges, vertices, stuck, 0.01 * d), vertices)
+        spiked = array("d", turned)
+        spiked[3 * 200 + 1] += 0.05 * d
+        _c, _p, flagged = qm.sticking_out(rest, [spiked], edges, 0.03 * d)
+        self.assertIn(200, flagged)
+        self.assertNotIn(200, qm.rigid_flags(rest, [spiked], edges, flagged, stuck, 0.01 * d))
+        self.assertGreater(qm.ring_rigid_residual(rest, spiked, nb, 200), 0.04 * d)
+
     def test_a_vertex_left_at_rest_lags(self):
         # the whole tube moves by 10 % of its diagonal but one vertex stays at rest: that one lags, nothing else
         pos, tris = _tube()

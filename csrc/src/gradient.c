@@ -1655,29 +1655,38 @@ sat_status sat_gradient_fit_scale(const double *base, const double *dir, const i
  * point-to-point: same fixed points, and a definite step where the surface is flat) */
 #define OFFSET_TANGENTIAL 0.01
 
-/* Dense symmetric positive definite solve A x = b (A overwritten by its Cholesky factor); returns 0,
- * or -1 when A is not positive definite. */
-static int cholesky_solve(double *A, size_t N, double *b) {
+/* Solve A x = b for the offset fit's symmetric positive definite A (N x N, row-major, overwritten by
+ * its Cholesky factor L), whose nonzeros lie within bw of the diagonal but for the last row and column
+ * (the scale): an arrow, so that L keeps that pattern and the solve costs O(N bw^2), not O(N^3).
+ * Returns 0, or -1 when A is not positive definite. */
+static int arrow_cholesky_solve(double *A, size_t N, size_t bw, double *b) {
+  const size_t last = N - 1;
   for (size_t j = 0; j < N; j++) {
+    const size_t j0 = j == last || j < bw ? 0 : j - bw; /* L[j][k] = 0 for k < j0 */
     double d = A[j * N + j];
-    for (size_t k = 0; k < j; k++) d -= A[j * N + k] * A[j * N + k];
+    for (size_t k = j0; k < j; k++) d -= A[j * N + k] * A[j * N + k];
     if (!(d > 0.0)) return -1;
     d = sqrt(d);
     A[j * N + j] = d;
-    for (size_t i = j + 1; i < N; i++) {
+    const size_t i1 = j + bw < last ? j + bw : last - 1; /* the band below j, then the last row */
+    for (size_t i = j + 1; i <= last; i = i < i1 ? i + 1 : (i == last ? last + 1 : last)) {
+      const size_t i0 = i == last ? j0 : (i < bw ? 0 : i - bw);
       double s = A[i * N + j];
-      for (size_t k = 0; k < j; k++) s -= A[i * N + k] * A[j * N + k];
+      for (size_t k = i0 > j0 ? i0 : j0; k < j; k++) s -= A[i * N + k] * A[j * N + k];
       A[i * N + j] = s / d;
     }
   }
-  for (size_t i = 0; i < N; i++) {
+  for (size_t i = 0; i < N; i++) { /* L y = b */
+    const size_t i0 = i == last || i < bw ? 0 : i - bw;
     double s = b[i];
-    for (size_t k = 0; k < i; k++) s -= A[i * N + k] * b[k];
+    for (size_t k = i0; k < i; k++) s -= A[i * N + k] * b[k];
     b[i] = s / A[i * N + i];
   }
-  for (size_t i = N; i-- > 0;) {
+  for (size_t i = N; i-- > 0;) { /* L^T x = y: column i of L below the diagonal, band and last row */
     double s = b[i];
-    for (size_t k = i + 1; k < N; k++) s -= A[k * N + i] * b[k];
+    const size_t k1 = i + bw < last ? i + bw : last - 1;
+    for (size_t k = i + 1; k <= k1 && k < last; k++) s -= A[k * N + i] * b[k];
+    if (i < last) s -= A[last * N + i] * b[last];
     b[i] = s / A[i * N + i];
   }
   return 0;
@@ -1832,7 +1841,7 @@ sat_status sat_gradient_fit_offsets(const double *base, const double *dir, const
       }
     }
     A[(N - 1) * N + N - 1] *= 1.0 + 1e-12;
-    if (cholesky_solve(A, N, rhs) != 0) break;
+    if (arrow_cholesky_solve(A, N, 3 * 2 + 2, rhs) != 0) break; /* knots k .. k + 2 couple */
     /* a fit that would blow the map up or shrink it keeps the state it has */
     const double ns = s + rhs[N - 1];
     if (!(ns > 0.5 * *r_scale) || !(ns < 2.0 * *r_scale)) break;

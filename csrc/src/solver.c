@@ -42,7 +42,7 @@ _Static_assert(sizeof(int) == sizeof(int32_t), "the SuiteSparse int interfaces n
 struct sat_factor {
   sat_solver solver;
   size_t n;
-  double *work;              /* n x nrhs_capacity: solutions are written here first (no partial output) */
+  double *work;              /* UMFPACK: n x nrhs_capacity, solutions are written here first (no partial output) */
   size_t work_columns;
   /* UMFPACK: the matrix is kept because the solve does iterative refinement with it */
   int32_t *ap, *ai;
@@ -420,7 +420,7 @@ sat_status sat_factor_solve(sat_factor *f, const double *b, double *r_y, size_t 
     if (!isfinite(b[k]))
       return sat_fail(err, SAT_ERROR_ARGUMENT, SOLVER_STAGE, (long)(k % n),
                       "Right-hand side %zu has the non-finite value %g at row %zu.", k / n, b[k], k % n);
-  if (f->work_columns < nrhs) {
+  if (f->solver == SAT_SOLVER_UMFPACK && f->work_columns < nrhs) {
     double *w = alloc_array(total, sizeof *w);
     if (!w) return sat_fail_oom(err, SOLVER_STAGE);
     sat_free(f->work);
@@ -452,12 +452,14 @@ sat_status sat_factor_solve(sat_factor *f, const double *b, double *r_y, size_t 
       return sat_fail(err, SAT_ERROR_SOLVER, SOLVER_STAGE, -1, "CHOLMOD could not solve %zu right-hand sides (status %d).",
                       nrhs, cc->status);
     }
-    memcpy(f->work, f->X->x, total * sizeof *r_y);
   }
+  /* CHOLMOD's solution is checked where it lies (no partial output: r_y is written only when all of
+   * it is finite), which saves a copy of the 3 n doubles a frame */
+  const double *y = f->solver == SAT_SOLVER_UMFPACK ? f->work : f->X->x;
   for (size_t k = 0; k < total; k++)
-    if (!isfinite(f->work[k]))
+    if (!isfinite(y[k]))
       return sat_fail(err, SAT_ERROR_NUMERIC, SOLVER_STAGE, (long)(k % n),
-                      "The solution for right-hand side %zu is not finite at row %zu (%g).", k / n, k % n, f->work[k]);
-  memcpy(r_y, f->work, total * sizeof *r_y);
+                      "The solution for right-hand side %zu is not finite at row %zu (%g).", k / n, k % n, y[k]);
+  memcpy(r_y, y, total * sizeof *r_y);
   return SAT_OK;
 }

@@ -27,16 +27,32 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 PYTHON = sys.executable or "/usr/bin/python3"
 
+GRADIENT = {"transfer": "gradient"}
+SURFACE = {"transfer": "gradient", "gradient_anchor": "surface"}
+MVC = {"transfer": "mvc"}
 PROFILES = [
-    # name, region, case (the default solver, CHOLMOD, first; the goals are judged on it)
-    ("bind-L0-p8-cholmod", "bind", {"level": 0, "pairs": 8, "solver": "cholmod", "binds": 1, "frames": []}),
+    # name, region, case: the default transfer (gradient) first, with the default anchor and with the
+    # surface anchor (no MVC rows); then the MVC transfer with its default solver, CHOLMOD
+    ("bind-L0-p30-gradient", "bind", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1, "frames": [],
+                                      "options": GRADIENT}),
+    ("frames-L0-p30-gradient", "frames", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1,
+                                          "frames": list(range(1, 13)), "warmup": 0, "options": GRADIENT}),
+    ("bind-L0-p30-gradient-surface", "bind", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1,
+                                              "frames": [], "options": SURFACE}),
+    ("frames-L0-p30-gradient-surface", "frames", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1,
+                                                  "frames": list(range(1, 13)), "warmup": 0, "options": SURFACE}),
+    ("frames-L0-p8-gradient-surface", "frames", {"level": 0, "pairs": 8, "solver": "cholmod", "binds": 1,
+                                                 "frames": list(range(1, 13)), "warmup": 0, "options": SURFACE}),
+    ("bind-L0-p8-cholmod", "bind", {"level": 0, "pairs": 8, "solver": "cholmod", "binds": 1, "frames": [],
+                                    "options": MVC}),
     ("frames-L0-p8-cholmod", "frames", {"level": 0, "pairs": 8, "solver": "cholmod", "binds": 1,
-                                        "frames": list(range(1, 13)), "warmup": 0}),
-    ("bind-L0-p30-cholmod", "bind", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1, "frames": []}),
+                                        "frames": list(range(1, 13)), "warmup": 0, "options": MVC}),
+    ("bind-L0-p30-cholmod", "bind", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1, "frames": [],
+                                     "options": MVC}),
     ("frames-L0-p30-cholmod", "frames", {"level": 0, "pairs": 30, "solver": "cholmod", "binds": 1,
-                                         "frames": list(range(1, 13)), "warmup": 0}),
+                                         "frames": list(range(1, 13)), "warmup": 0, "options": MVC}),
     ("frames-L0-p8-umfpack", "frames", {"level": 0, "pairs": 8, "solver": "umfpack", "binds": 1,
-                                        "frames": list(range(1, 13)), "warmup": 0}),
+                                        "frames": list(range(1, 13)), "warmup": 0, "options": MVC}),
 ]
 
 
@@ -44,6 +60,34 @@ def perf_report(data, children, limit):
     argv = ["perf", "report", "-i", data, "--stdio", "--sort", "dso,symbol", "--percent-limit", str(limit),
             "-g", "none", "--children" if children else "--no-children"]
     return subprocess.run(argv, capture_output=True, text=True).stdout
+
+
+def resolve_module(report, so):
+    """The self-time report with the module's bare addresses named from its symbol table (`nm`): this
+    machine's perf (6.1) cannot read the module's ELF header ("symsrc__init: cannot get elf header")
+    and reports addresses only. Rows of one function are summed; the result is in perf's row format,
+    sorted by percentage (other libraries' rows as perf named them)."""
+    import bisect
+    syms = []
+    for line in subprocess.run(["nm", so], capture_output=True, text=True).stdout.splitlines():
+        p = line.split()
+        if len(p) == 3 and p[1] in "tTwW":
+            syms.append((int(p[0], 16), p[2]))
+    syms.sort()
+    starts = [a for a, _ in syms]
+    name = os.path.basename(so)
+    total = {}
+    for line in report.splitlines():
+        m = re.match(r"\s*([\d.]+)%\s+(\S+)\s+\[([.k])\]\s+(\S+)", line)
+        if not m:
+            continue
+        pct, dso, kind, sym = float(m.group(1)), m.group(2), m.group(3), m.group(4)
+        if os.path.basename(dso) == name and sym.startswith("0x") and syms:
+            i = bisect.bisect_right(starts, int(sym, 16)) - 1
+            sym = syms[i][1] if i >= 0 else sym
+        total[(dso, kind, sym)] = total.get((dso, kind, sym), 0.0) + pct
+    rows = sorted(total.items(), key=lambda kv: -kv[1])
+    return "\n".join(f"{pct:8.2f}%  {os.path.basename(dso)}  [{kind}] {sym}" for (dso, kind, sym), pct in rows) + "\n"
 
 
 def top_lines(report, count, skip_dso=()):
@@ -109,7 +153,7 @@ def main(argv=None):
         if not args.report_only:
             print(f"{name}: {' '.join(cmd[:12])} ...", flush=True)
             subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        self_rep = perf_report(data, False, 0.5)
+        self_rep = resolve_module(perf_report(data, False, 0.0), so)
         incl_rep = perf_report(data, True, 2.0)
         with open(os.path.join(args.out, name + ".self.txt"), "w") as f:
             f.write(self_rep)

@@ -29,7 +29,7 @@ sys.path.insert(0, HERE)
 import meshgen  # noqa: E402
 from sketch_transfer import engine  # noqa: E402
 
-BIND_STAGES = ("sketch", "roi", "mapping", "weights", "setup", "factorize")
+BIND_STAGES = ("sketch", "roi", "regions", "mapping", "weights", "setup", "factorize")
 FRAME_STAGES = ("deform", "align", "smooth")
 
 

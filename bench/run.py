@@ -427,7 +427,7 @@ def find_sd(results, level):
 
 
 def stage_table(results):
-    headers = ["case", "vertices", "pairs", "mode", "sketch", "roi", "mapping", "weights", "setup", "factorize",
+    headers = ["case", "vertices", "pairs", "mode", "sketch", "roi", "regions", "mapping", "weights", "setup", "factorize",
                "bind (cold)", "bind cpu", "bind warm", "deform", "align", "smooth", "frame", "frame cpu", "peak MB", "runs b/f"]
     rows = []
     for r in results:
@@ -444,7 +444,7 @@ def stage_table(results):
         s = r["summary"]
         b, f = s["bind_stages"], s["frame_stages"]
         rows.append([r["name"], s["vertices"], r["pairs"], r["solver"], fmt(b["sketch"]), fmt(b["roi"]),
-                     fmt(b["mapping"]), fmt(b["weights"]), fmt(b["setup"]), fmt(b["factorize"]), fmt(s["bind"]),
+                     fmt(b.get("regions")), fmt(b["mapping"]), fmt(b["weights"]), fmt(b["setup"]), fmt(b["factorize"]), fmt(s["bind"]),
                      fmt(s["bind_cpu"]), fmt(s.get("bind_warm")), fmt(f.get("deform")), fmt(f.get("align")), fmt(f.get("smooth")),
                      fmt(s["frame"]), fmt(s["frame_cpu"]), f"{s['peak_mb']:.0f}",
                      f"{s['bind_runs']}/{s['frame_runs']}"])

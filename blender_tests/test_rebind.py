@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Rebind only what changed (#15): after a change to one pair, Bake rebinds from the cached binding
 (the core's sat_transfer_rebind takes every other pair's regions, map and weights, and the smoothing
-factor when its inputs are unchanged), and every baked vertex is bit for bit what a fresh full bind
-bakes. Real operators and grease pencil in `blender -b`, on the tube scene of support.py with three
+factor when its inputs are unchanged; under the gradient transfer also every other pair's
+correspondence searches), and every baked vertex is bit for bit what a fresh full bind bakes. Real operators and grease pencil in `blender -b`, on the tube scene of support.py with three
 pairs, in both transfers."""
 
 import os
@@ -20,6 +20,11 @@ def baked(ob):
     """Every baked key's coordinates, as bytes (bit-for-bit comparison)."""
     key = ob.data.shape_keys
     return {kb.name: support.key_co(kb).tobytes() for kb in key.key_blocks if kb.name.startswith("ST_")}
+
+
+def differing(a, b):
+    """The keys whose baked coordinates differ in any bit (assertEqual's diff of the bytes is slow)."""
+    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
 
 class RebindTest(unittest.TestCase):
@@ -65,16 +70,17 @@ class RebindTest(unittest.TestCase):
         middle.auto_scale = False
         middle.scale = 1.3
         partial, full, reuse = self.bake_partial_and_full()
-        self.assertEqual(partial, full)  # every baked vertex, bit for bit
+        self.assertEqual(differing(partial, full), [])  # every baked vertex, bit for bit
         self.assertNotEqual(partial, first)
         self.assertEqual(reuse["pairs"], 2)
         self.assertEqual(reuse["sketches"], 6)
         self.assertTrue(reuse["regions"])
         self.assertEqual(reuse["factor"], transfer == "MVC")
+        self.assertEqual(reuse["gradient"], 2 if transfer == "GRADIENT" else 0)
         # one pair's target stroke (the split between the strokes is made again)
         self.set_strokes(self.pairs["upper"], 0.7, 1.0, shift=0.05)
         partial, full, reuse = self.bake_partial_and_full()
-        self.assertEqual(partial, full)
+        self.assertEqual(differing(partial, full), [])
         self.assertEqual(reuse["sketches"], 5)
         self.assertFalse(reuse["regions"])
         self.assertLessEqual(reuse["pairs"], 2)

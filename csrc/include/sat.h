@@ -395,6 +395,8 @@ typedef struct sat_reuse_info {
   size_t pairs_reused;         /* pairs whose regions, map and weights were taken */
   int regions_reused;          /* the regions "split" of every mesh were taken */
   int factor_reused;           /* the factored smoothing matrix was taken */
+  size_t gradient_reused;      /* gradient transfer: pairs whose correspondence searches were taken (those
+                                  of their target triangles and vertices whose question is the same) */
 } sat_reuse_info;
 
 sat_status sat_transfer_get_reuse(const sat_transfer *transfer, sat_reuse_info *r_info);

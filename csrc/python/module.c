@@ -1401,9 +1401,9 @@ static PyObject *transfer_reuse(PyObject *self_obj, PyObject *unused) {
   if (transfer_enter(self) < 0) return NULL;
   sat_reuse_info r;
   sat_transfer_get_reuse(self->handle, &r);
-  return Py_BuildValue("{s:n,s:n,s:O,s:O}", "sketches", (Py_ssize_t)r.sketches_reused, "pairs",
+  return Py_BuildValue("{s:n,s:n,s:O,s:O,s:n}", "sketches", (Py_ssize_t)r.sketches_reused, "pairs",
                        (Py_ssize_t)r.pairs_reused, "regions", r.regions_reused ? Py_True : Py_False, "factor",
-                       r.factor_reused ? Py_True : Py_False);
+                       r.factor_reused ? Py_True : Py_False, "gradient", (Py_ssize_t)r.gradient_reused);
 }
 
 static PyMethodDef transfer_methods[] = {
@@ -1427,7 +1427,7 @@ static PyMethodDef transfer_methods[] = {
      "set_progress(callable_or_None)\n--\n\nReplaces the progress callable used by later calls."},
     {"close", transfer_close, METH_NOARGS, "close()\n--\n\nReleases the C handle now; later calls raise."},
     {"reuse", transfer_reuse, METH_NOARGS,
-     "reuse()\n--\n\nWhat this bind took from its previous Transfer: {'sketches', 'pairs', 'regions', 'factor'}."},
+     "reuse()\n--\n\nWhat this bind took from its previous Transfer: {'sketches', 'pairs', 'regions', 'factor', 'gradient'}."},
     {NULL, NULL, 0, NULL}};
 
 static PyGetSetDef transfer_getset[] = {

@@ -75,6 +75,8 @@
 #define COINCIDE_LO 0.5
 #define COINCIDE_HI 0.8
 
+typedef struct pair_memo pair_memo;
+
 struct sat_gradient {
   size_t n;                 /* target vertices */
   size_t tri_count;         /* target triangles */
@@ -145,6 +147,13 @@ struct sat_gradient {
   size_t uncovered;         /* target triangles no pair covers (given the nearest pair's gradient) */
   const double *const *frame;
   int threads;
+  /* rebind (see "Rebind" below): per pair its search answers; per surface entry its pass-1 triangle,
+   * its distance and nearness after pass 2 of build_surface */
+  pair_memo *memo;
+  int32_t *memo_f1;
+  double *memo_dist;
+  double *memo_w2;
+  size_t reused;            /* pairs whose answers came from the previous handle */
 };
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -297,6 +306,34 @@ static void scale_motion(double m[9], double s) {
   sat_m3_mul(qs, p, m);
 }
 
+/* One pair's triangle searches (see "Rebind" below): the target triangles it searched, ascending,
+ * each with its question (MODE_*) and answer (nearest mapped ROI triangle, distance, whether its
+ * normal was compatible, the correspondence patch in ROI triangles), and its key and facings. */
+struct pair_memo {
+  sat_digest key;
+  double surface_facing;    /* build_surface's facing of the pair, under which its entries were refined */
+  double facing;            /* build_carried's facing, under which its triangles were searched */
+  size_t count;
+  int32_t *tri;
+  uint8_t *mode;
+  int32_t *corr;
+  double *cdist;
+  uint8_t *compat;
+  size_t *pat_ptr;          /* count + 1 */
+  int32_t *pat_tri;
+  double *pat_w;
+};
+
+static void memo_free(pair_memo *memo, size_t count) {
+  if (!memo) return;
+  for (size_t k = 0; k < count; k++) {
+    void *arrays[] = {memo[k].tri, memo[k].mode, memo[k].corr, memo[k].cdist, memo[k].compat, memo[k].pat_ptr,
+                      memo[k].pat_tri, memo[k].pat_w};
+    for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
+  }
+  sat_free(memo);
+}
+
 void sat_gradient_free(sat_gradient *g) {
   if (!g) return;
   void *arrays[] = {g->grad, g->area, g->data_surface, g->data_mvc, g->pairs, g->used_ptr, g->used_tri,
@@ -304,9 +341,11 @@ void sat_gradient_free(sat_gradient *g) {
                     g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u, g->sent_c, g->sent_o,
                     g->car_sent, g->car_qinv,
                     g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->epat_ptr, g->epat_ref, g->epat_w,
-                    g->target_grad, g->smo_tri, g->smo_ptr, g->smo_nb, g->smo_w, g->smo_tmp, g->rhs, g->x};
+                    g->target_grad, g->smo_tri, g->smo_ptr, g->smo_nb, g->smo_w, g->smo_tmp, g->rhs, g->x,
+                    g->memo_f1, g->memo_dist, g->memo_w2};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   sat_factor_free(g->factor);
+  memo_free(g->memo, g->pair_count);
   sat_free(g);
 }
 
@@ -482,6 +521,7 @@ typedef struct triangle_job {
   double *cdist;
   uint8_t *compat;
   const double *coincide;
+  const int32_t *taken;    /* K F: answered by the previous bind (memo_take_triangles), or NULL */
 } triangle_job;
 
 static void triangle_range(void *user, size_t begin, size_t end, int thread) {
@@ -509,6 +549,7 @@ static void triangle_range(void *user, size_t begin, size_t end, int thread) {
         jb->compat[at] = 1;
         continue;
       }
+      if (jb->taken && jb->taken[at] >= 0) continue;
       /* a pair whose target lies on its mapped source (a copy) has the answer in its nearest triangle,
        * whatever its shape or cell; so has the fallback of a triangle no pair covers */
       const int own = any && !(jb->coincide[2 * k] >= 0.5);
@@ -547,6 +588,13 @@ typedef struct build {
   int32_t *ti, *tj;     /* triplets of the normal matrix */
   double *tx;
   sat_csc N;
+  /* rebind (see "Rebind" below) */
+  sat_digest rest_key;  /* the target's rest and the searches' constants */
+  const sat_gradient *prev;
+  int32_t *prev_pair;   /* K: the previous handle's pair of the same key, -1 for none */
+  uint8_t *mode;        /* K F: the question of each (pair, triangle) search, MODE_* */
+  int32_t *taken;       /* K F: the row of the previous pair's memo that answers it, -1 for none */
+  int32_t *sent_prev;   /* per surface entry: the previous handle's entry it was taken from, -1 */
 } build;
 
 static void build_free(build *b) {
@@ -556,7 +604,7 @@ static void build_free(build *b) {
   sat_csc_free(&b->N);
   void *arrays[] = {b->corr, b->cdist, b->vent, b->car_of, b->vertex_area, b->sw, b->ti,
                     b->tj,   b->tx,    b->map,  b->vnormal, b->coincide,   b->compat, b->pat_ptr, b->pat_tri, b->pat_w,
-                    b->sdist, b->sent_f};
+                    b->sdist, b->sent_f, b->prev_pair, b->mode, b->taken, b->sent_prev};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
 }
 
@@ -699,6 +747,242 @@ static double normal_agreement(const build *b, const size_t *fptr, const int32_t
   return c;
 }
 
+/* ------------------------------------------------------------------------------------------------
+ * Rebind (sat_gradient_input.previous): each pair's search answers, kept for the next bind
+ *
+ * Most of this stage is searching: per (vertex, pair) the closest point on the pair's mapped surface
+ * (build_surface), per (pair, target triangle) the nearest compatible mapped triangle and its
+ * correspondence patch (build_carried). Each answer is a function of the target's rest, the pair's
+ * mapped ROI triangles with their source rest, rotations and cell labels, and normal_cos, sigma and
+ * h, all digested into the pair's key (pair_key), and of the question: for a surface entry the
+ * pair's facing under which pass 2 refined it, for a triangle its search mode (MODE_*: whether the
+ * pair covers it, own cell or any triangle) and the pair's facing. Which questions a bind asks
+ * depends on every pair's cover and omega; the answers do not. So a handle keeps its pairs' answers
+ * with their questions (pair_memo; memo_f1 / memo_dist / memo_w2 beside the surface entries), and a
+ * bind given the previous handle takes an answer where key and question are the same: what it takes
+ * is bit for bit what searching again gives (csrc/tests/test_rebind.c compares whole frames). The
+ * rest of the stage (weights, entries, the matrix) is computed again from the answers.
+ * Whoever makes these searches read something new must add it to pair_key.
+ * --------------------------------------------------------------------------------------------- */
+
+enum {
+  MODE_NONE = 0,     /* not searched: another pair covers the triangle, this one does not */
+  MODE_FALLBACK = 1, /* no pair covers the triangle: the nearest of any triangle, no patch */
+  MODE_COINCIDE = 2, /* covered by a pair whose target coincides with its mapped source: any triangle */
+  MODE_OWN = 3       /* covered: among the pair's own cell's candidates, with a patch */
+};
+enum { KEY_GRADIENT_REST = 16, KEY_GRADIENT_PAIR = 17 };
+
+/* Everything the searches of pair k read of it: its mapped ROI triangles' corners with their source
+ * rest, rotation and whether they lie in the pair's own cell. */
+static void pair_key(const build *b, size_t k, sat_digest *r) {
+  const sat_gradient_pair *p = &b->in->pairs[k];
+  sat_digest_init(r, KEY_GRADIENT_PAIR);
+  sat_digest_digest(r, &b->rest_key);
+  sat_digest_size(r, p->triangle_count);
+  sat_digest_bytes(r, p->triangles, 3 * p->triangle_count * sizeof(int32_t));
+  sat_digest_size(r, (p->rot_vertex ? 1u : 0u) + (p->rotation ? 2u : 0u) + (p->source_label ? 4u : 0u));
+  if (!p->rot_vertex && p->rotation) sat_digest_bytes(r, p->rotation, 9 * sizeof(double));
+  for (size_t f = 0; f < p->triangle_count; f++)
+    for (int c = 0; c < 3; c++) {
+      const size_t v = (size_t)p->triangles[3 * f + c];
+      sat_digest_bytes(r, p->mapped + 3 * v, 3 * sizeof(double));
+      sat_digest_bytes(r, p->source_rest + 3 * v, 3 * sizeof(double));
+      if (p->rot_vertex) sat_digest_bytes(r, p->rot_vertex + 9 * v, 9 * sizeof(double));
+      if (p->source_label) sat_digest_size(r, p->source_label[v] == p->slot);
+    }
+}
+
+/* The keys of this bind's pairs and, given a previous handle on the same target, which of its pairs
+ * has each one's key. */
+static sat_status memo_begin(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const size_t K = b->K;
+  sat_digest_init(&b->rest_key, KEY_GRADIENT_REST);
+  sat_digest_mesh(&b->rest_key, b->X, b->n, in->rest->triangles, b->F);
+  sat_digest_double(&b->rest_key, b->h);
+  sat_digest_double(&b->rest_key, in->sigma);
+  sat_digest_double(&b->rest_key, in->normal_cos);
+  g->memo = sat_calloc(K ? K : 1, sizeof *g->memo);
+  b->prev_pair = sat_malloc((K ? K : 1) * sizeof *b->prev_pair);
+  if (!g->memo || !b->prev_pair) return sat_fail_oom(err, STAGE);
+  const sat_gradient *q = in->previous;
+  b->prev = q && q->memo && q->memo_f1 && q->n == b->n && q->tri_count == b->F ? q : NULL;
+  for (size_t k = 0; k < K; k++) {
+    pair_key(b, k, &g->memo[k].key);
+    b->prev_pair[k] = -1;
+    for (size_t j = 0; b->prev && j < b->prev->pair_count && b->prev_pair[k] < 0; j++)
+      if (sat_digest_equal(&b->prev->memo[j].key, &g->memo[k].key)) b->prev_pair[k] = (int32_t)j;
+    if (b->prev_pair[k] >= 0) g->reused++;
+  }
+  return SAT_OK;
+}
+
+/* The surface entries' memo arrays (S entries), and which previous entry each one took; returns 0,
+ * or -1 when out of memory. */
+static int memo_surface_alloc(build *b, size_t S) {
+  sat_gradient *g = b->g;
+  g->memo_f1 = sat_malloc(S * sizeof(int32_t));
+  g->memo_dist = sat_malloc(S * sizeof(double));
+  g->memo_w2 = sat_malloc(S * sizeof(double));
+  b->sent_prev = sat_malloc(S * sizeof(int32_t));
+  if (!g->memo_f1 || !g->memo_dist || !g->memo_w2 || !b->sent_prev) return -1;
+  for (size_t e = 0; e < S; e++) b->sent_prev[e] = -1;
+  return 0;
+}
+
+/* Surface entry e of vertex v and pair k from the previous handle's entry of the pair with the same
+ * key, when it has one: its final closest point (after pass 2 of build_surface) and, in b->sent_f,
+ * its pass-1 triangle (for the facing); the displacement factors are this bind's. Returns 1 when
+ * taken. */
+static int memo_take_entry(build *b, size_t v, size_t k, size_t e, int off) {
+  const sat_gradient *q = b->prev;
+  if (!q || b->prev_pair[k] < 0) return 0;
+  for (size_t f = q->sent_ptr[v]; f < q->sent_ptr[v + 1]; f++) {
+    if (q->sent_pair[f] != b->prev_pair[k]) continue;
+    sat_gradient *g = b->g;
+    const sat_gradient_pair *p = &b->in->pairs[k];
+    g->sent_pair[e] = (int32_t)k;
+    memcpy(g->sent_src + 3 * e, q->sent_src + 3 * f, 3 * sizeof(int32_t));
+    memcpy(g->sent_b + 3 * e, q->sent_b + 3 * f, 3 * sizeof(double));
+    memcpy(g->sent_q + 3 * e, q->sent_q + 3 * f, 3 * sizeof(double));
+    memcpy(g->sent_rot + 9 * e, q->sent_rot + 9 * f, 9 * sizeof(double));
+    memcpy(g->sent_c + 3 * e, q->sent_c + 3 * f, 3 * sizeof(double));
+    const double ms = off ? 1.0 : motion_of(b->in, k, b->n, v); /* as surface_entry has it */
+    g->sent_kappa[e] = p->length_ratio * ms;
+    g->sent_gscale[e] = p->scale * ms;
+    b->sent_f[e] = q->memo_f1[f];
+    b->sdist[e] = q->memo_dist[f];
+    b->sent_prev[e] = (int32_t)f;
+    return 1;
+  }
+  return 0;
+}
+
+/* After pass 1 and the facings: a pair whose facing differs from the previous one's refines its
+ * entries again (pass 2 from their pass-1 closest points); every entry's pass-1 triangle is kept. */
+static void memo_surface_facing(build *b, const double *facing) {
+  sat_gradient *g = b->g;
+  const size_t n = b->n, K = b->K;
+  for (size_t k = 0; k < K; k++) {
+    g->memo[k].surface_facing = facing[k];
+    const int32_t j = b->prev ? b->prev_pair[k] : -1;
+    if (j < 0 || b->prev->memo[j].surface_facing == facing[k]) continue;
+    for (size_t v = 0; v < n; v++)
+      for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++)
+        if ((size_t)g->sent_pair[e] == k && b->sent_prev[e] >= 0) {
+          surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, !(omega_of(b->in, k, n, v) > 0.0));
+          b->sent_prev[e] = -1;
+        }
+  }
+  memcpy(g->memo_f1, b->sent_f, g->sent_ptr[n] * sizeof(int32_t));
+}
+
+/* After pass 2: every entry's distance and nearness, for the next bind. */
+static void memo_surface_record(build *b) {
+  sat_gradient *g = b->g;
+  memcpy(g->memo_dist, b->sdist, g->sent_ptr[b->n] * sizeof(double));
+  memcpy(g->memo_w2, g->sent_w, g->sent_ptr[b->n] * sizeof(double));
+}
+
+/* Before the triangle searches: each (pair, triangle)'s question, as triangle_range and patch_of ask
+ * it, and where the previous pair of the same key and facing answered the same question, its answer
+ * (corr, cdist, compat; the patch is taken in patch_range). */
+static sat_status memo_take_triangles(build *b, sat_error *err) {
+  const sat_gradient_input *in = b->in;
+  const size_t n = b->n, F = b->F, K = b->K;
+  const int32_t *tris = in->rest->triangles;
+  b->mode = sat_malloc((K ? K : 1) * F);
+  if (b->prev) b->taken = sat_malloc((K ? K : 1) * F * sizeof(int32_t));
+  if (!b->mode || (b->prev && !b->taken)) return sat_fail_oom(err, STAGE);
+  for (size_t j = 0; j < F; j++) {
+    const int any = any_pair_covers(in, n, tris + 3 * j);
+    for (size_t k = 0; k < K; k++) {
+      const int32_t *tr = tris + 3 * j;
+      const int covers = omega_of(in, k, n, (size_t)tr[0]) > 0.0 || omega_of(in, k, n, (size_t)tr[1]) > 0.0 ||
+                         omega_of(in, k, n, (size_t)tr[2]) > 0.0;
+      b->mode[k * F + j] = !any ? MODE_FALLBACK : !covers ? MODE_NONE
+                           : b->coincide[2 * k] >= 0.5 ? MODE_COINCIDE : MODE_OWN;
+    }
+  }
+  if (!b->prev) return SAT_OK;
+  for (size_t k = 0; k < K; k++) {
+    int32_t *taken = b->taken + k * F;
+    for (size_t j = 0; j < F; j++) taken[j] = -1;
+    const int32_t pk = b->prev_pair[k];
+    if (pk < 0 || b->prev->memo[pk].facing != b->search[k].facing) continue;
+    const pair_memo *m = &b->prev->memo[pk];
+    size_t i = 0;
+    for (size_t j = 0; j < F; j++) {
+      const size_t at = k * F + j;
+      while (i < m->count && (size_t)m->tri[i] < j) i++;
+      if (i == m->count) break;
+      if ((size_t)m->tri[i] != j || b->mode[at] == MODE_NONE || m->mode[i] != b->mode[at]) continue;
+      b->corr[at] = m->corr[i];
+      b->cdist[at] = m->cdist[i];
+      b->compat[at] = m->compat[i];
+      taken[j] = (int32_t)i;
+    }
+  }
+  return SAT_OK;
+}
+
+/* The patch of (pair k, triangle j) when the previous bind answered it: its members into r_tri / r_w,
+ * their count returned; (size_t)-1 when it must be made. */
+static size_t memo_patch(const build *b, size_t k, size_t j, int32_t *r_tri, double *r_w) {
+  if (!b || !b->taken || b->taken[k * b->F + j] < 0) return (size_t)-1;
+  const pair_memo *m = &b->prev->memo[b->prev_pair[k]];
+  const size_t i = (size_t)b->taken[k * b->F + j], p0 = m->pat_ptr[i], c = m->pat_ptr[i + 1] - p0;
+  memcpy(r_tri, m->pat_tri + p0, c * sizeof(int32_t));
+  memcpy(r_w, m->pat_w + p0, c * sizeof(double));
+  return c;
+}
+
+/* After the triangle searches and patches (before build_used renumbers them): each pair's questions
+ * and answers, for the next bind. */
+static sat_status memo_record_triangles(build *b, sat_error *err) {
+  const size_t F = b->F, K = b->K;
+  for (size_t k = 0; k < K; k++) {
+    pair_memo *m = &b->g->memo[k];
+    m->facing = b->search[k].facing;
+    size_t count = 0, members = 0;
+    for (size_t j = 0; j < F; j++)
+      if (b->mode[k * F + j] != MODE_NONE) {
+        count++;
+        members += b->pat_ptr[k * F + j + 1] - b->pat_ptr[k * F + j];
+      }
+    m->tri = sat_malloc((count ? count : 1) * sizeof(int32_t));
+    m->mode = sat_malloc(count ? count : 1);
+    m->corr = sat_malloc((count ? count : 1) * sizeof(int32_t));
+    m->cdist = sat_malloc((count ? count : 1) * sizeof(double));
+    m->compat = sat_malloc(count ? count : 1);
+    m->pat_ptr = sat_malloc((count + 1) * sizeof(size_t));
+    m->pat_tri = sat_malloc((members ? members : 1) * sizeof(int32_t));
+    m->pat_w = sat_malloc((members ? members : 1) * sizeof(double));
+    if (!m->tri || !m->mode || !m->corr || !m->cdist || !m->compat || !m->pat_ptr || !m->pat_tri || !m->pat_w)
+      return sat_fail_oom(err, STAGE);
+    size_t i = 0, o = 0;
+    m->pat_ptr[0] = 0;
+    for (size_t j = 0; j < F; j++) {
+      const size_t at = k * F + j;
+      if (b->mode[at] == MODE_NONE) continue;
+      m->tri[i] = (int32_t)j;
+      m->mode[i] = b->mode[at];
+      m->corr[i] = b->corr[at];
+      m->cdist[i] = b->cdist[at];
+      m->compat[i] = b->compat[at];
+      for (size_t q = b->pat_ptr[at]; q < b->pat_ptr[at + 1]; q++, o++) {
+        m->pat_tri[o] = b->pat_tri[q];
+        m->pat_w[o] = b->pat_w[q];
+      }
+      m->pat_ptr[++i] = o;
+    }
+    m->count = count;
+  }
+  return SAT_OK;
+}
+
 typedef struct surface_job {
   build *b;
   const uint8_t *reach;
@@ -717,7 +1001,8 @@ static void surface_pass_range(void *user, size_t begin, size_t end, int thread)
     for (size_t k = 0; k < K; k++) {
       b->vent[k * n + v] = -1;
       if (!jb->reach[k * n + v] && !uncovered) continue;
-      surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, !(omega_of(in, k, n, v) > 0.0));
+      const int off = !(omega_of(in, k, n, v) > 0.0);
+      if (!memo_take_entry(b, v, k, e, off)) surface_entry(b, v, k, e, -2.0, b->vnormal + 3 * v, off);
       b->vent[k * n + v] = (int32_t)e;
       e++;
     }
@@ -771,7 +1056,7 @@ static sat_status build_surface(build *b, sat_error *err) {
   b->sdist = sat_malloc(S * sizeof(double));
   b->sent_f = sat_malloc(S * sizeof(int32_t));
   if (!b->sdist || !b->sent_f || !g->sent_pair || !g->sent_src || !g->sent_b || !g->sent_w || !g->sent_kappa || !g->sent_gscale || !g->sent_rot ||
-      !g->sent_q || !g->sent_u || !g->sent_c || !g->sent_o) {
+      !g->sent_q || !g->sent_u || !g->sent_c || !g->sent_o || memo_surface_alloc(b, S) != 0) {
     sat_free(reach);
     return sat_fail_oom(err, STAGE);
   }
@@ -823,6 +1108,7 @@ static sat_status build_surface(build *b, sat_error *err) {
                    sat_v3_dot(b->search[k].normal + 3 * (size_t)b->sent_f[e], b->vnormal + 3 * v);
     }
   for (size_t k = 0; k < K; k++) facing[k] = facing[k] < 0.0 ? -1.0 : 1.0;
+  memo_surface_facing(b, facing);
   /* pass 2: nearness nu = exp(-(d / (sigma h))^2) times how well the target's normal there agrees
    * with the mapped triangle's (a surface that only crosses the target's is not near it: along the
    * crossing the normals differ). The best agreeing of the vertex's own triangles counts, not the
@@ -834,16 +1120,20 @@ static sat_status build_surface(build *b, sat_error *err) {
     for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
       const size_t k = (size_t)g->sent_pair[e];
       const double om = omega_of(in, k, n, v);
-      double c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
-      if (c < NORMAL_AGREE_LO) {
-        const double fn[3] = {facing[k] * b->vnormal[3 * v], facing[k] * b->vnormal[3 * v + 1],
-                              facing[k] * b->vnormal[3 * v + 2]};
-        surface_entry(b, v, k, e, NORMAL_AGREE_LO, fn, !(om > 0.0));
-        c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
+      if (b->sent_prev[e] >= 0) {
+        g->sent_w[e] = b->prev->memo_w2[b->sent_prev[e]]; /* taken after its pass 2 (memo_take_entry) */
+      } else {
+        double c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
+        if (c < NORMAL_AGREE_LO) {
+          const double fn[3] = {facing[k] * b->vnormal[3 * v], facing[k] * b->vnormal[3 * v + 1],
+                                facing[k] * b->vnormal[3 * v + 2]};
+          surface_entry(b, v, k, e, NORMAL_AGREE_LO, fn, !(om > 0.0));
+          c = normal_agreement(b, fptr, fidx, v, k, b->sent_f[e], facing[k]);
+        }
+        const double u = in->sigma > 0.0 ? b->sdist[e] / (in->sigma * h) : INFINITY;
+        const double agree = fmin(1.0, fmax(0.0, (c - NORMAL_AGREE_LO) / (NORMAL_AGREE_HI - NORMAL_AGREE_LO)));
+        g->sent_w[e] = exp(-u * u) * agree;
       }
-      const double u = in->sigma > 0.0 ? b->sdist[e] / (in->sigma * h) : INFINITY;
-      const double agree = fmin(1.0, fmax(0.0, (c - NORMAL_AGREE_LO) / (NORMAL_AGREE_HI - NORMAL_AGREE_LO)));
-      g->sent_w[e] = exp(-u * u) * agree;
       coincide[2 * k] += b->vertex_area[v] * om * g->sent_w[e];
       coincide[2 * k + 1] += b->vertex_area[v] * om;
     }
@@ -852,6 +1142,7 @@ static sat_status build_surface(build *b, sat_error *err) {
   sat_free(fptr);
   sat_free(fidx);
   sat_free(reach);
+  memo_surface_record(b);
   /* per pair: does its target coincide with its mapped source (a copy, the answer known)? The
    * omega- and area-weighted mean nearness over its target ROI, ramped from COINCIDE_LO to
    * COINCIDE_HI; a target that merely resembles the source in places keeps to the gradients */
@@ -916,6 +1207,7 @@ typedef struct patch_job {
   const double *coincide;
   size_t *count;        /* per (pair, triangle) the members (0: no patch) */
   struct patch_share *share; /* per thread: the members it found, in (pair, triangle) order */
+  const build *b;       /* the answers of the previous bind (memo_patch) */
 } patch_job;
 
 /* One thread's patches: the members of its triangles [begin, end), pair by pair (seg[k] .. seg[k + 1]
@@ -986,7 +1278,8 @@ static void patch_range(void *user, size_t begin, size_t end, int thread) {
   for (size_t k = 0; k < K; k++) {
     sh->seg[k] = sh->size;
     for (size_t j = begin; j < end; j++) {
-      const size_t m = patch_of(jb, k, j, tri, w);
+      size_t m = memo_patch(jb->b, k, j, tri, w);
+      if (m == (size_t)-1) m = patch_of(jb, k, j, tri, w);
       jb->count[k * jb->F + j] = m;
       if (m == 0 || sh->failed) continue;
       if (sh->size + m > sh->cap) {
@@ -1021,7 +1314,7 @@ static sat_status build_patches(build *b, sat_error *err) {
   if (st == SAT_OK) {
     for (int t = 0; t < threads; t++) share[t].seg = seg + (size_t)t * (K + 1);
     patch_job jb = {b->in, b->search, b->in->rest->triangles, b->X, b->F, b->corr, b->cdist, b->coincide,
-                    b->pat_ptr + 1, share};
+                    b->pat_ptr + 1, share, b};
     sat_parallel_for(b->F, threads, patch_range, &jb);
     for (int t = 0; t < threads && st == SAT_OK; t++)
       if (share[t].failed) st = sat_fail_oom(err, STAGE);
@@ -1109,10 +1402,13 @@ static sat_status build_carried(build *b, sat_error *err) {
     }
   for (size_t k = 0; k < K; k++) b->search[k].facing = b->search[k].facing < 0.0 ? -1.0 : 1.0;
   {
-    triangle_job tj_ = {in, b->search, m->triangles, X, F, corr, b->cdist, b->compat, b->coincide};
+    const sat_status mst = memo_take_triangles(b, err);
+    if (mst != SAT_OK) return mst;
+    triangle_job tj_ = {in, b->search, m->triangles, X, F, corr, b->cdist, b->compat, b->coincide, b->taken};
     sat_parallel_for(F, g->threads, triangle_range, &tj_);
   }
-  const sat_status pst = build_patches(b, err);
+  sat_status pst = build_patches(b, err);
+  if (pst == SAT_OK) pst = memo_record_triangles(b, err);
   if (pst != SAT_OK) return pst;
   size_t carried = 0;
   for (size_t k = 0; k < K; k++) {
@@ -1486,6 +1782,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   if (!b.g) return sat_fail_oom(err, STAGE);
   sat_status st = build_alloc(&b) == 0 ? SAT_OK : sat_fail_oom(err, STAGE);
   if (st == SAT_OK) st = build_rest(&b, err);
+  if (st == SAT_OK) st = memo_begin(&b, err);
   if (st == SAT_OK) st = build_surface(&b, err);
   if (st == SAT_OK) st = build_carried(&b, err);
   if (st == SAT_OK) st = build_used(&b, err);
@@ -2148,6 +2445,7 @@ size_t sat_gradient_matrix_nonzeros(const sat_gradient *g) { return g ? g->matri
 size_t sat_gradient_incompatible(const sat_gradient *g) { return g ? g->incompatible : 0; }
 size_t sat_gradient_uncovered(const sat_gradient *g) { return g ? g->uncovered : 0; }
 size_t sat_gradient_carried(const sat_gradient *g) { return g ? g->carried_count : 0; }
+size_t sat_gradient_reused(const sat_gradient *g) { return g ? g->reused : 0; }
 const double *sat_gradient_target_gradients(const sat_gradient *g) { return g ? g->target_grad : NULL; }
 const double *sat_gradient_data_weights(const sat_gradient *g, int which) {
   return g ? (which ? g->data_mvc : g->data_surface) : NULL;

@@ -693,6 +693,8 @@ typedef struct sat_gradient_input {
   double normal_cos;              /* correspondence: smallest cosine between target and source normal */
   sat_solver solver;              /* CHOLMOD (default) or UMFPACK */
   int threads;
+  const struct sat_gradient *previous; /* a rebind: the previous handle, whose pairs' searches are taken
+                                          where their inputs are the same (read only; may be NULL) */
 } sat_gradient_input;
 
 typedef struct sat_gradient sat_gradient;
@@ -727,6 +729,7 @@ size_t sat_gradient_matrix_nonzeros(const sat_gradient *gradient);
 size_t sat_gradient_incompatible(const sat_gradient *gradient); /* correspondences without a compatible normal */
 size_t sat_gradient_uncovered(const sat_gradient *gradient);    /* target triangles with gradient I */
 size_t sat_gradient_carried(const sat_gradient *gradient);     /* target triangles carried on a mapped surface */
+size_t sat_gradient_reused(const sat_gradient *gradient);      /* pairs whose searches came from in->previous */
 /* This frame's blended target gradients (9 per target triangle, row-major) and the data weights per
  * vertex (which = 0: toward the surface-carried position, 1: toward the MVC position, NULL with the
  * surface anchor), for tests. */

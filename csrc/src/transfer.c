@@ -1408,7 +1408,9 @@ static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double
   in.normal_cos = GRADIENT_NORMAL_COS;
   in.solver = t->options.solver;
   in.threads = t->threads;
+  in.previous = t->previous ? t->previous->gradient : NULL; /* its pairs' searches (read only) */
   st = sat_gradient_create(&in, &t->gradient, err);
+  if (st == SAT_OK) t->reuse.gradient_reused = sat_gradient_reused(t->gradient);
 cleanup:
   sat_free(omega);
   sat_free(motion);

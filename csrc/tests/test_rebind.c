@@ -146,7 +146,8 @@ static double *frame_of(job *j, sat_transfer *x) {
 /* Rebinds *x (consumed) after the job changed, binds the same job afresh, and checks that both give
  * the same frame to the bit; *x becomes the rebind. Returns what the rebind reused. */
 static sat_reuse_info rebind_matches_fresh(job *j, sat_transfer **x) {
-  sat_reuse_info r = {0, 0, 0, 0};
+  sat_reuse_info r;
+  memset(&r, 0, sizeof r);
   sat_transfer *fresh = NULL, *again = NULL;
   CHECK(bind(j, NULL, &fresh) == SAT_OK);
   CHECK(bind(j, *x, &again) == SAT_OK);
@@ -201,6 +202,67 @@ static void test_rebind(sat_transfer_rule transfer, sat_region_rule regions) {
   j.pairs[0].weight = 2.0;
   r = rebind_matches_fresh(&j, &x);
   CHECK(r.pairs_reused == ARMS);
+  CHECK(r.gradient_reused == (mvc ? 0 : ARMS));
+  /* a key scale on one pair's motion: its weights are made again; under gradient its searches are
+   * the same (its map is), their displacement factors not */
+  const sat_key keys[2] = {{0.0, 1.0, 1.5}, {1.0, 1.0, 0.5}};
+  j.pairs[0].keys = keys;
+  j.pairs[0].key_count = 2;
+  r = rebind_matches_fresh(&j, &x);
+  CHECK(r.pairs_reused == ARMS - 1);
+  CHECK(r.gradient_reused == (mvc ? 0 : ARMS));
+  sat_transfer_free(x);
+  job_free(&j);
+}
+
+/* The gradient transfer's searches (gradient.c, "Rebind"): a pair whose map is unchanged keeps its
+ * key while its cover changes (a pair of given scale whose target radius grows, then shrinks back):
+ * target triangles that no pair covered, searched among any mapped triangle, are then covered and
+ * searched among the pair's own cell's, and back. A rebind must take only the answers to the same
+ * question. */
+static void test_gradient_questions(void) {
+  job j;
+  job_init(&j, SAT_TRANSFER_GRADIENT, SAT_REGIONS_RADIUS);
+  for (int k = 0; k < ARMS; k++) j.pairs[k].scale = 0.8; /* not a copy: the own cells' searches */
+  /* slivers on the source's arm 0 (rings 4, 8, 12 moved next to the following ring): the own cell's
+   * candidates leave them out, so that a search among them differs from one among all triangles */
+  for (size_t ring = 4; ring <= 12; ring += 4)
+    for (size_t v = ring * RING; v < (ring + 1) * RING; v++)
+      for (int c = 0; c < 3; c++) j.src.X[3 * v + c] += 0.9 * (j.src.X[3 * (v + RING) + c] - j.src.X[3 * v + c]);
+  /* pair 0's strokes run down the upper half of arm 0 only; its radius 0.3 leaves the lower half out */
+  j.pairs[0].source_sketch.point_count = j.pairs[0].target_sketch.point_count = ARM_POINTS / 2;
+  j.pairs[0].target_radius = 0.3;
+  sat_transfer *x = NULL;
+  CHECK(bind(&j, NULL, &x) == SAT_OK);
+  if (!x) {
+    job_free(&j);
+    return;
+  }
+  sat_transfer_info info;
+  sat_transfer_get_info(x, &info);
+  CHECK(info.covered_vertex_count < j.tgt.n - 30); /* the lower half of arm 0 is uncovered */
+  sat_reuse_info r = rebind_matches_fresh(&j, &x);
+  CHECK(r.gradient_reused == ARMS && r.pairs_reused == ARMS);
+  /* pair 0 covers all of its arm: its regions and weights are made again, its map is the same */
+  j.pairs[0].target_radius = 2.0;
+  r = rebind_matches_fresh(&j, &x);
+  sat_transfer_get_info(x, &info);
+  CHECK(info.covered_vertex_count == j.tgt.n);
+  CHECK(r.pairs_reused == ARMS - 1 && r.gradient_reused == ARMS);
+  /* and half again */
+  j.pairs[0].target_radius = 0.3;
+  r = rebind_matches_fresh(&j, &x);
+  CHECK(r.pairs_reused == ARMS - 1 && r.gradient_reused == ARMS);
+  /* a key scale on its motion: its searches are the same, their displacement factors not */
+  const sat_key keys[2] = {{0.0, 1.0, 1.5}, {1.0, 1.0, 0.5}};
+  j.pairs[0].keys = keys;
+  j.pairs[0].key_count = 2;
+  r = rebind_matches_fresh(&j, &x);
+  CHECK(r.pairs_reused == ARMS - 1 && r.gradient_reused == ARMS);
+  /* its map changes: its searches are made again */
+  j.pairs[0].scale = 0.9;
+  r = rebind_matches_fresh(&j, &x);
+  CHECK(r.gradient_reused == ARMS - 1);
   sat_transfer_free(x);
   job_free(&j);
 }
@@ -315,6 +377,7 @@ int main(void) {
   test_rebind(SAT_TRANSFER_MVC, SAT_REGIONS_RADIUS);
   test_rebind(SAT_TRANSFER_GRADIENT, SAT_REGIONS_SPLIT);
   test_rebind(SAT_TRANSFER_GRADIENT, SAT_REGIONS_RADIUS);
+  test_gradient_questions();
   test_failed_rebind_keeps_previous();
   test_out_of_memory();
   return check_report("rebind");

@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: GPL-3.0-or-later
 """Rebind only what changed (#15) on real data: horse gallop -> camel, the 8 pairs of
 examples/horse-camel. After one pair's scale or target stroke changes, engine.bind(previous=...)
-(the core's sat_transfer_rebind) reuses the other pairs and gives every 4th key frame bit for bit what a
-fresh bind gives, in both transfers; the previous binding is consumed."""
+(the core's sat_transfer_rebind) reuses the other pairs (under the gradient transfer also their
+correspondence searches) and gives every key frame bit for bit what a fresh bind gives, in both
+transfers; the previous binding is consumed."""
 
 import array
 import copy
@@ -27,7 +28,7 @@ class RebindHorseCamel(unittest.TestCase):
 
     def frames(self, binding):
         out = []
-        for t in self.job.keyframes[::4]:
+        for t in self.job.keyframes:
             out.append(binding.frame([self.loaded.source_frames[s][t].positions
                                       for s in range(len(self.job.sources))]).tobytes())
         return out
@@ -47,18 +48,23 @@ class RebindHorseCamel(unittest.TestCase):
         partial = engine.bind(self.target, self.sources, pairs, options, previous=first)
         self.assertTrue(first.closed)  # consumed
         full = engine.bind(self.target, self.sources, pairs, options)
-        self.assertEqual(full.reuse(), {"sketches": 0, "pairs": 0, "regions": False, "factor": False})
+        self.assertEqual(full.reuse(), {"sketches": 0, "pairs": 0, "regions": False, "factor": False, "gradient": 0})
         reuse = partial.reuse()
-        self.assertEqual(self.frames(partial), self.frames(full))  # every vertex of every 4th key frame, bit for bit
+        # every vertex of every key frame, bit for bit (the indices of those that differ: assertEqual's
+        # diff of the frames' bytes would take minutes)
+        a, b = self.frames(partial), self.frames(full)
+        self.assertEqual(len(a), len(self.job.keyframes))
+        self.assertEqual([i for i, (x, y) in enumerate(zip(a, b)) if x != y], [])
         return reuse
 
     def test_scale_mvc(self):
         reuse = self.check("mvc", "scale")
-        self.assertEqual(reuse, {"sketches": 16, "pairs": 7, "regions": True, "factor": True})
+        self.assertEqual(reuse, {"sketches": 16, "pairs": 7, "regions": True, "factor": True, "gradient": 0})
 
     def test_scale_gradient(self):
         reuse = self.check("gradient", "scale")
         self.assertEqual((reuse["sketches"], reuse["pairs"], reuse["regions"]), (16, 7, True))
+        self.assertEqual(reuse["gradient"], 7)  # the other pairs' searches (gradient.c, "Rebind")
 
     def test_stroke_mvc(self):
         reuse = self.check("mvc", "stroke")
@@ -70,6 +76,8 @@ class RebindHorseCamel(unittest.TestCase):
     def test_stroke_gradient(self):
         reuse = self.check("gradient", "stroke")
         self.assertEqual(reuse["sketches"], 15)
+        self.assertGreaterEqual(reuse["gradient"], reuse["pairs"])  # every pair whose map stayed
+        self.assertLessEqual(reuse["gradient"], 7)
 
 
 if __name__ == "__main__":

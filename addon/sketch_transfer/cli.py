@@ -352,7 +352,7 @@ def _evaluate(job, loaded, binding, temp, log, diag, span=None):
             "gradient_uncovered": info["gradient_uncovered"],
         },
         "transfer": info["transfer"],
-        # "rows: none, gradient transfer" when no MVC row was computed (gradient_anchor "surface"): the
+        # "rows: none, gradient transfer" when no MVC row was computed (gradient_anchor "surface" or "fit"): the
         # rejected and fallback counts are 0 because no row exists, not because every row passed
         "weight_rows": "none, gradient transfer" if _rows_note(info) else "mvc",
         "job_format": job.format,
@@ -370,7 +370,7 @@ def _evaluate(job, loaded, binding, temp, log, diag, span=None):
 
 def _rows_note(info):
     """'rows: none, gradient transfer' when the bind computed no MVC weight row (the gradient transfer with
-    gradient_anchor "surface"), else None."""
+    gradient_anchor "surface" or "fit"), else None."""
     if info["transfer"] == "gradient" and info["weight_nonzeros"] == 0 and info["covered_vertex_count"] > 0:
         return "rows: none, gradient transfer"
     return None

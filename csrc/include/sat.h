@@ -235,7 +235,10 @@ typedef enum sat_transfer_rule {
 typedef enum sat_gradient_anchor {
   SAT_ANCHOR_MVC = 0,          /* the gradient transfer's placement term on the MVC positions (each row's
                                   reliability): the MVC weight rows are computed as on the paper's path */
-  SAT_ANCHOR_SURFACE = 1       /* on the surface-carried positions only: no MVC row is computed */
+  SAT_ANCHOR_SURFACE = 1,      /* on the surface-carried positions only: no MVC row is computed */
+  SAT_ANCHOR_FIT = 2           /* on a skinning-like guess: per pair, least-squares affine fits of the mapped
+                                  source region's motion (the whole region and overlapping patches of it),
+                                  blended at each target vertex's closest point; no MVC row is computed */
 } sat_gradient_anchor;
 
 /* Progress: called from the calling thread with a stage name and a fraction in [0, 1]. Return

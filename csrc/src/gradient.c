@@ -85,7 +85,32 @@ struct sat_gradient {
   double *grad;             /* 9 per target triangle: the hat-function gradients g1 g2 g3 (rows) */
   double *area;             /* per target triangle (0: degenerate, skipped) */
   double *data_surface;     /* per vertex: weight of the surface-carried position */
-  double *data_mvc;         /* per vertex: weight of the MVC position (NULL: the surface anchor) */
+  double *data_mvc;         /* per vertex: weight of the placement position, the MVC one or (fit anchor)
+                               the fitted one (NULL: the surface anchor) */
+  sat_gradient_anchor anchor;
+  /* the fit anchor (build_fit): per pair its clusters [fit_cptr[k], fit_cptr[k + 1]), the first the
+   * whole region, each with members (source vertex, normalized weight), its rest centroid, covariance
+   * and regularized inverse; per surface entry its clusters' weights; this frame's 3 x 4 fits */
+  size_t *fit_cptr;         /* pair_count + 1 */
+  size_t *fit_mptr;         /* clusters + 1 */
+  int32_t *fit_mv;
+  double *fit_mw;
+  double *fit_rest;         /* 3 per cluster */
+  double *fit_cov;          /* 9 per cluster */
+  double *fit_inv;          /* 9 per cluster: (C + mu I)^-1 */
+  double *fit_mu;           /* per cluster: the ridge mu (0: a plain least-squares fit) */
+  double *fit_t;            /* 12 per cluster: this frame's A (9) and t (3) */
+  size_t *fit_eptr;         /* surface entries + 1 */
+  int32_t *fit_ec;          /* global cluster index */
+  double *fit_eb;           /* normalized weight */
+  double *fit_wp;           /* per surface entry: its share of the vertex's placement (sums to 1) */
+  double *fit_y;            /* 3 n: this frame's fitted positions */
+  double *fit_rel;          /* n: the fitted position's reliability (bind only) */
+  double *fit_ye;           /* 3 per surface entry: this frame's fitted position by the entry's pair */
+  double *fit_aw;           /* per surface entry: a_v times its placement share where v is covered, else 0 */
+  double *fit_linv;         /* K x K: the inverse of the alignment's normal matrix */
+  double *fit_shift;        /* 6 K: this frame's alignment shifts t, then its right-hand side b */
+  uint8_t *fit_anchor;      /* K: the pair is its overlap group's anchor (its shift is 0) */
   size_t pair_count;
   sat_gradient_pair *pairs; /* copies of the descriptions (pointers borrowed) */
   /* per pair: the source ROI triangles used, their rest inverse V^-1 and rotation, this frame's M */
@@ -342,7 +367,10 @@ void sat_gradient_free(sat_gradient *g) {
                     g->car_sent, g->car_qinv,
                     g->ent_ptr, g->ent_ref, g->ent_w, g->ent_motion, g->epat_ptr, g->epat_ref, g->epat_w,
                     g->target_grad, g->smo_tri, g->smo_ptr, g->smo_nb, g->smo_w, g->smo_tmp, g->rhs, g->x,
-                    g->memo_f1, g->memo_dist, g->memo_w2};
+                    g->memo_f1, g->memo_dist, g->memo_w2,
+                    g->fit_cptr, g->fit_mptr, g->fit_mv, g->fit_mw, g->fit_rest,
+                    g->fit_cov, g->fit_inv, g->fit_mu, g->fit_t, g->fit_eptr, g->fit_ec, g->fit_eb, g->fit_wp, g->fit_y, g->fit_rel,
+                    g->fit_ye, g->fit_aw, g->fit_linv, g->fit_shift, g->fit_anchor};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   sat_factor_free(g->factor);
   memo_free(g->memo, g->pair_count);
@@ -623,7 +651,8 @@ static int build_alloc(build *b) {
   g->grad = sat_malloc(9 * F * sizeof(double));
   g->area = sat_malloc(F * sizeof(double));
   g->data_surface = sat_calloc(n, sizeof(double));
-  if (in->row_reliability) g->data_mvc = sat_calloc(n, sizeof(double));
+  g->anchor = in->row_reliability ? SAT_ANCHOR_MVC : in->anchor == SAT_ANCHOR_FIT ? SAT_ANCHOR_FIT : SAT_ANCHOR_SURFACE;
+  if (g->anchor != SAT_ANCHOR_SURFACE) g->data_mvc = sat_calloc(n, sizeof(double));
   g->pairs = sat_malloc((K ? K : 1) * sizeof(sat_gradient_pair));
   g->used_ptr = sat_calloc(K + 1, sizeof(size_t));
   g->sent_ptr = sat_calloc(n + 1, sizeof(size_t));
@@ -641,7 +670,7 @@ static int build_alloc(build *b) {
   b->vnormal = sat_calloc(3 * n, sizeof(double));
   b->compat = sat_malloc((K ? K : 1) * F);
   b->coincide = sat_calloc(2 * (K ? K : 1), sizeof(double));
-  if (!g->grad || !g->area || !g->data_surface || (in->row_reliability && !g->data_mvc) || !g->pairs || !g->used_ptr || !g->sent_ptr ||
+  if (!g->grad || !g->area || !g->data_surface || (g->anchor != SAT_ANCHOR_SURFACE && !g->data_mvc) || !g->pairs || !g->used_ptr || !g->sent_ptr ||
       !g->ent_ptr || !g->target_grad || !g->rhs || !g->x || !b->corr || !b->cdist || !b->vent || !b->car_of ||
       !b->vertex_area || !b->sw || !b->search || !b->vnormal || !b->coincide || !b->compat)
     return -1;
@@ -1178,8 +1207,8 @@ static sat_status build_surface(build *b, sat_error *err) {
       if (nu > near) near = nu;
     }
     /* the surface weight: as near as the nearest pair's surface */
-    /* the floor is this mean's only with the surface anchor (the MVC anchor's is build_entries') */
-    double dp = in->row_reliability ? 0.0 : in->data_floor;
+    /* the floor is this mean's only with the surface anchor (the MVC and fit anchors' is build_entries') */
+    double dp = g->anchor == SAT_ANCHOR_SURFACE ? in->data_floor : 0.0;
     const double dn = in->data_weight * near, D = dn + dp;
     b->sw[v] = D;
     for (size_t q = e0; q < e1; q++) {
@@ -1615,6 +1644,10 @@ static sat_status build_entries(build *b, sat_error *err) {
     const double a = b->vertex_area[v] > 0.0 ? b->vertex_area[v] : h2;
     g->data_surface[v] = b->sw[v] * a / h2;
     if (!g->data_mvc) continue;
+    if (g->anchor == SAT_ANCHOR_FIT) {
+      g->data_mvc[v] = in->data_floor * g->fit_rel[v] * a / h2; /* toward the fitted position (build_fit) */
+      continue;
+    }
     /* the MVC anchor: (floor max(r_v, 0.01)) a / h^2 toward the MVC position, r_v the vertex's rows'
      * omega-weighted reliability; a vertex no pair covers has no MVC row (the fill's position stands
      * in): the surface entries place it, this only keeping the system definite */
@@ -1762,6 +1795,519 @@ static sat_status build_factor(build *b, sat_error *err) {
                            &g->factor, err);
 }
 
+/* ------------------------------------------------------------------------------------------------
+ * Placement without MVC rows: the fit anchor
+ *
+ * The placement term fixes what the gradients leave free: each component's position and the lowest
+ * frequencies of the shape (with the floor f, a mode of wavelength L is the data term's where
+ * (h / L)^2 < f: about 30 h and longer at the default 0.001). The MVC positions were a smooth guess of
+ * those; the surface-carried ones follow the nearest mapped source triangle, whose motion and
+ * frame jump where the closest point does on a differently shaped surface. The fit anchor is a
+ * skinning-like guess instead: per pair, the mapped source region's motion in target space,
+ * M_i = P^_i + (L_t / L_s) R_i (P_i - P0_i) (the displacement of (5.1)), is fitted by weighted least
+ * squares with affine maps T(x) = A x + t: one over the whole region (weights: vertex areas) and one
+ * per cluster of it (centres by farthest-point sampling at spacing r = FIT_SPACING sqrt(area), weights
+ * area times (1 - (d / rho)^2)^2 normalized over the clusters, rho = FIT_REACH r: a partition of
+ * unity). A cluster's fit is ridged toward the whole-region one, A_c = A_k + (X_c - A_k C_c)
+ * (C_c + mu I)^-1, so that a thin or flat cluster keeps the region's motion across itself, and an
+ * affine motion of the region is every cluster's, exactly. A target vertex takes, per surface entry
+ * (pair, closest point on the mapped region), the clusters' fits blended by the closest point's
+ * cluster weights, T = sum_c beta_c T_c, and y_v = X_v + s (T(X_v) - X_v) (s the key scale), mixed over
+ * its entries by the placement weights (omega times the relative nearness, build_surface). The
+ * closest point only chooses beta, which varies smoothly over the source: where it jumps, the
+ * neighbouring clusters' maps agree. A frame costs a few 3 x 4 fits per pair and one blend per entry.
+ * --------------------------------------------------------------------------------------------- */
+
+/* cluster spacing, in square roots of the mapped region's area */
+#define FIT_SPACING 0.25
+/* reach of a cluster's weights, in spacings (a region vertex lies within reach of a few centres) */
+#define FIT_REACH 2.0
+/* most clusters per pair (besides its whole-region fit) */
+#define FIT_MAX_CLUSTERS 64
+/* a cluster's ridge toward its region's fit, times the trace of its covariance */
+#define FIT_RIDGE 0.05
+/* the region's fit is plain least squares when its covariance's smallest eigenvalue is at least this
+ * share of the largest; a flatter region is ridged toward the nearest rotation of its motion */
+#define FIT_FLAT 1e-6
+/* the placement weight of a vertex d off its pairs' mapped surfaces: floor max(exp(-(d / (FIT_NEAR h))^2),
+ * FIT_REL_MIN), as the MVC anchor weights a row by its reliability (measured, docs/quality.md: FIT_NEAR
+ * 0.5, 1, 2 and none; 1 the best on the three unlike cases together) */
+#define FIT_NEAR 1.0
+#define FIT_REL_MIN 0.01
+
+/* One cluster's rest statistics from its members (weights normalized here): centroid, covariance,
+ * and mu and the inverse of C + mu I (mu = -1: the members are one point, the fit a translation). */
+static void fit_cluster_rest(sat_gradient *g, const sat_gradient_pair *p, size_t c, int region) {
+  double *w = g->fit_mw + g->fit_mptr[c], wsum = 0.0;
+  const int32_t *mv = g->fit_mv + g->fit_mptr[c];
+  const size_t m = g->fit_mptr[c + 1] - g->fit_mptr[c];
+  for (size_t i = 0; i < m; i++) wsum += w[i];
+  double *rc = g->fit_rest + 3 * c, *C = g->fit_cov + 9 * c, *inv = g->fit_inv + 9 * c;
+  memset(rc, 0, 3 * sizeof(double));
+  memset(C, 0, 9 * sizeof(double));
+  memset(inv, 0, 9 * sizeof(double));
+  g->fit_mu[c] = -1.0;
+  if (!(wsum > 0.0)) return;
+  for (size_t i = 0; i < m; i++) {
+    w[i] /= wsum;
+    for (int a = 0; a < 3; a++) rc[a] += w[i] * p->mapped[3 * (size_t)mv[i] + a];
+  }
+  for (size_t i = 0; i < m; i++) {
+    double d[3];
+    sat_v3_sub(d, p->mapped + 3 * (size_t)mv[i], rc);
+    for (int a = 0; a < 3; a++)
+      for (int b = 0; b < 3; b++) C[3 * a + b] += w[i] * d[a] * d[b];
+  }
+  const double tr = C[0] + C[4] + C[8];
+  if (!(tr > 0.0)) return;
+  double lam[3], vec[9], Cm[9];
+  double mu = FIT_RIDGE * tr;
+  if (region) {
+    sat_m3_sym_eigen(C, lam, vec);
+    mu = lam[2] >= FIT_FLAT * lam[0] ? 0.0 : FIT_FLAT * lam[0];
+  }
+  memcpy(Cm, C, sizeof Cm);
+  for (int a = 0; a < 3; a++) Cm[4 * a] += mu;
+  if (sat_m3_inverse(Cm, inv) != 0) return;
+  g->fit_mu[c] = mu;
+}
+
+/* The clusters of every pair, their members and rest statistics, and each surface entry's cluster
+ * weights and placement share (build_surface left each entry's placement weight in b->sdist). */
+static sat_status build_fit(build *b, sat_error *err) {
+  sat_gradient *g = b->g;
+  const sat_gradient_input *in = b->in;
+  const size_t n = b->n, K = b->K, S = g->sent_ptr[n];
+  sat_status st = SAT_OK;
+  size_t maxv = 1;
+  for (size_t k = 0; k < K; k++)
+    for (size_t j = 0; j < 3 * in->pairs[k].triangle_count; j++)
+      if ((size_t)in->pairs[k].triangles[j] + 1 > maxv) maxv = (size_t)in->pairs[k].triangles[j] + 1;
+  const size_t CK = K * (FIT_MAX_CLUSTERS + 1) + 1;
+  int32_t *local = sat_malloc(K * maxv * sizeof(int32_t) + 1);
+  size_t *vptr = sat_calloc(K * maxv + 1, sizeof(size_t)); /* per (pair, source vertex): its clusters */
+  int32_t *vmem_c = NULL, *region = sat_malloc(maxv * sizeof(int32_t));
+  double *vmem_w = NULL, *area = sat_calloc(maxv, sizeof(double)), *dist = sat_malloc(maxv * sizeof(double));
+  int32_t *centre = sat_malloc(FIT_MAX_CLUSTERS * sizeof(int32_t));
+  g->fit_cptr = sat_calloc(K + 1, sizeof(size_t));
+  g->fit_mptr = sat_calloc(CK + 1, sizeof(size_t));
+  g->fit_rest = sat_malloc(3 * CK * sizeof(double));
+  g->fit_cov = sat_malloc(9 * CK * sizeof(double));
+  g->fit_inv = sat_malloc(9 * CK * sizeof(double));
+  g->fit_mu = sat_malloc(CK * sizeof(double));
+  g->fit_t = sat_calloc(12 * CK, sizeof(double));
+  g->fit_y = sat_malloc(3 * (n ? n : 1) * sizeof(double));
+  g->fit_wp = sat_malloc((S ? S : 1) * sizeof(double));
+  g->fit_eptr = sat_calloc(S + 1, sizeof(size_t));
+  g->fit_rel = sat_calloc(n ? n : 1, sizeof(double));
+  g->fit_ye = sat_calloc(3 * (S ? S : 1), sizeof(double));
+  g->fit_aw = sat_calloc(S ? S : 1, sizeof(double));
+  g->fit_linv = sat_calloc(K * K + 1, sizeof(double));
+  g->fit_shift = sat_calloc(6 * K + 1, sizeof(double)); /* the shifts, and the right-hand side */
+  g->fit_anchor = sat_calloc(K + 1, 1);
+  size_t mcap = 0, mlen = 0, vcap = 0, vlen = 0;
+  if (!local || !vptr || !region || !area || !dist || !centre || !g->fit_cptr || !g->fit_mptr || !g->fit_rest ||
+      !g->fit_cov || !g->fit_inv || !g->fit_mu || !g->fit_t || !g->fit_y || !g->fit_wp || !g->fit_eptr || !g->fit_rel ||
+      !g->fit_ye || !g->fit_aw || !g->fit_linv || !g->fit_shift || !g->fit_anchor)
+    goto oom;
+  for (size_t i = 0; i < K * maxv; i++) local[i] = -1;
+  size_t clusters = 0;
+  for (size_t k = 0; k < K; k++) {
+    const sat_gradient_pair *p = &in->pairs[k];
+    const double *Y = p->mapped;
+    int32_t *loc = local + k * maxv;
+    /* the region's vertices (ascending, so that the sampling below is the same for a similar copy)
+     * and their areas on the mapped region */
+    size_t m = 0;
+    double total = 0.0;
+    for (size_t v = 0; v < maxv; v++) area[v] = 0.0;
+    for (size_t f = 0; f < p->triangle_count; f++) {
+      const int32_t *tr = p->triangles + 3 * f;
+      double e1[3], e2[3], nn[3];
+      sat_v3_sub(e1, Y + 3 * (size_t)tr[1], Y + 3 * (size_t)tr[0]);
+      sat_v3_sub(e2, Y + 3 * (size_t)tr[2], Y + 3 * (size_t)tr[0]);
+      sat_v3_cross(nn, e1, e2);
+      const double a = 0.5 * sat_v3_length(nn);
+      for (int c = 0; c < 3; c++) {
+        area[tr[c]] += a / 3.0;
+        loc[tr[c]] = 0;
+      }
+      total += a;
+    }
+    for (size_t v = 0; v < maxv; v++)
+      if (loc[v] == 0) {
+        loc[v] = (int32_t)m;
+        region[m++] = (int32_t)v;
+      }
+    /* centres: farthest-point sampling from the region's first vertex until every vertex lies within
+     * r of one */
+    const double r = FIT_SPACING * sqrt(total), rho = FIT_REACH * r;
+    size_t nc = 0;
+    if (m > 0 && r > 0.0) {
+      for (size_t i = 0; i < m; i++) dist[i] = INFINITY;
+      size_t next = 0;
+      while (nc < FIT_MAX_CLUSTERS) {
+        centre[nc++] = region[next];
+        const double *x0 = Y + 3 * (size_t)region[next];
+        double far = -1.0;
+        for (size_t i = 0; i < m; i++) {
+          const double d = sat_v3_dist(Y + 3 * (size_t)region[i], x0);
+          if (d < dist[i]) dist[i] = d;
+          if (dist[i] > far) {
+            far = dist[i];
+            next = i;
+          }
+        }
+        if (!(far > r)) break;
+      }
+    }
+    /* per region vertex its clusters' weights, normalized (a partition of unity) */
+    const size_t c0 = clusters; /* the region's own fit; its clusters follow */
+    g->fit_cptr[k] = c0;
+    g->fit_cptr[k + 1] = c0 + 1 + nc;
+    if (vcap < vlen + m * (nc ? nc : 1)) {
+      vcap = 2 * (vlen + m * (nc ? nc : 1));
+      int32_t *nc_ = sat_realloc(vmem_c, vcap * sizeof(int32_t));
+      if (!nc_) goto oom;
+      vmem_c = nc_;
+      double *nw_ = sat_realloc(vmem_w, vcap * sizeof(double));
+      if (!nw_) goto oom;
+      vmem_w = nw_;
+    }
+    size_t *counts = sat_calloc(nc + 1, sizeof(size_t));
+    if (!counts) goto oom;
+    for (size_t i = 0; i < m; i++) {
+      const size_t v = (size_t)region[i], at = vlen;
+      double ws = 0.0;
+      for (size_t c = 0; c < nc; c++) {
+        const double u = sat_v3_dist(Y + 3 * v, Y + 3 * (size_t)centre[c]) / rho;
+        if (!(u < 1.0)) continue;
+        const double q = (1.0 - u * u) * (1.0 - u * u);
+        vmem_c[vlen] = (int32_t)(c0 + 1 + c);
+        vmem_w[vlen++] = q;
+        ws += q;
+        counts[c]++;
+      }
+      for (size_t e = at; e < vlen; e++) vmem_w[e] /= ws;
+      vptr[k * maxv + v + 1] = vlen - at;
+    }
+    /* members: the region's fit takes every vertex by its area, a cluster its vertices by area times
+     * their weight */
+    size_t need = m;
+    for (size_t c = 0; c < nc; c++) need += counts[c];
+    if (mcap < mlen + need) {
+      mcap = 2 * (mlen + need);
+      int32_t *a_ = sat_realloc(g->fit_mv, mcap * sizeof(int32_t));
+      if (!a_) {
+        sat_free(counts);
+        goto oom;
+      }
+      g->fit_mv = a_;
+      double *b_ = sat_realloc(g->fit_mw, mcap * sizeof(double));
+      if (!b_) {
+        sat_free(counts);
+        goto oom;
+      }
+      g->fit_mw = b_;
+    }
+    g->fit_mptr[c0] = mlen;
+    g->fit_mptr[c0 + 1] = mlen + m;
+    for (size_t c = 0; c < nc; c++) g->fit_mptr[c0 + 2 + c] = g->fit_mptr[c0 + 1 + c] + counts[c];
+    for (size_t i = 0; i < m; i++) {
+      g->fit_mv[mlen + i] = region[i];
+      g->fit_mw[mlen + i] = area[region[i]];
+    }
+    for (size_t c = 0; c < nc; c++) counts[c] = 0;
+    size_t e = vlen;
+    for (size_t i = m; i-- > 0;) e -= vptr[k * maxv + (size_t)region[i] + 1];
+    for (size_t i = 0; i < m; i++) {
+      const size_t v = (size_t)region[i];
+      for (size_t q = 0; q < vptr[k * maxv + v + 1]; q++, e++) {
+        const size_t c = (size_t)vmem_c[e] - c0 - 1, at = g->fit_mptr[c0 + 1 + c] + counts[c]++;
+        g->fit_mv[at] = (int32_t)v;
+        g->fit_mw[at] = area[v] * vmem_w[e];
+      }
+    }
+    sat_free(counts);
+    mlen += need;
+    for (size_t c = c0; c < c0 + 1 + nc; c++) fit_cluster_rest(g, p, c, c == c0);
+    clusters = c0 + 1 + nc;
+  }
+  /* vptr: counts per (pair, vertex) in pair-major order, as the memberships were written */
+  for (size_t i = 0; i < K * maxv; i++) vptr[i + 1] += vptr[i];
+  /* each surface entry: its closest point's cluster weights (the corners' by the barycentrics) and
+   * its placement share */
+  {
+    size_t cap = 0, len = 0;
+    int32_t *ec = NULL;
+    double *eb = NULL;
+    int32_t cb[3 * (FIT_MAX_CLUSTERS + 1)];
+    double wb[3 * (FIT_MAX_CLUSTERS + 1)];
+    for (size_t v = 0; v < n; v++) {
+      double psum = 0.0, rel = 0.0;
+      for (size_t q = g->sent_ptr[v]; q < g->sent_ptr[v + 1]; q++) psum += b->sdist[q];
+      for (size_t q = g->sent_ptr[v]; q < g->sent_ptr[v + 1]; q++) {
+        g->fit_wp[q] = psum > 0.0 ? b->sdist[q] / psum : 0.0;
+        const size_t k = (size_t)g->sent_pair[q];
+        {
+          /* reliability: the fit is a guess of the source's motion, surest on the mapped surface */
+          const double u = sat_v3_dist(b->X + 3 * v, g->sent_q + 3 * q) / (FIT_NEAR * b->h);
+          rel += g->fit_wp[q] * exp(-u * u);
+        }
+        size_t got = 0;
+        double bs = 0.0;
+        for (int i = 0; i < 3; i++) {
+          const size_t sv = (size_t)g->sent_src[3 * q + i], at = k * maxv + sv;
+          const double bi = g->sent_b[3 * q + i];
+          if (!(bi > 0.0)) continue;
+          for (size_t z = vptr[at]; z < vptr[at + 1]; z++) {
+            size_t u = 0;
+            while (u < got && cb[u] != vmem_c[z]) u++;
+            if (u == got) {
+              cb[got] = vmem_c[z];
+              wb[got++] = 0.0;
+            }
+            wb[u] += bi * vmem_w[z];
+            bs += bi * vmem_w[z];
+          }
+        }
+        if (!(bs > 0.0)) { /* a region without clusters: its own fit */
+          cb[0] = (int32_t)g->fit_cptr[k];
+          wb[0] = 1.0;
+          got = 1;
+          bs = 1.0;
+        }
+        if (cap < len + got) {
+          cap = 2 * (len + got) + 16;
+          int32_t *a_ = sat_realloc(ec, cap * sizeof(int32_t));
+          if (!a_) {
+            sat_free(ec);
+            sat_free(eb);
+            goto oom;
+          }
+          ec = a_;
+          double *b_ = sat_realloc(eb, cap * sizeof(double));
+          if (!b_) {
+            sat_free(ec);
+            sat_free(eb);
+            goto oom;
+          }
+          eb = b_;
+        }
+        for (size_t u = 0; u < got; u++) {
+          ec[len] = cb[u];
+          eb[len++] = wb[u] / bs;
+        }
+        g->fit_eptr[q + 1] = len;
+      }
+      g->fit_rel[v] = rel > FIT_REL_MIN ? rel : FIT_REL_MIN;
+      if (covered_by_any(in, n, v))
+        for (size_t q = g->sent_ptr[v]; q < g->sent_ptr[v + 1]; q++) g->fit_aw[q] = b->vertex_area[v] * g->fit_wp[q];
+    }
+    g->fit_ec = ec;
+    g->fit_eb = eb;
+    if (!g->fit_ec) {
+      g->fit_ec = sat_malloc(sizeof(int32_t));
+      g->fit_eb = sat_malloc(sizeof(double));
+      if (!g->fit_ec || !g->fit_eb) goto oom;
+    }
+  }
+  /* the alignment's normal matrix: L_kk = sum_v a_v w_k (1 - w_k) + eps A_k, L_kl = -sum_v a_v w_k w_l
+   * over the covered vertices (w their placement shares), inverted once (K is small) */
+  if (K) {
+    double *L = sat_calloc(2 * K * K, sizeof(double));
+    if (!L) goto oom;
+    double *Ak = L + K * K; /* first row of the scratch: the pairs' weights */
+    for (size_t v = 0; v < n; v++)
+      for (size_t q = g->sent_ptr[v]; q < g->sent_ptr[v + 1]; q++) {
+        if (!(g->fit_aw[q] > 0.0)) continue;
+        const size_t k = (size_t)g->sent_pair[q];
+        Ak[k] += g->fit_aw[q];
+        for (size_t r = g->sent_ptr[v]; r < g->sent_ptr[v + 1]; r++) {
+          const size_t l = (size_t)g->sent_pair[r];
+          L[k * K + l] += (k == l ? 1.0 : 0.0) * g->fit_aw[q] - g->fit_aw[q] * g->fit_wp[r];
+        }
+      }
+    /* the gauge, as the MVC path's alignment (anchor-first, align.c): in each group of overlapping
+     * pairs the one that places the most area keeps its own motion (t = 0), the others meet it */
+    {
+      int32_t *comp = sat_malloc(K * sizeof(int32_t));
+      if (!comp) {
+        sat_free(L);
+        goto oom;
+      }
+      for (size_t k = 0; k < K; k++) comp[k] = (int32_t)k;
+      for (int changed = 1; changed;) { /* label propagation: K is small */
+        changed = 0;
+        for (size_t k = 0; k < K; k++)
+          for (size_t l = 0; l < K; l++)
+            if (L[k * K + l] != 0.0 && comp[l] < comp[k]) {
+              comp[k] = comp[l];
+              changed = 1;
+            }
+      }
+      for (size_t k = 0; k < K; k++) {
+        size_t best = k;
+        for (size_t l = 0; l < K; l++)
+          if (comp[l] == comp[k] && (Ak[l] > Ak[best] || (Ak[l] == Ak[best] && l < best))) best = l;
+        g->fit_anchor[k] = best == k;
+      }
+      sat_free(comp);
+      for (size_t k = 0; k < K; k++)
+        if (g->fit_anchor[k])
+          for (size_t l = 0; l < K; l++) L[k * K + l] = k == l ? 1.0 : 0.0;
+    }
+    /* Gauss-Jordan with partial pivoting into fit_linv */
+    double *M = L, *Inv = g->fit_linv;
+    for (size_t i = 0; i < K; i++)
+      for (size_t j = 0; j < K; j++) Inv[i * K + j] = i == j ? 1.0 : 0.0;
+    for (size_t c = 0; c < K; c++) {
+      size_t piv = c;
+      for (size_t r = c + 1; r < K; r++)
+        if (fabs(M[r * K + c]) > fabs(M[piv * K + c])) piv = r;
+      if (piv != c)
+        for (size_t j = 0; j < K; j++) {
+          double t0 = M[c * K + j];
+          M[c * K + j] = M[piv * K + j];
+          M[piv * K + j] = t0;
+          t0 = Inv[c * K + j];
+          Inv[c * K + j] = Inv[piv * K + j];
+          Inv[piv * K + j] = t0;
+        }
+      const double d = M[c * K + c];
+      for (size_t j = 0; j < K; j++) {
+        M[c * K + j] /= d;
+        Inv[c * K + j] /= d;
+      }
+      for (size_t r = 0; r < K; r++) {
+        if (r == c || M[r * K + c] == 0.0) continue;
+        const double f = M[r * K + c];
+        for (size_t j = 0; j < K; j++) {
+          M[r * K + j] -= f * M[c * K + j];
+          Inv[r * K + j] -= f * Inv[c * K + j];
+        }
+      }
+    }
+    sat_free(L);
+  }
+  goto done;
+oom:
+  st = sat_fail_oom(err, STAGE);
+done:
+  sat_free(local);
+  sat_free(vptr);
+  sat_free(vmem_c);
+  sat_free(vmem_w);
+  sat_free(region);
+  sat_free(area);
+  sat_free(dist);
+  sat_free(centre);
+  return st;
+}
+
+/* This frame's fits of every cluster (A then t, 12 doubles) and the fitted positions fit_y. */
+static void fit_frame(sat_gradient *g) {
+  static const double I3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  for (size_t k = 0; k < g->pair_count; k++) {
+    const sat_gradient_pair *p = &g->pairs[k];
+    const double *P = g->frame[p->source], *P0 = p->source_rest, kap = p->length_ratio;
+    const double *Ak = g->fit_t + 12 * g->fit_cptr[k];
+    for (size_t c = g->fit_cptr[k]; c < g->fit_cptr[k + 1]; c++) {
+      double mbar[3] = {0, 0, 0}, X[9] = {0}, A[9];
+      const double *rc = g->fit_rest + 3 * c;
+      for (size_t q = g->fit_mptr[c]; q < g->fit_mptr[c + 1]; q++) {
+        const size_t v = (size_t)g->fit_mv[q];
+        const double w = g->fit_mw[q], *R = p->rot_vertex ? p->rot_vertex + 9 * v : p->rotation ? p->rotation : I3;
+        double d[3], M[3], o[3];
+        sat_v3_sub(d, P + 3 * v, P0 + 3 * v);
+        for (int a = 0; a < 3; a++)
+          M[a] = p->mapped[3 * v + a] + kap * (R[3 * a] * d[0] + R[3 * a + 1] * d[1] + R[3 * a + 2] * d[2]);
+        sat_v3_sub(o, p->mapped + 3 * v, rc);
+        for (int a = 0; a < 3; a++) {
+          mbar[a] += w * M[a];
+          for (int bb = 0; bb < 3; bb++) X[3 * a + bb] += w * M[a] * o[bb];
+        }
+      }
+      const double mu = g->fit_mu[c], *C = g->fit_cov + 9 * c, *inv = g->fit_inv + 9 * c;
+      if (mu < 0.0) {
+        memcpy(A, c == g->fit_cptr[k] ? I3 : Ak, sizeof A); /* one point: a translation */
+      } else {
+        /* A = B + (X - B C) (C + mu I)^-1: B the prior (the region's fit, for the region itself the
+         * nearest rotation of X; with mu = 0 the prior drops out, A = X C^-1) */
+        double B[9], BC[9], D[9];
+        if (c == g->fit_cptr[k]) {
+          if (mu > 0.0) sat_polar_fast(X, 1, B);
+          else memset(B, 0, sizeof B);
+        } else {
+          memcpy(B, Ak, sizeof B);
+        }
+        sat_m3_mul(B, C, BC);
+        for (int i = 0; i < 9; i++) D[i] = X[i] - BC[i];
+        sat_m3_mul(D, inv, A);
+        for (int i = 0; i < 9; i++) A[i] += B[i];
+      }
+      double *T = g->fit_t + 12 * c;
+      memcpy(T, A, sizeof A);
+      for (int a = 0; a < 3; a++) T[9 + a] = mbar[a] - (A[3 * a] * rc[0] + A[3 * a + 1] * rc[1] + A[3 * a + 2] * rc[2]);
+    }
+  }
+  for (size_t v = 0; v < g->n; v++) {
+    const double *x = g->X + 3 * v;
+    double y[3] = {0, 0, 0}, ws = 0.0;
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
+      const double wp = g->fit_wp[e];
+      if (!(wp > 0.0)) continue;
+      /* T(x) = sum_c beta_c (A_c x + t_c) */
+      double tx[3] = {0, 0, 0};
+      for (size_t z = g->fit_eptr[e]; z < g->fit_eptr[e + 1]; z++) {
+        const double *T = g->fit_t + 12 * (size_t)g->fit_ec[z], bz = g->fit_eb[z];
+        for (int a = 0; a < 3; a++) tx[a] += bz * (T[3 * a] * x[0] + T[3 * a + 1] * x[1] + T[3 * a + 2] * x[2] + T[9 + a]);
+      }
+      /* the key scale s scales the displacement, as in (5.1) */
+      const double s = g->sent_kappa[e] / g->pairs[g->sent_pair[e]].length_ratio;
+      for (int a = 0; a < 3; a++) {
+        g->fit_ye[3 * e + a] = x[a] + s * (tx[a] - x[a]);
+        y[a] += wp * g->fit_ye[3 * e + a];
+      }
+      ws += wp;
+    }
+    for (int a = 0; a < 3; a++) g->fit_y[3 * v + a] = ws > 0.0 ? y[a] / ws : x[a];
+  }
+  /* alignment: the shifts t minimizing sum_v a_v sum_{k,l} w_k w_l |y_k + t_k - y_l - t_l|^2 over the
+   * covered vertices, L t = -b with b_k = sum_v a_v w_k (y_k - ybar_v) */
+  const size_t K = g->pair_count;
+  if (K < 2) return;
+  double *bv = g->fit_shift + 3 * K; /* b, then t in fit_shift */
+  memset(bv, 0, 3 * K * sizeof(double));
+  for (size_t v = 0; v < g->n; v++)
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
+      const double aw = g->fit_aw[e];
+      if (!(aw > 0.0)) continue;
+      const size_t k = (size_t)g->sent_pair[e];
+      for (int a = 0; a < 3; a++) bv[3 * k + a] += aw * (g->fit_ye[3 * e + a] - g->fit_y[3 * v + a]);
+    }
+  for (size_t k = 0; k < K; k++)
+    if (g->fit_anchor[k]) bv[3 * k] = bv[3 * k + 1] = bv[3 * k + 2] = 0.0;
+  for (size_t k = 0; k < K; k++)
+    for (int a = 0; a < 3; a++) {
+      double t = 0.0;
+      for (size_t l = 0; l < K; l++) t -= g->fit_linv[k * K + l] * bv[3 * l + a];
+      g->fit_shift[3 * k + a] = t;
+    }
+  for (size_t v = 0; v < g->n; v++) {
+    double y[3] = {0, 0, 0}, ws = 0.0;
+    for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++) {
+      const double wp = g->fit_wp[e];
+      if (!(wp > 0.0)) continue;
+      const size_t k = (size_t)g->sent_pair[e];
+      for (int a = 0; a < 3; a++) y[a] += wp * (g->fit_ye[3 * e + a] + g->fit_shift[3 * k + a]);
+      ws += wp;
+    }
+    if (ws > 0.0)
+      for (int a = 0; a < 3; a++) g->fit_y[3 * v + a] = y[a] / ws;
+  }
+}
+
 sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gradient, sat_error *err) {
   *r_gradient = NULL;
   const sat_mesh *m = in->rest;
@@ -1785,6 +2331,7 @@ sat_status sat_gradient_create(const sat_gradient_input *in, sat_gradient **r_gr
   if (st == SAT_OK) st = memo_begin(&b, err);
   if (st == SAT_OK) st = build_surface(&b, err);
   if (st == SAT_OK) st = build_carried(&b, err);
+  if (st == SAT_OK && b.g->anchor == SAT_ANCHOR_FIT) st = build_fit(&b, err);
   if (st == SAT_OK) st = build_used(&b, err);
   if (st == SAT_OK) st = build_entries(&b, err);
   if (st == SAT_OK) st = attach_patches(&b, err);
@@ -2412,6 +2959,12 @@ sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_posit
   sat_parallel_for_interleaved(g->tri_count, FRAME_BLOCK, g->tri_count >= GRADIENT_MIN_WORK ? g->threads : 1,
                                blend_range, g);
   smooth_gradients(g);
+  /* the placement positions: the caller's MVC ones, or this frame's fitted ones */
+  const double *place = data_positions;
+  if (g->anchor == SAT_ANCHOR_FIT) {
+    fit_frame(g);
+    place = g->fit_y;
+  }
   /* right-hand side sum_j a_j G_j^T t_j + D y, coordinate c in rhs[c n ..] */
   for (size_t v = 0; v < n; v++) {
     /* y = sum_e w_e (q_e + kappa_e u_e + o_e): the vertex carried along with its closest points, its
@@ -2422,7 +2975,7 @@ sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_posit
         ys[c] += g->sent_w[e] * (g->sent_q[3 * e + c] + g->sent_kappa[e] * g->sent_u[3 * e + c] + g->sent_o[3 * e + c]);
     for (int c = 0; c < 3; c++) g->rhs[c * n + v] = g->data_surface[v] * ys[c];
     if (g->data_mvc)
-      for (int c = 0; c < 3; c++) g->rhs[c * n + v] += g->data_mvc[v] * data_positions[3 * v + c];
+      for (int c = 0; c < 3; c++) g->rhs[c * n + v] += g->data_mvc[v] * place[3 * v + c];
   }
   for (size_t j = 0; j < g->tri_count; j++) {
     const double a = g->area[j];

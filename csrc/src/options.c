@@ -103,6 +103,9 @@ static const sat_option_choice ANCHOR_CHOICES[] = {
      "The placement pulls toward the MVC positions, by each row's reliability (the MVC rows are computed)"},
     {"surface", SAT_ANCHOR_SURFACE, "Surface",
      "The placement pulls toward the positions carried on the mapped source surfaces; no MVC row is computed"},
+    {"fit", SAT_ANCHOR_FIT, "Fitted Motion",
+     "The placement pulls toward each pair's source motion fitted by smooth affine maps (skinning-like); no MVC "
+     "row is computed"},
     {NULL, 0, NULL, NULL}};
 
 #define OFF(field) offsetof(sat_options, field)
@@ -210,16 +213,17 @@ static const sat_option_spec SCHEMA[] = {
            "coincides with the mapped source (a copy), against the gradients",
            "advanced", "1 (2026-12-18)"),
     NUMBER("gradient_floor", gradient_floor, 0.001, 0.0, INF, SAT_OPTION_MIN_OPEN, 0.0, "", "Placement Weight",
-           "Transfer \"gradient\": pull of every vertex toward its MVC position (times its rows' reliability) or, "
-           "with gradient_anchor \"surface\", toward its surface-carried position, which fixes the global placement",
+           "Transfer \"gradient\": pull of every vertex toward its MVC position (times its rows' reliability), "
+           "with gradient_anchor \"surface\" toward its surface-carried position, with \"fit\" toward its fitted "
+           "position (times its nearness to the mapped source), which fixes the global placement",
            "advanced", "1 (2026-12-18)"),
     NUMBER("gradient_sigma", gradient_sigma, 0.5, 0.0, INF, 0, 0.0, "mean edge lengths", "Surface Distance",
            "Transfer \"gradient\": how near a target vertex must lie to a pair's mapped source surface to ride on "
            "it; 0: never (pure gradients)",
            "advanced", "1 (2026-12-18)"),
     CHOICE("gradient_anchor", gradient_anchor, SAT_ANCHOR_MVC, ANCHOR_CHOICES, NULL, NULL, "Placement",
-           "Transfer \"gradient\": what the placement weight (gradient_floor) pulls toward; \"surface\" needs no MVC "
-           "rows (faster bind and frame, the report's rows none)",
+           "Transfer \"gradient\": what the placement weight (gradient_floor) pulls toward; \"surface\" and \"fit\" "
+           "need no MVC rows (faster bind and frame, the report's rows none)",
            "advanced", "1 (2026-12-18)"),
 };
 

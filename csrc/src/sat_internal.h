@@ -685,8 +685,10 @@ typedef struct sat_gradient_input {
                                      k's MVC row of v is to be trusted (0: rejected or fallback); NULL:
                                      the surface anchor (no MVC positions) */
   double data_floor;              /* placement weight of every vertex, floor a_v / h^2: toward its MVC
-                                     position (times the rows' reliability, at least 0.01), or with
-                                     the surface anchor toward its surface-carried position */
+                                     position (times the rows' reliability, at least 0.01), with the
+                                     surface anchor toward its surface-carried position, with the fit
+                                     anchor toward its fitted position (gradient.c, build_fit) */
+  sat_gradient_anchor anchor;     /* what the floor pulls toward (SAT_ANCHOR_MVC needs row_reliability) */
   double sigma;                   /* the distance scale above, in mean edge lengths h; a triangle
                                      whose corners all lie within sigma h of a pair's mapped surface
                                      takes the gradient of their carried positions; <= 0: off */

@@ -83,7 +83,7 @@ struct sat_transfer {
   sat_cover cover;
   sat_smoother *smoother;
   sat_gradient *gradient; /* the gradient transfer's stage (NULL on the MVC path) */
-  int surface_anchor;     /* the gradient transfer without MVC rows (options.gradient_anchor "surface") */
+  int surface_anchor;     /* the gradient transfer without MVC rows (options.gradient_anchor "surface" or "fit") */
   const double *const *frame_sources; /* this key frame's source positions (gradient stage, MVC anchor) */
   double *vnew;           /* scratch: V^new */
   double *result;         /* scratch: output before it is copied out */
@@ -1404,6 +1404,7 @@ static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double
   in.spacing = spacing;
   in.data_weight = t->options.gradient_data;
   in.data_floor = t->options.gradient_floor;
+  in.anchor = t->options.gradient_anchor;
   in.sigma = t->options.gradient_sigma;
   in.normal_cos = GRADIENT_NORMAL_COS;
   in.solver = t->options.solver;
@@ -1707,7 +1708,7 @@ static sat_status transfer_bind(sat_transfer *previous, const sat_mesh *target, 
   const double t0 = sat_now();
   t->options = opt;
   t->threads = sat_thread_count(opt.threads);
-  t->surface_anchor = opt.transfer == SAT_TRANSFER_GRADIENT && opt.gradient_anchor == SAT_ANCHOR_SURFACE &&
+  t->surface_anchor = opt.transfer == SAT_TRANSFER_GRADIENT && opt.gradient_anchor != SAT_ANCHOR_MVC &&
                       target->triangles && target->triangle_count > 0;
   t->n = target->vertex_count;
   t->tri_count = target->triangles ? target->triangle_count : 0;

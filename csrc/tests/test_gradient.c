@@ -520,9 +520,50 @@ static void test_surface_anchor(void) {
   free_tube(&coarse);
 }
 
+/* The fit anchor (options.gradient_anchor "fit"): no MVC row is computed, and with the surface term
+ * off (gradient_data 0, so that only the gradients and the fitted placement decide) a static, a rigid
+ * and an affine motion of the source are reproduced exactly on the source itself, and a rigid one on
+ * another tessellation of it: the fits (whole region and clusters) reproduce an affine motion. */
+static void test_fit_anchor(void) {
+  tube t = make_tube(12, 16, 0.2, 1.0), coarse = make_tube(12, 8, 0.2, 1.0);
+  sat_options opt = gradient_options();
+  opt.gradient_anchor = SAT_ANCHOR_FIT;
+  opt.gradient_data = 0.0;
+  opt.eq52 = SAT_EQ52_OFF;
+  double *frame = malloc(3 * t.nv * sizeof(double)), *expect = malloc(3 * coarse.nv * sizeof(double));
+  sat_transfer_info info;
+  double e = transfer_error(&t, &t, &opt, t.pos, t.pos, &info);
+  CHECK(e >= 0.0 && e <= 1e-12);
+  CHECK(info.transfer == SAT_TRANSFER_GRADIENT);
+  CHECK(info.weight_nonzeros == 0 && info.rejected_rows == 0 && info.fallback_rows == 0);
+  double R[9];
+  const double ax[3] = {0.3, 1.0, -0.2}, shift[3] = {0.4, -0.25, 0.9};
+  rotation_about(ax, 37.0, R);
+  affine(t.pos, t.nv, R, shift, frame);
+  e = transfer_error(&t, &t, &opt, frame, frame, NULL);
+  CHECK(e >= 0.0 && e <= 1e-9);
+  if (!(e >= 0.0 && e <= 1e-9)) fprintf(stderr, "fit anchor, rigid self-transfer error %g\n", e);
+  const double A[9] = {1.2, 0.3, 0.0, -0.1, 0.9, 0.2, 0.05, 0.0, 1.1};
+  affine(t.pos, t.nv, A, shift, frame);
+  e = transfer_error(&t, &t, &opt, frame, frame, NULL);
+  CHECK(e >= 0.0 && e <= 1e-9);
+  if (!(e >= 0.0 && e <= 1e-9)) fprintf(stderr, "fit anchor, affine self-transfer error %g\n", e);
+  affine(t.pos, t.nv, R, shift, frame);
+  affine(coarse.pos, coarse.nv, R, shift, expect);
+  e = transfer_error(&coarse, &t, &opt, frame, expect, &info);
+  CHECK(e >= 0.0 && e <= 1e-9);
+  if (!(e >= 0.0 && e <= 1e-9)) fprintf(stderr, "fit anchor, rigid, other tessellation: error %g\n", e);
+  CHECK(info.weight_nonzeros == 0 && info.rejected_rows == 0 && info.fallback_rows == 0);
+  free(frame);
+  free(expect);
+  free_tube(&t);
+  free_tube(&coarse);
+}
+
 int main(void) {
   test_static_rigid_affine_self();
   test_surface_anchor();
+  test_fit_anchor();
   test_rigid_other_tessellation();
   test_copy_with_another_stroke();
   test_bounded_and_stateless();

@@ -110,6 +110,7 @@ struct sat_gradient {
   double *fit_aw;           /* per surface entry: a_v times its placement share where v is covered, else 0 */
   double *fit_linv;         /* K x K: the inverse of the alignment's normal matrix */
   double *fit_shift;        /* 6 K: this frame's alignment shifts t, then its right-hand side b */
+  double *fit_co;           /* K: the pair's coincidence (build_surface): a copy is placed by its surface carry */
   uint8_t *fit_anchor;      /* K: the pair is its overlap group's anchor (its shift is 0) */
   size_t pair_count;
   sat_gradient_pair *pairs; /* copies of the descriptions (pointers borrowed) */
@@ -370,7 +371,7 @@ void sat_gradient_free(sat_gradient *g) {
                     g->memo_f1, g->memo_dist, g->memo_w2,
                     g->fit_cptr, g->fit_mptr, g->fit_mv, g->fit_mw, g->fit_rest,
                     g->fit_cov, g->fit_inv, g->fit_mu, g->fit_t, g->fit_eptr, g->fit_ec, g->fit_eb, g->fit_wp, g->fit_y, g->fit_rel,
-                    g->fit_ye, g->fit_aw, g->fit_linv, g->fit_shift, g->fit_anchor};
+                    g->fit_ye, g->fit_aw, g->fit_linv, g->fit_shift, g->fit_anchor, g->fit_co};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
   sat_factor_free(g->factor);
   memo_free(g->memo, g->pair_count);
@@ -1813,7 +1814,10 @@ static sat_status build_factor(build *b, sat_error *err) {
  * affine motion of the region is every cluster's, exactly. A target vertex takes, per surface entry
  * (pair, closest point on the mapped region), the clusters' fits blended by the closest point's
  * cluster weights, T = sum_c beta_c T_c, and y_v = X_v + s (T(X_v) - X_v) (s the key scale), mixed over
- * its entries by the placement weights (omega times the relative nearness, build_surface). The
+ * its entries by the placement weights (omega times the relative nearness, build_surface); a pair whose
+ * target coincides with its mapped source (a copy: the answer is its surface carry) takes that carry
+ * instead, by its coincidence ramp. The pairs' guesses are then aligned by translations per frame, as
+ * the MVC path aligns its parts (fit_frame), and the weight is floor max(exp(-(d / h)^2), 0.01). The
  * closest point only chooses beta, which varies smoothly over the source: where it jumps, the
  * neighbouring clusters' maps agree. A frame costs a few 3 x 4 fits per pair and one blend per entry.
  * --------------------------------------------------------------------------------------------- */
@@ -1905,12 +1909,14 @@ static sat_status build_fit(build *b, sat_error *err) {
   g->fit_linv = sat_calloc(K * K + 1, sizeof(double));
   g->fit_shift = sat_calloc(6 * K + 1, sizeof(double)); /* the shifts, and the right-hand side */
   g->fit_anchor = sat_calloc(K + 1, 1);
+  g->fit_co = sat_calloc(K + 1, sizeof(double));
   size_t mcap = 0, mlen = 0, vcap = 0, vlen = 0;
   if (!local || !vptr || !region || !area || !dist || !centre || !g->fit_cptr || !g->fit_mptr || !g->fit_rest ||
       !g->fit_cov || !g->fit_inv || !g->fit_mu || !g->fit_t || !g->fit_y || !g->fit_wp || !g->fit_eptr || !g->fit_rel ||
-      !g->fit_ye || !g->fit_aw || !g->fit_linv || !g->fit_shift || !g->fit_anchor)
+      !g->fit_ye || !g->fit_aw || !g->fit_linv || !g->fit_shift || !g->fit_anchor || !g->fit_co)
     goto oom;
   for (size_t i = 0; i < K * maxv; i++) local[i] = -1;
+  for (size_t k = 0; k < K; k++) g->fit_co[k] = b->coincide[2 * k];
   size_t clusters = 0;
   for (size_t k = 0; k < K; k++) {
     const sat_gradient_pair *p = &in->pairs[k];
@@ -2265,8 +2271,14 @@ static void fit_frame(sat_gradient *g) {
       }
       /* the key scale s scales the displacement, as in (5.1) */
       const double s = g->sent_kappa[e] / g->pairs[g->sent_pair[e]].length_ratio;
+      /* a pair whose target coincides with its mapped source (a copy) knows the answer on its surface:
+       * there the surface carry q + kappa u + o (surface_range) places it, as the other anchors do */
+      const double co = g->fit_co[g->sent_pair[e]];
       for (int a = 0; a < 3; a++) {
-        g->fit_ye[3 * e + a] = x[a] + s * (tx[a] - x[a]);
+        g->fit_ye[3 * e + a] = (1.0 - co) * (x[a] + s * (tx[a] - x[a]));
+        if (co > 0.0)
+          g->fit_ye[3 * e + a] +=
+              co * (g->sent_q[3 * e + a] + g->sent_kappa[e] * g->sent_u[3 * e + a] + g->sent_o[3 * e + a]);
         y[a] += wp * g->fit_ye[3 * e + a];
       }
       ws += wp;

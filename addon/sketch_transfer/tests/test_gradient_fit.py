@@ -4,11 +4,11 @@ row, on the unlike-shape cases of bench/quality.py, all key frames.
 
 No row exists, so the report's rejected and fallback counts are 0 by construction (and weight_nonzeros is 0); what
 is tested is that the placement without rows is as good as the MVC anchor's on these cases (the MVC anchor, the
-default, measured on main ea9477c: horse -> camel 6.2 % mean edge distortion, 4 lagging, 9 edges > 3x; two-source
-11.0 %, 5 lagging, 5 edges > 3x; cat -> lion 11.5 %, 2 lagging, 4 edges > 3x). The bounds are the fit anchor's
-measured figures (docs/quality.md, "Placement without MVC rows") with a small margin: camel 6.0 %, 1 lagging, 9 long;
-two-source 10.9 %, 5 lagging, 5 long; lion 11.5 %, 5 lagging, 5 long (the lion's lag and long edges are where it is
-not yet as good as the MVC anchor)."""
+default, measured on main f2ed7b7: horse -> camel 6.04 % mean edge distortion, 0 lagging, 0 edges > 3x; two-source
+10.87 %, 5 lagging, 0 edges > 3x; cat -> lion 11.20 %, 7 sticking out, 2 lagging). The bounds are the fit anchor's
+measured figures (docs/quality.md, "Placement without MVC rows") with a small margin: camel 5.89 %, 1 lagging;
+two-source 10.71 %, 5 lagging; lion 11.20 %, 8 sticking out, 3 lagging (the lion is where it is not yet as good as
+the MVC anchor)."""
 
 import os
 import sys
@@ -49,12 +49,12 @@ class FitAnchor(unittest.TestCase):
         skip_without_data("static", "camel-reference.obj")
         r = _run("horse-camel")
         self._no_rows(r)
-        # measured 6.0 % (the MVC anchor 6.2 %), worst frame 8.5 %, 0 sticking out, 1 lagging, 9 edges > 3x
-        self.assertLess(r["distortion"]["mean"], 0.0615)
-        self.assertLess(r["distortion"]["worst"], 0.088)
+        # measured 5.89 % (the MVC anchor 6.04 %), worst frame 8.38 %, 0 sticking out, 1 lagging, 0 edges > 3x
+        self.assertLess(r["distortion"]["mean"], 0.0600)
+        self.assertLess(r["distortion"]["worst"], 0.0860)
         self.assertEqual(r["sticking_out"]["count"], 0)
-        self.assertLessEqual(r["lagging"]["count"], 4)
-        self.assertLessEqual(r["stretch"]["edges_over_3x"], 9)
+        self.assertLessEqual(r["lagging"]["count"], 2)
+        self.assertLessEqual(r["stretch"]["edges_over_3x"], 1)
 
     def test_two_source(self):
         skip_without_data("horse-gallop")
@@ -62,25 +62,25 @@ class FitAnchor(unittest.TestCase):
         skip_without_data("static", "camel-reference.obj")
         r = _run("two-source")
         self._no_rows(r)
-        # measured 10.9 % (the MVC anchor 11.0 %; the surface anchor 14.2 % and 25 edges > 3x: the fit's per-frame
+        # measured 10.71 % (the MVC anchor 10.87 %; the surface anchor 14.09 % and 16 edges > 3x: the fit's per-frame
         # alignment of the pairs' placements closes the seams between the two sources)
-        self.assertLess(r["distortion"]["mean"], 0.111)
+        self.assertLess(r["distortion"]["mean"], 0.1085)
         self.assertEqual(r["sticking_out"]["count"], 0)
         self.assertLessEqual(r["lagging"]["count"], 6)
-        self.assertLessEqual(r["stretch"]["edges_over_3x"], 5)
+        self.assertLessEqual(r["stretch"]["edges_over_3x"], 1)
 
     def test_cat_lion(self):
         skip_without_data("cat-poses")
         skip_without_data("static", "lion-reference.obj")
         r = _run("cat-lion")
         self._no_rows(r)
-        # measured 11.5 % (as the MVC anchor), worst pose 16.3 %, 10 sticking out (as the MVC anchor), 5 lagging and
-        # 5 edges > 3x (the MVC anchor 2 and 4)
-        self.assertLess(r["distortion"]["mean"], 0.117)
-        self.assertLess(r["distortion"]["worst"], 0.166)
-        self.assertLessEqual(r["sticking_out"]["count"], 10)
-        self.assertLessEqual(r["lagging"]["count"], 6)
-        self.assertLessEqual(r["stretch"]["edges_over_3x"], 6)
+        # measured 11.20 % (as the MVC anchor), worst pose 16.09 %, 8 sticking out and 3 lagging (the MVC anchor 7
+        # and 2), 0 edges > 3x
+        self.assertLess(r["distortion"]["mean"], 0.1140)
+        self.assertLess(r["distortion"]["worst"], 0.1640)
+        self.assertLessEqual(r["sticking_out"]["count"], 9)
+        self.assertLessEqual(r["lagging"]["count"], 4)
+        self.assertLessEqual(r["stretch"]["edges_over_3x"], 1)
 
 
 if __name__ == "__main__":

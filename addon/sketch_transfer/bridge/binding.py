@@ -141,6 +141,27 @@ def stale_reason(scene):
     return None if reason is None else "Stale: " + reason[0].upper() + reason[1:] + "."
 
 
+# The dropped-point counts of strokes drawn with a view (diagnostics.dropped_points), by a digest of
+# the mesh, the stroke's points, view and placement. prepare_bind runs on every bind and every
+# staleness check, and the count needs the mesh's BVH (0.1-0.2 s for the camel and the horse, a
+# third of a rebind's CPU in bench/blender_bake.py --rebind): kept, a mesh's BVH is built only for a
+# stroke that changed. Cleared when it holds _DROPPED_MAX counts.
+_DROPPED = {}
+_DROPPED_MAX = 512
+
+
+def _dropped(points, ref, mesh_digest, surface_of):
+    flat = array.array("d", [c for p in points for c in p])
+    key = (mesh_digest(), _digest(flat, tuple(ref.view), ref.placement))
+    count = _DROPPED.get(key)
+    if count is None:
+        count = diagnostics.dropped_points(points, ref.view, 2 if ref.placement == "INSIDE" else 1, surface_of())
+        if len(_DROPPED) >= _DROPPED_MAX:
+            _DROPPED.clear()
+        _DROPPED[key] = count
+    return count
+
+
 def prepare_bind(scene):
     """Validates the settings and reads the engine's inputs at the rest frame (frame restored)."""
     settings = settings_of(scene)
@@ -170,6 +191,7 @@ def prepare_bind(scene):
             inputs.source_names.append(ob.name)
             rest_digests["source rest " + ob.name] = _digest(positions)
         surfaces = {}
+        mesh_digests = {}
 
         def surface_of(key, mesh):
             if mesh.triangles is None:
@@ -177,6 +199,11 @@ def prepare_bind(scene):
             if key not in surfaces:
                 surfaces[key] = _Surface(mesh.positions, mesh.triangles)
             return surfaces[key]
+
+        def digest_of(key, mesh):
+            if key not in mesh_digests:
+                mesh_digests[key] = _digest(mesh.positions, mesh.triangles)
+            return mesh_digests[key]
 
         for k, pair in enumerate(used_pairs(settings)):
             d = _pair_settings(pair)
@@ -199,10 +226,9 @@ def prepare_bind(scene):
                         "Draw the stroke over the part from a 3D view, or use the placement As Drawn."
                         % (len(points), which, pair.name, mesh_name,
                            "inside" if ref.placement == "INSIDE" else "on the surface"))
-                if ref.placement != "AS_IS" and _has_view(ref) and surface_of(key, mesh) is not None:
-                    note["dropped"] = diagnostics.dropped_points(points, ref.view,
-                                                                 2 if ref.placement == "INSIDE" else 1,
-                                                                 surface_of(key, mesh))
+                if ref.placement != "AS_IS" and _has_view(ref) and mesh.triangles is not None:
+                    note["dropped"] = _dropped(points, ref, lambda: digest_of(key, mesh),
+                                               lambda: surface_of(key, mesh))
                 notes[which] = note
             inputs.pairs.append(d)
             inputs.stroke_notes.append(notes)

@@ -239,6 +239,17 @@ class CliRuns(unittest.TestCase):
         self.assertEqual((d["transfer"], d["weight_rows"]), ("gradient", "mvc"))
         self.assertGreater(d["counts"]["weight_nonzeros"], 0)
 
+    def test_fit_anchor_reports_no_rows(self):
+        """gradient_anchor "fit" computes no MVC row either (docs/quality.md, the fit anchor): the report says so, the
+        option is reported as used, and the output moves."""
+        fit, _ = tube_job(os.path.join(self.dir, "fit"), options={"gradient_anchor": "fit"})
+        r = self.run_report(fit, "fit")
+        self.assertEqual((r["transfer"], r["weight_rows"]), ("gradient", "none, gradient transfer"))
+        c = r["counts"]
+        self.assertEqual((c["weight_nonzeros"], c["rejected_rows"], c["fallback_rows"]), (0, 0, 0))
+        self.assertEqual(r["options"]["gradient_anchor"], "fit")
+        self.assertGreater(r["displacement"]["max"], 0.0)
+
     def test_point_cloud_target_says_it_runs_mvc(self):
         job, rest = tube_job(self.dir, options={})
         cloud = os.path.join(self.dir, "target.obj")

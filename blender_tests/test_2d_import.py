@@ -306,7 +306,7 @@ class ClipMaskImportTest(unittest.TestCase):
 
         fails("Spline 3 does not exist: layer 'outline' of Mask 'Camel' has 1 spline (1 to 1)", spline=3)
         fails("Mask 'Camel' has no layer 'body' (its layers: 'outline')", layer="body")
-        fails("Start 9 is after End 4", use_clip_range=False, frame_start=9, frame_end=4)
+        fails("First Frame 9 is after Last Frame 4", use_clip_range=False, frame_start=9, frame_end=4)
         fails("No Movie Clip 'gone'", clip="gone")
         self.mask.layers[0].splines[0].use_cyclic = False
         fails("Spline 1 of layer 'outline' is open: a 2D source needs a closed outline", spline=1)

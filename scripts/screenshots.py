@@ -777,6 +777,73 @@ def shot_import():
     yield from settle(0.5)
 
 
+def changed_box(a, b, x0, y0, x1, y1):
+    """(x0, y0, x1, y1) around the pixels of the window rect where pictures a and b differ, or None."""
+    box = None
+    for y in range(y0, y1):
+        ra, rb = a.rows[y], b.rows[y]
+        if ra[3 * x0:3 * x1] == rb[3 * x0:3 * x1]:
+            continue
+        xs = [x for x in range(x0, x1) if ra[3 * x:3 * x + 3] != rb[3 * x:3 * x + 3]]
+        lo, hi = xs[0], xs[-1] + 1
+        box = (lo, y, hi, y + 1) if box is None else (min(box[0], lo), box[1], max(box[2], hi), y + 1)
+    return box
+
+
+def shot_clip_mask():
+    """File > Import > Movie Clip Mask as 2D Source: its dialog, on a Movie Clip and a Mask made here (a
+    picture of a disc and a closed 8-point spline around it); both are removed again afterwards."""
+    import math
+
+    w, h = 320, 180
+    rows = []
+    for y in range(h):
+        row = bytearray()
+        for x in range(w):
+            row += b"\xe6\xe6\xe6" if ((x - 160) / 60.0) ** 2 + ((y - 90) / 50.0) ** 2 <= 1.0 else b"\x14\x14\x14"
+        rows.append(row)
+    path = os.path.join(tempfile.mkdtemp(prefix="st-clip-"), "disc_0001.png")
+    Picture(w, h, rows).save(path)
+    clip = bpy.data.movieclips.load(path)
+    clip.name = "Disc"
+    mask = bpy.data.masks.new("Disc outline")
+    spline = mask.layers.new(name="outline").splines.new()
+    spline.points.add(7)
+    spline.use_cyclic = True
+    for k, p in enumerate(spline.points):
+        a = 2.0 * math.pi * k / 8
+        p.co = (0.5 + 0.19 * math.cos(a), 0.5 + 0.16 * math.sin(a))
+        p.handle_type = "AUTO"
+    area, region, _ui = view3d()
+    x0, y0, x1, y1 = png_rect(region)
+    move((x0 + x1) // 2 - 150, (y0 + y1) // 2 - 60)
+    yield from settle(0.6)
+    before = screenshot("clip-mask-before")
+    with override():
+        bpy.ops.sketch_transfer.import_clip_mask("INVOKE_DEFAULT", clip=clip.name, mask=mask.name)
+    yield from settle(1.0)
+    after = screenshot("clip-mask")
+    box = changed_box(before, after, x0, y0, x1, y1)
+    if box is None:
+        skip("ui-clip-mask.png", "the dialog did not show in the screenshot")
+    else:
+        bx0, by0, bx1, by1 = box
+        write("ui-clip-mask.png", after.crop(max(0, bx0 - 8), max(0, by0 - 8), min(after.width, bx1 + 8),
+                                             min(after.height, by1 + 8)),
+              "File > Import > Movie Clip Mask as 2D Source: the dialog with the clip and Mask filled in, layer, "
+              "spline, frames and the 2D settings")
+    win = window()
+    ex, ey = event_xy((x0 + x1) // 2 - 150, (y0 + y1) // 2 - 60)
+    win.event_simulate(type="ESC", value="PRESS", x=ex, y=ey)
+    win.event_simulate(type="ESC", value="RELEASE", x=ex, y=ey)
+    yield from settle(0.6)
+    if "Disc outline" in bpy.data.objects:
+        raise RuntimeError("Esc on the Movie Clip Mask dialog imported the Mask")
+    bpy.data.masks.remove(mask)
+    bpy.data.movieclips.remove(clip)
+    yield from settle(0.4)
+
+
 def shot_bake_progress():
     del _bake_ends[:]
     with override():
@@ -1068,6 +1135,7 @@ def drive():
     yield from shot_tall_subpanel("SKETCH_TRANSFER_PT_output", "ui-export", "the Output panel: Store As, Export FBX, "
                              "Export OBJ Sequence")
     yield from shot_import()
+    yield from shot_clip_mask()
     yield from shot_bake_progress()
     yield from shot_shape_keys()
     yield from shot_playing()

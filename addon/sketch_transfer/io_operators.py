@@ -284,9 +284,9 @@ class SKETCH_TRANSFER_OT_import_clip_mask(_Import2D, Operator):
     layer: StringProperty(name="Layer", description="The Mask's layer (empty: its active layer)")
     spline: IntProperty(name="Spline", default=1, min=1, description="Which spline of the layer (counted from 1)")
     use_clip_range: BoolProperty(name="Clip Frames", default=True,
-                                 description="Sample every frame the clip covers; otherwise Start to End")
-    frame_start: IntProperty(name="Start", default=1, description="First scene frame to sample")
-    frame_end: IntProperty(name="End", default=250, description="Last scene frame to sample")
+                                 description="Sample every frame the clip covers; otherwise First to Last Frame")
+    frame_start: IntProperty(name="First Frame", default=1, description="First scene frame to sample")
+    frame_end: IntProperty(name="Last Frame", default=250, description="Last scene frame to sample")
     frame_step: IntProperty(name="Frame Step", default=1, min=1, max=10000,
                             description="Sample every n-th frame (each outline is then held n frames)")
 
@@ -302,6 +302,14 @@ class SKETCH_TRANSFER_OT_import_clip_mask(_Import2D, Operator):
             if mask is None and len(bpy.data.masks) == 1:
                 mask = bpy.data.masks[0]
             self.mask = mask.name if mask is not None else ""
+        # show what will be read: the clip's frames and the Mask's active layer
+        clip = bpy.data.movieclips.get(self.clip)
+        if clip is not None and self.use_clip_range:
+            self.frame_start, self.frame_end = sequence.clip_frames(clip)
+        mask = bpy.data.masks.get(self.mask)
+        if mask is not None and not self.layer and len(mask.layers):
+            i = mask.active_layer_index
+            self.layer = mask.layers[i if 0 <= i < len(mask.layers) else 0].name
         return context.window_manager.invoke_props_dialog(self, width=360)
 
     def draw(self, context):

@@ -415,7 +415,7 @@ def import_clip_mask(context, clip, mask, *, layer="", spline=1, frame_start=Non
     first = first if frame_start is None else frame_start
     last = last if frame_end is None else frame_end
     if first > last:
-        raise BridgeError("Start %d is after End %d." % (first, last))
+        raise BridgeError("First Frame %d is after Last Frame %d." % (first, last))
     layer, sampled = mask_contours(context, clip, mask, layer, spline, range(first, last + 1, frame_step))
     scene = context.scene
     with tempfile.TemporaryDirectory(prefix="sketch-transfer-mask-") as tmp:

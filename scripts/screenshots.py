@@ -777,14 +777,17 @@ def shot_import():
     yield from settle(0.5)
 
 
-def changed_box(a, b, x0, y0, x1, y1):
-    """(x0, y0, x1, y1) around the pixels of the window rect where pictures a and b differ, or None."""
+def changed_box(a, b, x0, y0, x1, y1, least=48):
+    """(x0, y0, x1, y1) around the pixels of the window rect where pictures a and b differ by at least
+    ``least`` in a channel (a popup; not the viewport's anti-aliasing passes), or None."""
     box = None
     for y in range(y0, y1):
         ra, rb = a.rows[y], b.rows[y]
         if ra[3 * x0:3 * x1] == rb[3 * x0:3 * x1]:
             continue
-        xs = [x for x in range(x0, x1) if ra[3 * x:3 * x + 3] != rb[3 * x:3 * x + 3]]
+        xs = [x for x in range(x0, x1) if max(abs(ra[3 * x + c] - rb[3 * x + c]) for c in range(3)) >= least]
+        if not xs:
+            continue
         lo, hi = xs[0], xs[-1] + 1
         box = (lo, y, hi, y + 1) if box is None else (min(box[0], lo), box[1], max(box[2], hi), y + 1)
     return box
@@ -814,8 +817,9 @@ def shot_clip_mask():
         a = 2.0 * math.pi * k / 8
         p.co = (0.5 + 0.19 * math.cos(a), 0.5 + 0.16 * math.sin(a))
         p.handle_type = "AUTO"
-    area, region, _ui = view3d()
+    area, region, ui = view3d()
     x0, y0, x1, y1 = png_rect(region)
+    x1 = min(x1, png_rect(ui)[0])  # the sidebar (over the view) redraws on its own: left of it only
     move((x0 + x1) // 2 - 150, (y0 + y1) // 2 - 60)
     yield from settle(0.6)
     before = screenshot("clip-mask-before")

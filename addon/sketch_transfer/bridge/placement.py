@@ -15,8 +15,11 @@ class _Surface:
         self.tris = [tuple(triangles[i:i + 3]) for i in range(0, len(triangles), 3)]
         self.bvh = BVHTree.FromPolygons(self.verts, self.tris, all_triangles=True)
         self._normals = None
-        lo = [min(v[c] for v in self.verts) for c in range(3)]
-        hi = [max(v[c] for v in self.verts) for c in range(3)]
+        # the box of the vertices as the Vectors hold them (single precision), from a flat copy: a
+        # generator over the Vectors took 0.1 s for the camel's 21,887 vertices, on every bind
+        flat = array.array("f", positions)
+        lo = [min(flat[c::3]) for c in range(3)]
+        hi = [max(flat[c::3]) for c in range(3)]
         self.scale = (Vector(hi) - Vector(lo)).length or 1.0
 
     def vertex_normals(self):

@@ -97,6 +97,25 @@ class ObjSequenceTest(unittest.TestCase):
         self.assertEqual(os.listdir(self.tmp.name), [])
 
 
+class SuggestedPathTest(unittest.TestCase):
+    """Export FBX / Alembic remember their last file path (Blender keeps an operator's properties): the
+    dialog for another target must offer that target's name, in the folder the user chose last."""
+
+    def test_each_target_gets_its_own_name(self):
+        first = export_blender.suggested_path("", "", "camel", ".fbx")
+        self.assertEqual(first, "camel.fbx")
+        chosen = os.path.join("/renders", "camel_take2.fbx")  # the user's choice in the dialog
+        self.assertEqual(export_blender.suggested_path(chosen, "camel", "camel", ".fbx"), chosen)
+        self.assertEqual(export_blender.suggested_path(chosen, "camel", "Lion Cub", ".fbx"),
+                         os.path.join("/renders", "Lion_Cub.fbx"))
+        self.assertEqual(export_blender.suggested_path("", "", None, ".abc"), "sketch_transfer.abc")
+
+    def test_operators_remember_the_target(self):
+        from sketch_transfer import io_operators, operators
+        for op in (operators.SKETCH_TRANSFER_OT_export_fbx, io_operators.SKETCH_TRANSFER_OT_export_alembic):
+            self.assertIn("made_for", op.__annotations__, op.bl_idname)
+
+
 class AlembicTest(unittest.TestCase):
     def setUp(self):
         support.require_core(self)

@@ -361,6 +361,7 @@ class SKETCH_TRANSFER_OT_export_alembic(Operator):
 
     filepath: StringProperty(subtype="FILE_PATH")
     filter_glob: StringProperty(default="*.abc", options={"HIDDEN"})
+    made_for: StringProperty(options={"HIDDEN"})  # the target the remembered filepath was suggested for
 
     @classmethod
     def poll(cls, context):
@@ -371,8 +372,9 @@ class SKETCH_TRANSFER_OT_export_alembic(Operator):
 
     def invoke(self, context, event):
         ob = bridge.settings_of(context.scene).target
-        if not self.filepath:
-            self.filepath = bpy.path.ensure_ext(bpy.path.clean_name(ob.name) if ob else "sketch_transfer", ".abc")
+        name = ob.name if ob else ""
+        self.filepath = export_blender.suggested_path(self.filepath, self.made_for, name, ".abc")
+        self.made_for = name
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 

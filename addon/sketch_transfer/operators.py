@@ -15,6 +15,7 @@ from bpy.types import Operator
 from mathutils import Vector
 
 from . import blender_versions, bridge, targets
+from .bridge import export_blender
 from .properties import free_layer_name, pair_color, pair_layer_name, unique_name
 
 SKETCH_OBJECT_NAME = "Sketch Transfer Sketches"
@@ -711,11 +712,13 @@ class SKETCH_TRANSFER_OT_export_fbx(Operator):
 
     filepath: StringProperty(subtype="FILE_PATH")
     filter_glob: StringProperty(default="*.fbx", options={"HIDDEN"})
+    made_for: StringProperty(options={"HIDDEN"})  # the target the remembered filepath was suggested for
 
     def invoke(self, context, event):
         ob = _settings(context).target
-        if not self.filepath:
-            self.filepath = bpy.path.ensure_ext(ob.name if ob else "sketch_transfer", ".fbx")
+        name = ob.name if ob else ""
+        self.filepath = export_blender.suggested_path(self.filepath, self.made_for, name, ".fbx")
+        self.made_for = name
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 

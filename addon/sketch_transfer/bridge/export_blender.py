@@ -64,6 +64,19 @@ class _OnlySelected:
         return False
 
 
+def suggested_path(previous, made_for, name, ext):
+    """The file an export dialog offers for target ``name``. Blender keeps an operator's last file path, so
+    after exporting target A the dialog for target B would offer A's file: ``made_for`` is the target the
+    previous path was suggested for. The same target keeps the user's last choice; another target gets its own
+    name in the same folder; a first export gets the target's name."""
+    base = bpy.path.ensure_ext(bpy.path.clean_name(name) if name else "sketch_transfer", ext)
+    if not previous:
+        return base
+    if made_for == name:
+        return previous
+    return os.path.join(os.path.dirname(previous), base)
+
+
 def _run(op, what, **kwargs):
     try:
         result = op(**kwargs)

@@ -1030,13 +1030,12 @@ def _plane_empty(name, location, normal, collection):
 # Regions "Radius" (the paper's): the cart's box, shafts and axle are loose pieces that no stroke
 # reaches and that must stand still; with the default "Split" a piece no stroke reaches follows the
 # nearest covered one rigidly, here a turning wheel (1.45 m off, measured by test_demo).
-# Transfer "MVC (Paper)" (not the default Gradient): the gradient transfer carries an uncovered vertex of a
-# component some region reaches with the gradients instead of leaving it at rest; the cart box (its own
-# component) stays under either transfer, but 8 vertices of the shafts beside it (whose far ends a leg's
-# region reaches) move 1.00 m within the 12 frames of the small scene test_demo bakes (its cart-box check;
-# measured on the loose branch after #14's rest fix, 1.26 m before). The walker, tail, wheels and
-# point cloud pass test_demo's other checks under either transfer.
-DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS", "transfer": "MVC"}
+# Transfer: the default, Gradient. Under Regions "Radius" the fill is "rest", and the gradient transfer keeps
+# every uncovered vertex at rest as the MVC path does: the cart box and the shafts beside it stand still
+# (test_demo's cart-box check: 0.0 m over the small scene's 12 frames, 1.01 m before the shafts' uncovered
+# part was held at rest; the longest edge 2.84x its rest, on the beast's belly, 2.72x under MVC). The
+# walker, tail, wheels and point cloud pass test_demo's other checks under either transfer.
+DEMO_OPTIONS = {"hole": "KEEP_CENTROID", "regions": "RADIUS"}
 
 # Scale keys along the tail's target stroke (SPEC §2.6): the wag grows towards the tip.
 TAIL_KEYS = [(0.0, 1.0, 1.0), (1.0, 1.0, 2.2)]   # (position along the stroke, weight, scale)

@@ -66,6 +66,11 @@
 /* MVC anchor: data weight (times a / h^2) toward the MVC position of a vertex that no pair covers
  * (its MVC position is the harmonic follow's, regions.c; the surface entries place it) */
 #define UNCOVERED_DATA 1e-10
+/* under fill "rest" (sat_gradient_input.uncovered_rest) such a vertex is to stay at rest: data weight
+ * (times a / h^2) toward its rest position, stiff, so that the covered vertices beside it are solved
+ * against it instead of being torn from it when the caller puts it back (the demo's cart shafts: the
+ * cut edges 8.1x their rest without it, the longest edge 2.84x with it) */
+#define REST_DATA 1e4
 /* distances equal to this relative precision count as a tie (nearest_triangle) */
 #define TIE_RELATIVE 1e-9
 /* normal agreement of a closest point: 0 below this cosine, 1 above the next */
@@ -112,6 +117,7 @@ struct sat_gradient {
   double *fit_shift;        /* 6 K: this frame's alignment shifts t, then its right-hand side b */
   double *fit_co;           /* K: the pair's coincidence (build_surface): a copy is placed by its surface carry */
   uint8_t *fit_anchor;      /* K: the pair is its overlap group's anchor (its shift is 0) */
+  uint8_t *rest_pin;        /* per vertex (NULL: none): fill "rest", data_surface pulls it to its rest */
   size_t pair_count;
   sat_gradient_pair *pairs; /* copies of the descriptions (pointers borrowed) */
   /* per pair: the source ROI triangles used, their rest inverse V^-1 and rotation, this frame's M */
@@ -362,7 +368,7 @@ static void memo_free(pair_memo *memo, size_t count) {
 
 void sat_gradient_free(sat_gradient *g) {
   if (!g) return;
-  void *arrays[] = {g->grad, g->area, g->data_surface, g->data_mvc, g->pairs, g->used_ptr, g->used_tri,
+  void *arrays[] = {g->grad, g->area, g->data_surface, g->data_mvc, g->rest_pin, g->pairs, g->used_ptr, g->used_tri,
                     g->used_vinv, g->used_rot, g->used_m, g->used_qp, g->used_need, g->sent_ptr, g->sent_pair,
                     g->sent_src, g->sent_b, g->sent_w, g->sent_kappa, g->sent_gscale, g->sent_rot, g->sent_q, g->sent_u, g->sent_c, g->sent_o,
                     g->car_sent, g->car_qinv,
@@ -1497,8 +1503,17 @@ static sat_status build_carried(build *b, sat_error *err) {
         car_of[k * F + j] = -1; /* cannot happen past the area test; kept safe */
     }
 
-  /* a target triangle no pair covers takes the gradient of the pair whose mapped surface is nearest */
+  /* a target triangle no pair covers takes the gradient of the pair whose mapped surface is nearest;
+   * under fill "rest" it stays at rest: I (no entries) */
   for (size_t j = 0; j < F; j++) {
+    if (in->uncovered_rest && K > 0 && !any_pair_covers(in, n, m->triangles + 3 * j)) {
+      for (size_t k = 0; k < K; k++) {
+        corr[k * F + j] = INT32_MIN;
+        car_of[k * F + j] = -1;
+      }
+      g->uncovered++;
+      continue;
+    }
     int any = 0;
     for (size_t k = 0; k < K && !any; k++)
       if (corr[k * F + j] >= 0) any = 1;
@@ -1641,9 +1656,18 @@ static sat_status build_entries(build *b, sat_error *err) {
   /* data weights, per vertex of area a: (lambda nu_v + floor) a / h^2 toward the surface-carried
    * position (build_surface); an isolated vertex has no area and no gradient term: the data term
    * alone places it */
+  if (in->uncovered_rest) {
+    g->rest_pin = sat_calloc(n ? n : 1, 1);
+    if (!g->rest_pin) return sat_fail_oom(err, STAGE);
+  }
   for (size_t v = 0; v < n; v++) {
     const double a = b->vertex_area[v] > 0.0 ? b->vertex_area[v] : h2;
     g->data_surface[v] = b->sw[v] * a / h2;
+    if (g->rest_pin && !covered_by_any(in, n, v)) {
+      /* fill "rest": held at rest (the solve's y is X there), whatever the anchor */
+      g->rest_pin[v] = 1;
+      g->data_surface[v] = REST_DATA * a / h2;
+    }
     if (!g->data_mvc) continue;
     if (g->anchor == SAT_ANCHOR_FIT) {
       g->data_mvc[v] = in->data_floor * g->fit_rel[v] * a / h2; /* toward the fitted position (build_fit) */
@@ -2985,6 +3009,7 @@ sat_status sat_gradient_solve(sat_gradient *g, const double *const *source_posit
     for (size_t e = g->sent_ptr[v]; e < g->sent_ptr[v + 1]; e++)
       for (int c = 0; c < 3; c++)
         ys[c] += g->sent_w[e] * (g->sent_q[3 * e + c] + g->sent_kappa[e] * g->sent_u[3 * e + c] + g->sent_o[3 * e + c]);
+    if (g->rest_pin && g->rest_pin[v]) memcpy(ys, g->X + 3 * v, sizeof ys); /* fill "rest" */
     for (int c = 0; c < 3; c++) g->rhs[c * n + v] = g->data_surface[v] * ys[c];
     if (g->data_mvc)
       for (int c = 0; c < 3; c++) g->rhs[c * n + v] += g->data_mvc[v] * place[3 * v + c];

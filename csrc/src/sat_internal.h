@@ -693,6 +693,10 @@ typedef struct sat_gradient_input {
                                      whose corners all lie within sigma h of a pair's mapped surface
                                      takes the gradient of their carried positions; <= 0: off */
   double normal_cos;              /* correspondence: smallest cosine between target and source normal */
+  int uncovered_rest;             /* fill "rest": a vertex no pair covers is held at its rest position
+                                     by a stiff data term, and a triangle none of whose corners a pair
+                                     covers takes I (the caller puts those vertices back exactly at
+                                     rest after the solve) */
   sat_solver solver;              /* CHOLMOD (default) or UMFPACK */
   int threads;
   const struct sat_gradient *previous; /* a rebind: the previous handle, whose pairs' searches are taken

@@ -99,7 +99,7 @@ struct sat_transfer {
   size_t *slot;           /* per pair: its stroke index in its source's split */
   double *blend;          /* scratch: n, a target region's blend weights by vertex */
   sat_fill *fill;
-  int32_t *still;         /* gradient transfer, fill "rest": the vertices of components no region reaches */
+  int32_t *still;         /* gradient transfer, fill "rest": the uncovered vertices (kept at rest) */
   size_t still_count;
   /* rebind (sat_transfer_rebind, rebind.c) */
   sat_transfer *previous; /* during a rebind only: the transfer whose stages are borrowed */
@@ -1311,25 +1311,20 @@ static sat_status build_fill(sat_transfer *t, const sat_kdtree *tree, sat_error 
     if (st != SAT_OK) return st;
   }
   if (gradient_rest) {
-    /* the MVC path leaves an uncovered vertex at rest; the gradient transfer carries one inside a
-     * covered component itself, but a component no region reaches would take its nearest pair's
-     * gradients and turn with it (the demo's cart box): those vertices are put back at rest after
-     * the solve, as on the MVC path (#14) */
-    size_t *count = sat_calloc(t->graph.component_count + 1, sizeof *count);
-    if (!count) return sat_fail_oom(err, "regions");
-    for (size_t v = 0; v < t->n; v++) count[t->graph.component[v]] += t->cover.ptr[v + 1] > t->cover.ptr[v];
-    for (size_t v = 0; v < t->n; v++) t->still_count += count[t->graph.component[v]] == 0;
+    /* fill "rest" keeps every uncovered vertex at rest (SPEC §3.7), as the MVC path does; the
+     * gradient solve places every vertex, so the uncovered ones are put back at rest after it. Not
+     * only a component no region reaches (the demo's cart box, which took its nearest pair's
+     * gradients and turned with it) but also the uncovered part of one a region reaches: the demo's
+     * shafts, whose far ends lie in a leg's region, swung with the leg as a whole (8 vertices beside
+     * the box moved 1.00 m) where the MVC path keeps all but those ends still (#14) */
+    for (size_t v = 0; v < t->n; v++) t->still_count += t->cover.ptr[v + 1] == t->cover.ptr[v];
     if (t->still_count) {
       t->still = sat_malloc(t->still_count * sizeof *t->still);
-      if (!t->still) {
-        sat_free(count);
-        return sat_fail_oom(err, "regions");
-      }
+      if (!t->still) return sat_fail_oom(err, "regions");
       size_t m = 0;
       for (size_t v = 0; v < t->n; v++)
-        if (count[t->graph.component[v]] == 0) t->still[m++] = (int32_t)v;
+        if (t->cover.ptr[v + 1] == t->cover.ptr[v]) t->still[m++] = (int32_t)v;
     }
-    sat_free(count);
     return SAT_OK;
   }
   t->info.component_count = t->graph.component_count;
@@ -1407,6 +1402,7 @@ static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double
   in.anchor = t->options.gradient_anchor;
   in.sigma = t->options.gradient_sigma;
   in.normal_cos = GRADIENT_NORMAL_COS;
+  in.uncovered_rest = t->still_count > 0; /* fill "rest" (build_fill) */
   in.solver = t->options.solver;
   in.threads = t->threads;
   in.previous = t->previous ? t->previous->gradient : NULL; /* its pairs' searches (read only) */

@@ -431,6 +431,61 @@ static void test_gradient_rest(const tube *t, const tube *one, const sat_pair *p
   free(Y);
 }
 
+/* fill "rest" under the gradient transfer, one component partly covered (an explicit target radius
+ * cuts the region short of the tube's far end): every uncovered vertex stays exactly at rest, as on
+ * the MVC path, while the covered ones move (before, the uncovered part was carried by the pair's
+ * gradients and swung with it: the demo's cart shafts, 1.00 m). */
+static void test_gradient_rest_partly_covered(const tube *one, const sat_pair *pair) {
+  const sat_mesh target = {one->X, one->n, one->T, one->nt};
+  const sat_source src = {one->X, one->n, one->T, one->nt};
+  double *P = malloc(3 * one->n * sizeof(double)), *Y = malloc(3 * one->n * sizeof(double));
+  uint8_t *mask = malloc(one->n);
+  for (size_t i = 0; i < one->n; i++) {
+    const double *q = one->X + 3 * i;
+    P[3 * i] = q[0] + 0.05 * q[1] * q[1];
+    P[3 * i + 1] = q[1];
+    P[3 * i + 2] = q[2] + 0.02 * q[1];
+  }
+  sat_pair cut = *pair;
+  cut.target_radius = 0.5;
+  for (int variant = 0; variant < 3; variant++) {
+    sat_options o;
+    sat_options_defaults(&o);
+    o.transfer = variant ? SAT_TRANSFER_GRADIENT : SAT_TRANSFER_MVC;
+    o.fill = SAT_FILL_REST;
+    o.regions = SAT_REGIONS_RADIUS;
+    o.gradient_anchor = variant == 2 ? SAT_ANCHOR_SURFACE : SAT_ANCHOR_MVC;
+    if (!variant) o.solver = SAT_SOLVER_NONE; /* the MVC path's smoothing would move the rest vertices */
+    sat_transfer *x = NULL;
+    sat_error err;
+    CHECK(sat_transfer_create(&target, &src, 1, &cut, 1, &o, &x, &err) == SAT_OK);
+    if (!x) {
+      fprintf(stderr, "bind (variant %d): %s\n", variant, err.message);
+      continue;
+    }
+    CHECK(sat_transfer_get_roi(x, 0, 1, mask) == SAT_OK);
+    size_t covered = 0;
+    for (size_t v = 0; v < one->n; v++) covered += mask[v] != 0;
+    CHECK(covered > 0 && covered < one->n);
+    const double *frames[1] = {P};
+    CHECK(sat_transfer_frame(x, frames, Y, &err) == SAT_OK);
+    double still = 0.0, moved = 0.0;
+    for (size_t v = 0; v < one->n; v++)
+      for (int c = 0; c < 3; c++) {
+        const double dv = fabs(Y[3 * v + c] - one->X[3 * v + c]);
+        if (mask[v]) moved = fmax(moved, dv);
+        else still = fmax(still, dv);
+      }
+    if (still != 0.0) fprintf(stderr, "rest (variant %d): an uncovered vertex moved %.3g\n", variant, still);
+    CHECK(still == 0.0);
+    CHECK(moved > 1e-2);
+    sat_transfer_free(x);
+  }
+  free(P);
+  free(Y);
+  free(mask);
+}
+
 /* A target of two loose tubes, one stroke on the first: the bind succeeds, the pair's region stays on
  * its component (pair info names it), the other component is reached by no stroke and follows the
  * first rigidly (sat_transfer_get_component names it); a translation moves both by exactly t. */
@@ -485,6 +540,7 @@ static void test_transfer_components(void) {
   }
   test_gradient_follows(&t, &one, &pair);
   test_gradient_rest(&t, &one, &pair);
+  test_gradient_rest_partly_covered(&one, &pair);
   free(t.X);
   free(t.T);
   free(one.X);

@@ -24,10 +24,10 @@ class CreatureExample(unittest.TestCase):
         self.assertNotIn("shared", json.dumps(job))
         code, _, err = support.run_cli("check", JOB)
         self.assertEqual(code, 0, err)
-        # the demo's own options as the add-on binds them (make_job.py), so transfer "mvc" as in the demo;
+        # the demo's own options as the add-on binds them (make_job.py), so transfer "gradient" as in the demo;
         # blender_tests/test_creature_example.py checks that make_job.py writes exactly this job
-        self.assertIn("valid (5 pairs, 12 key frames, 12 output frames; transfer 'mvc': set in the job's options)",
-                      err)
+        self.assertIn("valid (5 pairs, 12 key frames, 12 output frames; transfer 'gradient': set in the job's "
+                      "options)", err)
 
     def run_job(self, job, tmp, name):
         out = os.path.join(tmp, name)
@@ -43,23 +43,23 @@ class CreatureExample(unittest.TestCase):
         rest = objio.read_obj(os.path.join(support.REPO, "examples", "creature", "beast.obj")).positions
         diag = support.diagonal(rest)
         with tempfile.TemporaryDirectory() as tmp:
-            mvc_report, mvc_frames = self.run_job(JOB, tmp, "creature-mvc")
+            report, frames = self.run_job(JOB, tmp, "creature")
             with open(JOB) as f:
                 job = json.load(f)
-            job["options"]["transfer"] = "gradient"
-            gradient_job = os.path.join(tmp, "job-gradient.json")
+            job["options"]["transfer"] = "mvc"
+            mvc_job = os.path.join(tmp, "job-mvc.json")
             # the copy's paths are relative to the example folder
             job["target"]["mesh"] = os.path.join(os.path.dirname(JOB), job["target"]["mesh"])
             job["sources"][0]["frames"] = os.path.join(os.path.dirname(JOB), job["sources"][0]["frames"])
-            with open(gradient_job, "w") as f:
+            with open(mvc_job, "w") as f:
                 json.dump(job, f)
-            report, frames = self.run_job(gradient_job, tmp, "creature")
+            mvc_report, mvc_frames = self.run_job(mvc_job, tmp, "creature-mvc")
         c = report["counts"]
         self.assertEqual(c["target_vertices"], 3926)
         self.assertEqual((report["transfer"], mvc_report["transfer"]), ("gradient", "mvc"))
-        # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest), on the MVC
-        # path (the job as written) to rounding; under the gradient transfer too (measured 8.6e-14 of the
-        # diagonal; the job's regions "radius" and fill "rest" keep a component no region reaches at rest)
+        # frame 0 is the walker's rest frame: the beast stays at rest (SPEC §10: identity at rest), under the
+        # gradient transfer (the job as written; its regions "radius" and fill "rest" keep every vertex no region
+        # covers at rest) and on the MVC path to rounding
         self.assertLess(support.max_distance(mvc_frames[0], rest), 1e-6 * diag)
         self.assertLess(support.max_distance(frames[0], rest), 1e-9 * diag)
         # and it walks: its legs move by a visible fraction of its size during the cycle

@@ -49,14 +49,15 @@ import plot  # noqa: E402
 PYTHON = sys.executable or "/usr/bin/python3"
 # The modes a case runs in: the MVC transfer (the paper's) with each smoothing solver, and the
 # gradient-domain transfer ("gradient": transfer "gradient" with the core's default anchor, its own
-# system factored by CHOLMOD; "gradient-surface": the same with gradient_anchor "surface", the
-# placement without MVC rows, not run unless asked for with --solvers).
+# system factored by CHOLMOD; "gradient-surface" and "gradient-fit": the same with gradient_anchor
+# "surface" or "fit", placements without MVC rows, not run unless asked for with --solvers).
 # The name stays "solver" in the results so that older result files still read.
-SOLVERS = ("umfpack", "cholmod", "none", "gradient", "gradient-surface")
+SOLVERS = ("umfpack", "cholmod", "none", "gradient", "gradient-surface", "gradient-fit")
 DEFAULT_SOLVERS = ("umfpack", "cholmod", "none", "gradient")
 MODE_OPTIONS = {"umfpack": {"transfer": "mvc"}, "cholmod": {"transfer": "mvc"}, "none": {"transfer": "mvc"},
                 "gradient": {"transfer": "gradient"},
-                "gradient-surface": {"transfer": "gradient", "gradient_anchor": "surface"}}
+                "gradient-surface": {"transfer": "gradient", "gradient_anchor": "surface"},
+                "gradient-fit": {"transfer": "gradient", "gradient_anchor": "fit"}}
 # The goals are judged on the mode a user gets by default: the core's default transfer (CHOLMOD being
 # the default solver, chosen by measurement in docs/smoothing.md); main() sets it from the snapshot's
 # option defaults, --report from the result file (files before 2026-12-18 15:00: "cholmod").
@@ -676,9 +677,10 @@ def meshgen_vertices(level):
 
 def make_plot(results, path, title):
     colours = {"umfpack": (31, 119, 180), "cholmod": (214, 39, 40), "none": (44, 160, 44),
-               "gradient": (148, 103, 189), "gradient-surface": (227, 119, 194), "Surface Deform": (120, 120, 120)}
+               "gradient": (148, 103, 189), "gradient-surface": (227, 119, 194),
+               "gradient-fit": (23, 190, 207), "Surface Deform": (120, 120, 120)}
     markers = {"umfpack": "square", "cholmod": "diamond", "none": "triangle", "gradient": "square",
-               "gradient-surface": "triangle", "Surface Deform": "circle"}
+               "gradient-surface": "triangle", "gradient-fit": "diamond", "Surface Deform": "circle"}
     panels = []
     for key, label, goal_lines in (("bind", "bind (s)", [(1.5, "goal 1.5 s")]),
                                    ("frame", "per key frame (s)", [(0.016, "goal 16 ms")])):
@@ -723,7 +725,7 @@ def main(argv=None):
     ap.add_argument("--pairs", type=int, nargs="*", default=[8, 30], choices=(8, 30))
     ap.add_argument("--solvers", nargs="*", default=list(DEFAULT_SOLVERS), choices=SOLVERS,
                     help="modes: the MVC transfer with a smoothing solver (umfpack, cholmod, none) or the "
-                         "gradient-domain transfer (gradient; gradient-surface: with gradient_anchor surface)")
+                         "gradient-domain transfer (gradient; gradient-surface, gradient-fit: with that gradient_anchor)")
     ap.add_argument("--binds", type=int, help="binds per case (default 3 / 2 / 1 by level)")
     ap.add_argument("--frames", type=int, help="counted key frames per case (default 9 / 5 / 3 by level)")
     ap.add_argument("--threads", type=int, help="options.threads (default: the core's, one per core)")

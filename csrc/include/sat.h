@@ -397,7 +397,7 @@ typedef struct sat_reuse_info {
   size_t sketches_reused;      /* processed sketches taken (two per pair) */
   size_t pairs_reused;         /* pairs whose regions, map and weights were taken */
   int regions_reused;          /* the regions "split" of every mesh were taken */
-  int factor_reused;           /* the factored smoothing matrix was taken */
+  int factor_reused;           /* the factored smoothing matrix (or the gradient system's) was taken */
   size_t gradient_reused;      /* gradient transfer: pairs whose correspondence searches were taken (those
                                   of their target triangles and vertices whose question is the same) */
 } sat_reuse_info;

@@ -186,6 +186,8 @@ struct sat_gradient {
   double *memo_dist;
   double *memo_w2;
   size_t reused;            /* pairs whose answers came from the previous handle */
+  sat_digest matrix_key;    /* the normal matrix's triplets and the solver */
+  int factor_borrowed;      /* factor is the previous handle's until sat_gradient_adopt */
 };
 
 /* ------------------------------------------------------------------------------------------------ */
@@ -379,7 +381,7 @@ void sat_gradient_free(sat_gradient *g) {
                     g->fit_cov, g->fit_inv, g->fit_mu, g->fit_t, g->fit_eptr, g->fit_ec, g->fit_eb, g->fit_wp, g->fit_y, g->fit_rel,
                     g->fit_ye, g->fit_aw, g->fit_linv, g->fit_shift, g->fit_anchor, g->fit_co};
   for (size_t i = 0; i < sizeof arrays / sizeof arrays[0]; i++) sat_free(arrays[i]);
-  sat_factor_free(g->factor);
+  if (!g->factor_borrowed) sat_factor_free(g->factor);
   memo_free(g->memo, g->pair_count);
   sat_free(g);
 }
@@ -807,7 +809,7 @@ enum {
   MODE_COINCIDE = 2, /* covered by a pair whose target coincides with its mapped source: any triangle */
   MODE_OWN = 3       /* covered: among the pair's own cell's candidates, with a patch */
 };
-enum { KEY_GRADIENT_REST = 16, KEY_GRADIENT_PAIR = 17 };
+enum { KEY_GRADIENT_REST = 16, KEY_GRADIENT_PAIR = 17, KEY_GRADIENT_MATRIX = 18 };
 
 /* Everything the searches of pair k read of it: its mapped ROI triangles' corners with their source
  * rest, rotation and whether they lie in the pair's own cell. */
@@ -1043,6 +1045,27 @@ static void surface_pass_range(void *user, size_t begin, size_t end, int thread)
       e++;
     }
   }
+}
+
+/* The normal matrix (its z triplets in b, their order fixed by the target) is the previous handle's
+ * when its digest is: then the previous factorization is taken (borrowed until the rebind commits,
+ * sat_gradient_adopt), the assembly and factoring skipped. Under the surface anchor a change to a
+ * pair that leaves the data weights alone keeps it (measured on horse -> camel: the same matrix after
+ * a scale and a stroke change); the MVC anchor's weights follow the pair's rows. Returns 1 when taken. */
+static int memo_take_factor(build *b, size_t z) {
+  sat_gradient *g = b->g;
+  sat_digest_init(&g->matrix_key, KEY_GRADIENT_MATRIX);
+  sat_digest_size(&g->matrix_key, b->n);
+  sat_digest_size(&g->matrix_key, (size_t)(b->in->solver == SAT_SOLVER_UMFPACK));
+  sat_digest_bytes(&g->matrix_key, b->ti, z * sizeof(int32_t));
+  sat_digest_bytes(&g->matrix_key, b->tj, z * sizeof(int32_t));
+  sat_digest_bytes(&g->matrix_key, b->tx, z * sizeof(double));
+  const sat_gradient *q = b->prev;
+  if (!q || !q->factor || !sat_digest_equal(&q->matrix_key, &g->matrix_key)) return 0;
+  g->factor = q->factor;
+  g->factor_borrowed = 1;
+  g->matrix_nonzeros = q->matrix_nonzeros;
+  return 1;
 }
 
 /* Surface entries: every covered (vertex, pair) gets its closest point on the pair's mapped surface,
@@ -1813,6 +1836,7 @@ static sat_status build_factor(build *b, sat_error *err) {
     tx[z] = g->data_surface[v] + (g->data_mvc ? g->data_mvc[v] : 0.0);
     z++;
   }
+  if (memo_take_factor(b, z)) return SAT_OK;
   sat_status st = sat_csc_from_triplets(n, ti, tj, tx, z, &b->N, err);
   if (st != SAT_OK) return st;
   g->matrix_nonzeros = (size_t)b->N.colptr[n];
@@ -3036,6 +3060,12 @@ size_t sat_gradient_incompatible(const sat_gradient *g) { return g ? g->incompat
 size_t sat_gradient_uncovered(const sat_gradient *g) { return g ? g->uncovered : 0; }
 size_t sat_gradient_carried(const sat_gradient *g) { return g ? g->carried_count : 0; }
 size_t sat_gradient_reused(const sat_gradient *g) { return g ? g->reused : 0; }
+int sat_gradient_factor_reused(const sat_gradient *g) { return g ? g->factor_borrowed : 0; }
+void sat_gradient_adopt(sat_gradient *g, sat_gradient *previous) {
+  if (!g || !g->factor_borrowed || !previous || previous->factor != g->factor) return;
+  previous->factor = NULL;
+  g->factor_borrowed = 0;
+}
 const double *sat_gradient_target_gradients(const sat_gradient *g) { return g ? g->target_grad : NULL; }
 const double *sat_gradient_data_weights(const sat_gradient *g, int which) {
   return g ? (which ? g->data_mvc : g->data_surface) : NULL;

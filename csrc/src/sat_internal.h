@@ -736,6 +736,11 @@ size_t sat_gradient_incompatible(const sat_gradient *gradient); /* correspondenc
 size_t sat_gradient_uncovered(const sat_gradient *gradient);    /* target triangles with gradient I */
 size_t sat_gradient_carried(const sat_gradient *gradient);     /* target triangles carried on a mapped surface */
 size_t sat_gradient_reused(const sat_gradient *gradient);      /* pairs whose searches came from in->previous */
+/* 1 when the factorization is in->previous's (the same matrix), borrowed until sat_gradient_adopt. */
+int sat_gradient_factor_reused(const sat_gradient *gradient);
+/* The rebind succeeded: a factorization borrowed from previous now belongs to gradient (previous
+ * forgets it, and may then be freed). */
+void sat_gradient_adopt(sat_gradient *gradient, sat_gradient *previous);
 /* This frame's blended target gradients (9 per target triangle, row-major) and the data weights per
  * vertex (which = 0: toward the surface-carried position, 1: toward the MVC position, NULL with the
  * surface anchor), for tests. */

@@ -456,6 +456,7 @@ static void rebind_commit(sat_transfer *t) {
     prev->smoother = NULL;
     t->smoother_borrowed = 0;
   }
+  sat_gradient_adopt(t->gradient, prev->gradient);
   t->previous = NULL;
   sat_free(t->taken);
   t->taken = NULL;
@@ -1408,6 +1409,7 @@ static sat_status build_gradient(sat_transfer *t, const sat_mesh *target, double
   in.previous = t->previous ? t->previous->gradient : NULL; /* its pairs' searches (read only) */
   st = sat_gradient_create(&in, &t->gradient, err);
   if (st == SAT_OK) t->reuse.gradient_reused = sat_gradient_reused(t->gradient);
+  if (st == SAT_OK && sat_gradient_factor_reused(t->gradient)) t->reuse.factor_reused = 1;
 cleanup:
   sat_free(omega);
   sat_free(motion);

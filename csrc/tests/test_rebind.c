@@ -180,10 +180,10 @@ static void test_rebind(sat_transfer_rule transfer, sat_region_rule regions) {
     return;
   }
   const int mvc = transfer == SAT_TRANSFER_MVC;
-  /* nothing changed: everything is taken */
+  /* nothing changed: everything is taken (under gradient its factored system too) */
   sat_reuse_info r = rebind_matches_fresh(&j, &x);
   CHECK(r.pairs_reused == ARMS && r.sketches_reused == 2 * ARMS);
-  CHECK(r.factor_reused == mvc);
+  CHECK(r.factor_reused == 1);
   CHECK(r.regions_reused == (regions == SAT_REGIONS_SPLIT));
   /* one pair's scale: the other pairs, the sketches, the regions and the smoothing factor stay */
   j.pairs[1].scale = 1.45;
@@ -263,6 +263,33 @@ static void test_gradient_questions(void) {
   j.pairs[0].scale = 0.9;
   r = rebind_matches_fresh(&j, &x);
   CHECK(r.gradient_reused == ARMS - 1);
+  sat_transfer_free(x);
+  job_free(&j);
+}
+
+/* The gradient system's factorization is kept when the matrix is the same: under the surface anchor
+ * a pair whose target does not coincide with its mapped source has no data weight of its own, so a
+ * change to its scale changes its searches but not the matrix; under the MVC anchor the data weights
+ * follow its rows, and the matrix is factored again. */
+static void test_gradient_factor(sat_gradient_anchor anchor) {
+  job j;
+  job_init(&j, SAT_TRANSFER_GRADIENT, SAT_REGIONS_RADIUS);
+  j.o.gradient_anchor = anchor;
+  for (int k = 0; k < ARMS; k++) j.pairs[k].scale = 0.8;
+  sat_transfer *x = NULL;
+  CHECK(bind(&j, NULL, &x) == SAT_OK);
+  if (!x) {
+    job_free(&j);
+    return;
+  }
+  j.pairs[1].scale = 0.85;
+  sat_reuse_info r = rebind_matches_fresh(&j, &x);
+  CHECK(r.gradient_reused == ARMS - 1);
+  CHECK(r.factor_reused == (anchor == SAT_ANCHOR_SURFACE));
+  /* and again from the rebind, whose factorization it now owns */
+  j.pairs[2].scale = 0.85;
+  r = rebind_matches_fresh(&j, &x);
+  CHECK(r.factor_reused == (anchor == SAT_ANCHOR_SURFACE));
   sat_transfer_free(x);
   job_free(&j);
 }
@@ -378,6 +405,8 @@ int main(void) {
   test_rebind(SAT_TRANSFER_GRADIENT, SAT_REGIONS_SPLIT);
   test_rebind(SAT_TRANSFER_GRADIENT, SAT_REGIONS_RADIUS);
   test_gradient_questions();
+  test_gradient_factor(SAT_ANCHOR_SURFACE);
+  test_gradient_factor(SAT_ANCHOR_MVC);
   test_failed_rebind_keeps_previous();
   test_out_of_memory();
   return check_report("rebind");

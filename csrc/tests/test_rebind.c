@@ -267,6 +267,11 @@ static void test_gradient_questions(void) {
   job_free(&j);
 }
 
+static int cancel_after_factorize(void *user, const char *stage, double f) {
+  (void)user;
+  return strcmp(stage, "factorize") == 0 && f >= 1.0;
+}
+
 /* The gradient system's factorization is kept when the matrix is the same: under the surface anchor
  * a pair whose target does not coincide with its mapped source has no data weight of its own, so a
  * change to its scale changes its searches but not the matrix; under the MVC anchor the data weights
@@ -290,6 +295,17 @@ static void test_gradient_factor(sat_gradient_anchor anchor) {
   j.pairs[2].scale = 0.85;
   r = rebind_matches_fresh(&j, &x);
   CHECK(r.factor_reused == (anchor == SAT_ANCHOR_SURFACE));
+  /* a rebind cancelled after it took the factorization leaves it to the previous transfer */
+  double *before = frame_of(&j, x);
+  j.pairs[0].scale = 0.85;
+  j.o.progress = cancel_after_factorize;
+  sat_transfer *y = (sat_transfer *)&j;
+  CHECK(bind(&j, x, &y) == SAT_ERROR_CANCELLED);
+  CHECK(y == NULL);
+  j.o.progress = NULL;
+  double *after = frame_of(&j, x);
+  CHECK(memcmp(before, after, 3 * j.tgt.n * sizeof(double)) == 0);
+  free(before), free(after);
   sat_transfer_free(x);
   job_free(&j);
 }

@@ -182,7 +182,39 @@ class _Import2D:
         return {"FINISHED"}
 
 
-class SKETCH_TRANSFER_OT_import_masks(_Import2D, Operator):
+class _FolderImport2D(_Import2D):
+    """A 2D source read from a folder (PNG masks, SVG files): the file browser, the dialog (pattern, offset, step,
+    then the kind's own options and the shared ones) and the errors. A kind names its options in OWN_PROPS, its
+    files in WHAT and reads the folder in _read."""
+
+    OWN_PROPS = ()
+    WHAT = "files"
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        for prop in ("pattern", "offset", "step") + self.OWN_PROPS:
+            layout.prop(self, prop)
+        self._draw_common(layout)
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "Choose the folder of the %s." % self.WHAT)
+            return {"CANCELLED"}
+        try:
+            ob = self._read(context, bpy.path.abspath(self.directory))
+        except (BridgeError, engine.CoreUnavailableError) as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        return self._finish(context, ob, "%d %s" % (len(ob[sequence.SEQUENCE_RECORD]["files"]), self.WHAT))
+
+
+class SKETCH_TRANSFER_OT_import_masks(_FolderImport2D, Operator):
     """Import a folder of PNG masks (one silhouette a frame) as a 2D source: traced, matched, closed into bipyramids"""
 
     bl_idname = "sketch_transfer.import_masks"
@@ -202,33 +234,15 @@ class SKETCH_TRANSFER_OT_import_masks(_Import2D, Operator):
                           items=[(c, c.capitalize(), "Read the mask from this channel") for c in
                                  ("luminance", "red", "green", "blue", "alpha", "index")])
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
+    OWN_PROPS = ("threshold", "channel")
+    WHAT = "masks"
 
-    def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        for prop in ("pattern", "offset", "step", "threshold", "channel"):
-            layout.prop(self, prop)
-        self._draw_common(layout)
-
-    def execute(self, context):
-        if not self.directory:
-            self.report({"ERROR"}, "Choose the folder of the masks.")
-            return {"CANCELLED"}
-        folder = bpy.path.abspath(self.directory)
-        try:
-            ob = sequence.import_masks(context, self.pattern or "*.png", folder, offset=self.offset, step=self.step,
-                                       threshold=self.threshold, channel=self.channel, **self._spec(context))
-        except (BridgeError, engine.CoreUnavailableError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        return self._finish(context, ob, "%d masks" % len(ob[sequence.SEQUENCE_RECORD]["files"]))
+    def _read(self, context, folder):
+        return sequence.import_masks(context, self.pattern or "*.png", folder, offset=self.offset, step=self.step,
+                                     threshold=self.threshold, channel=self.channel, **self._spec(context))
 
 
-class SKETCH_TRANSFER_OT_import_svg(_Import2D, Operator):
+class SKETCH_TRANSFER_OT_import_svg(_FolderImport2D, Operator):
     """Import an SVG sequence (one file a frame, its first closed shape the outline) as a 2D source: matched, closed into bipyramids"""
 
     bl_idname = "sketch_transfer.import_svg"
@@ -246,30 +260,12 @@ class SKETCH_TRANSFER_OT_import_svg(_Import2D, Operator):
                              description="Largest distance, in SVG units, between a curve and the polyline it is "
                                          "flattened to")
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
+    OWN_PROPS = ("tolerance",)
+    WHAT = "SVG files"
 
-    def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
-        for prop in ("pattern", "offset", "step", "tolerance"):
-            layout.prop(self, prop)
-        self._draw_common(layout)
-
-    def execute(self, context):
-        if not self.directory:
-            self.report({"ERROR"}, "Choose the folder of the SVG files.")
-            return {"CANCELLED"}
-        folder = bpy.path.abspath(self.directory)
-        try:
-            ob = sequence.import_svg(context, self.pattern or "*.svg", folder, offset=self.offset, step=self.step,
-                                     tolerance=self.tolerance, **self._spec(context))
-        except (BridgeError, engine.CoreUnavailableError) as e:
-            self.report({"ERROR"}, str(e))
-            return {"CANCELLED"}
-        return self._finish(context, ob, "%d SVG files" % len(ob[sequence.SEQUENCE_RECORD]["files"]))
+    def _read(self, context, folder):
+        return sequence.import_svg(context, self.pattern or "*.svg", folder, offset=self.offset, step=self.step,
+                                   tolerance=self.tolerance, **self._spec(context))
 
 
 class SKETCH_TRANSFER_OT_import_clip_mask(_Import2D, Operator):

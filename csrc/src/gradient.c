@@ -2133,20 +2133,16 @@ static sat_status build_fit(build *b, sat_error *err) {
         }
         if (cap < len + got) {
           cap = 2 * (len + got) + 16;
+          /* both arrays grow together; on a failure each still holds a valid block to free */
           int32_t *a_ = sat_realloc(ec, cap * sizeof(int32_t));
-          if (!a_) {
-            sat_free(ec);
-            sat_free(eb);
-            goto oom;
-          }
-          ec = a_;
-          double *b_ = sat_realloc(eb, cap * sizeof(double));
+          if (a_) ec = a_;
+          double *b_ = a_ ? sat_realloc(eb, cap * sizeof(double)) : NULL;
+          if (b_) eb = b_;
           if (!b_) {
             sat_free(ec);
             sat_free(eb);
             goto oom;
           }
-          eb = b_;
         }
         for (size_t u = 0; u < got; u++) {
           ec[len] = cb[u];
